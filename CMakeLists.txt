@@ -49,6 +49,7 @@ endif()
 
 add_subdirectory(lib)
 add_subdirectory(montecarlo)
+add_subdirectory(tuner)
 add_subdirectory(cli)
 
 if(WINGMAN_BUILD_BENCH)

@@ -4,13 +4,16 @@
 #include <iomanip>
 
 namespace wingman::cli {
+
+nlohmann::json JsonNumber(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
 namespace {
 
 std::string Label(int i) { return AircraftLabel(i); }
 
-nlohmann::json Number(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
+nlohmann::json Number(double v) { return JsonNumber(v); }
 
 nlohmann::json Matrix(const Eigen::MatrixXd& m) {
   nlohmann::json rows = nlohmann::json::array();
@@ -289,6 +292,35 @@ void PrintText(std::ostream& out, const AirframeParams& p, const InnerLoopGains&
         << "  limit " << c.limit << "\n";
   }
   out << (a.level1 ? "all Level 1 limits met\n" : "some Level 1 limits NOT met\n");
+}
+
+nlohmann::json StatsJson(const mc::CampaignStats& s) {
+  nlohmann::json metrics = nlohmann::json::object(), events = nlohmann::json::object();
+  for (const mc::MetricStat& m : s.metrics) {
+    nlohmann::json q = nlohmann::json::object();
+    for (const mc::QuantileStat& x : m.quantiles) {
+      q["p" + std::to_string(static_cast<int>(std::lround(x.p * 100)))] = {
+          {"value", Number(x.value)},
+          {"lower95", Number(x.lower95)},
+          {"upper95", Number(x.upper95)}};
+    }
+    metrics[m.name] = {{"n", m.n},
+                       {"mean", m.n ? Number(m.mean) : nullptr},
+                       {"mean_lower95", m.n ? Number(m.mean_lower95) : nullptr},
+                       {"mean_upper95", m.n ? Number(m.mean_upper95) : nullptr},
+                       {"sd", m.n ? Number(m.sd) : nullptr},
+                       {"min", m.n ? Number(m.min) : nullptr},
+                       {"max", m.n ? Number(m.max) : nullptr},
+                       {"quantiles", q}};
+  }
+  for (const mc::EventStat& e : s.events) {
+    events[e.name] = {{"events", e.events},
+                      {"n", e.n},
+                      {"probability", e.probability},
+                      {"lower95", e.lower95},
+                      {"upper95", e.upper95}};
+  }
+  return {{"runs", s.runs}, {"statuses", s.statuses}, {"metrics", metrics}, {"events", events}};
 }
 
 }  // namespace wingman::cli

@@ -10,6 +10,7 @@
 
 #include "json_out.h"
 #include "mc_commands.h"
+#include "tune_command.h"
 #include "wingman/config.h"
 #include "wingman/handling.h"
 #include "wingman/sim.h"
@@ -276,6 +277,8 @@ int main(int argc, char** argv) {
   val->add_option("files", files, "Scenario YAML files")->required();
 
   wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
+  wingman::cli::TuneArgs tune;
+  wingman::cli::AddTuneCommand(app, &tune);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -284,6 +287,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (const int rc = mc.Run(); rc >= 0) return rc;
+    if (*tune.cmd) return wingman::cli::RunTune(tune);
     if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
     if (*fld) return RunField(config, field_time, field_follower, field_out, json);
     if (*air) return RunAirframe(config, json, cls, strict);

@@ -1,5 +1,7 @@
 #include "mc_commands.h"
 
+#include "json_out.h"
+
 #include <sys/stat.h>
 
 #include <atomic>
@@ -38,37 +40,6 @@ Args& A() {
 }
 
 constexpr int kBadInput = 2;
-
-nlohmann::json Num(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
-
-nlohmann::json StatsJson(const mc::CampaignStats& s) {
-  nlohmann::json metrics = nlohmann::json::object(), events = nlohmann::json::object();
-  for (const mc::MetricStat& m : s.metrics) {
-    nlohmann::json q = nlohmann::json::object();
-    for (const mc::QuantileStat& x : m.quantiles) {
-      q["p" + std::to_string(static_cast<int>(std::lround(x.p * 100)))] = {
-          {"value", Num(x.value)}, {"lower95", Num(x.lower95)}, {"upper95", Num(x.upper95)}};
-    }
-    metrics[m.name] = {{"n", m.n},
-                       {"mean", m.n ? Num(m.mean) : nullptr},
-                       {"mean_lower95", m.n ? Num(m.mean_lower95) : nullptr},
-                       {"mean_upper95", m.n ? Num(m.mean_upper95) : nullptr},
-                       {"sd", m.n ? Num(m.sd) : nullptr},
-                       {"min", m.n ? Num(m.min) : nullptr},
-                       {"max", m.n ? Num(m.max) : nullptr},
-                       {"quantiles", q}};
-  }
-  for (const mc::EventStat& e : s.events) {
-    events[e.name] = {{"events", e.events},
-                      {"n", e.n},
-                      {"probability", e.probability},
-                      {"lower95", e.lower95},
-                      {"upper95", e.upper95}};
-  }
-  return {{"runs", s.runs}, {"statuses", s.statuses}, {"metrics", metrics}, {"events", events}};
-}
 
 void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStats& s) {
   o << "campaign " << name << ": " << s.runs << " runs (";
@@ -236,7 +207,7 @@ int RunExport() {
     store.ForEach([&](const mc::RunRecord& r) {
       nlohmann::json m = nlohmann::json::object();
       for (std::size_t i = 0; i < r.metrics.size(); ++i)
-        m[mc::kMetricColumns[i]] = Num(r.metrics[i]);
+        m[mc::kMetricColumns[i]] = JsonNumber(r.metrics[i]);
       rows.push_back({{"run_id", r.run_id},
                       {"status", r.status},
                       {"message", r.message},

@@ -13,9 +13,10 @@ add_executable(wingman_tests
   integration/cli_test.cpp
   integration/montecarlo_test.cpp
   integration/pid_formation_test.cpp
-  integration/reference_test.cpp)
+  integration/reference_test.cpp
+  integration/tuner_test.cpp)
 target_include_directories(wingman_tests PRIVATE support)
-target_link_libraries(wingman_tests PRIVATE wingman::core wingman::montecarlo GTest::gtest_main
+target_link_libraries(wingman_tests PRIVATE wingman::core wingman::montecarlo wingman::tuner GTest::gtest_main
                       nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")

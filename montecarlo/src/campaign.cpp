@@ -427,7 +427,8 @@ LatinHypercube MakeLatinHypercube(const CampaignSpec& c) {
   return l;
 }
 
-SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run) {
+SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                     const std::vector<Override>& overrides) {
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
   YAML::Node tree = YAML::Load(c.scenario_text);
   nlohmann::json drawn = nlohmann::json::object();
@@ -547,6 +548,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run)
     drawn["generated_schedule"] = made;
   }
   if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Load(c.disturbances_yaml);
+  for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   SampledRun out;
   out.scenario = ParseScenarioNode(tree, where);
   out.scenario.random_seed = c.seed;

@@ -160,7 +160,7 @@ RunContext MakeRunContext(const CampaignSpec& c) {
 }
 
 RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
-                     const std::string& trace_path) {
+                     const std::string& trace_path, const std::vector<Override>& overrides) {
   const auto t0 = std::chrono::steady_clock::now();
   auto wall = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -168,7 +168,7 @@ RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
   std::string dispersed = "{}";
   try {
     if (c.faults.crash_runs.count(run)) std::abort();  // test hook: the process dies
-    SampledRun s = SampleRun(c, ctx.lhs, run);
+    SampledRun s = SampleRun(c, ctx.lhs, run, overrides);
     dispersed = s.dispersed_json;
     if (c.faults.hang_runs.count(run)) s.scenario.duration_s = 1e6;  // test hook: far too long
     PreparedPlant plant = SamePlantInputs(s.scenario, ctx.base) ? ctx.plant : Prepare(s.scenario);

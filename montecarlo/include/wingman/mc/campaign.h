@@ -103,13 +103,23 @@ struct LatinHypercube {
 };
 [[nodiscard]] LatinHypercube MakeLatinHypercube(const CampaignSpec& c);
 
+/// A number set at a scenario key path after the dispersions and generators, in the file's
+/// units (the tuner's candidate gains). It replaces a dispersion of the same path.
+struct Override {
+  std::string path;
+  double value{0};
+  std::string origin{"override"};  ///< file:line, for messages
+};
+
 /// One concrete run: the scenario and the values that were drawn for it (JSON text).
 struct SampledRun {
   ScenarioSpec scenario;
   std::string dispersed_json;
 };
-/// Samples run `run`. Throws ConfigError when the dispersed scenario is invalid.
-[[nodiscard]] SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run);
+/// Samples run `run`, then applies `overrides`. Throws ConfigError when the dispersed scenario
+/// is invalid.
+[[nodiscard]] SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                                   const std::vector<Override>& overrides = {});
 
 /// FNV-1a 64-bit of a text, as 16 hex digits.
 [[nodiscard]] std::string Fnv1a64(const std::string& text);

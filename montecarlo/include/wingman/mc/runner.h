@@ -64,9 +64,11 @@ struct PendingRuns {
 void FinishStore(PendingRuns& p, const RunnerSummary& sum);
 
 /// One run, isolated: exceptions become status `error`; test faults are applied. The campaign's
-/// wall-clock budget cuts a run that takes too long (status timeout).
+/// wall-clock budget cuts a run that takes too long (status timeout). `overrides` are applied
+/// to the sampled scenario (SampleRun).
 [[nodiscard]] RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
-                                   const std::string& trace_path = "");
+                                   const std::string& trace_path = "",
+                                   const std::vector<Override>& overrides = {});
 
 /// True when shard k of n (1-based) owns run id `run`.
 [[nodiscard]] inline bool InShard(long run, int k, int n) { return run % n == k - 1; }

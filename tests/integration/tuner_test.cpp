@@ -1,0 +1,244 @@
+// The gain tuner: job files, residuals, batch evaluation, NLopt and Ceres optimisation.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "wingman/config.h"
+#include "wingman/tune/tuner.h"
+
+namespace wingman::tune {
+namespace {
+
+std::string Data(const std::string& f) {
+  return std::string(WINGMAN_SOURCE_DIR) + "/tests/data/" + f;
+}
+
+/// Writes a job next to the test campaign with `body` after the campaign line.
+std::string WriteJob(const std::string& name, const std::string& body) {
+  const std::string path =
+      std::filesystem::temp_directory_path() / ("wingman-tune-" + name + ".yaml");
+  std::ofstream(path) << "campaign: " << Data("mc-campaign.yaml") << "\n" << body;
+  return path;
+}
+
+std::string LoadError(const std::string& body) {
+  try {
+    (void)LoadTuningJob(WriteJob("bad", body));
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(TuningJob, ReadsTheTestJob) {
+  const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  EXPECT_EQ(j.name, "tune-test");
+  EXPECT_EQ(j.training_runs, 6);
+  EXPECT_EQ(j.validation_runs, 6);
+  ASSERT_EQ(j.parameters.size(), 2u);
+  EXPECT_EQ(j.parameters[0].path, "apf.control.lateral.kp");
+  EXPECT_EQ(j.parameters[0].initial, 0.5);
+  EXPECT_EQ(j.parameters[1].scale, Scale::kLog);
+  EXPECT_DOUBLE_EQ(j.parameters[1].initial, 20000.0);  // geometric mean of the bounds
+  EXPECT_EQ(j.optimizer.method, Method::kBobyqa);
+  EXPECT_EQ(j.optimizer.max_evaluations, 30);
+  EXPECT_EQ(j.objective.not_reached_s, 30);
+}
+
+TEST(TuningJob, BadInputNamesFileKeyAndWhatWasExpected) {
+  const std::string ok = "training_runs: 4\n";
+  const std::string one = "parameters:\n  - {path: apf.k_a, min: 0.5, max: 2}\n";
+  EXPECT_NE(LoadError(ok + "parameters:\n  - {path: apf.k_aa, min: 0.5, max: 2}\n")
+                .find("parameters[0].path"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + "parameters:\n  - {path: apf.k_a, min: 2, max: 1}\n")
+                .find("expected a number above min"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + "parameters:\n  - {path: apf.k_a, min: 0, max: 1, scale: log}\n")
+                .find("positive number for a log scale"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + "parameters:\n  - {path: apf.k_a, min: 0.5, max: 2, initial: 3}\n")
+                .find("parameters[0].initial"),
+            std::string::npos);
+  EXPECT_NE(LoadError("training_runs: 20\nvalidation_runs: 5\n" + one).find("exceeds the 24 runs"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + one + "optimizer: {method: simplex}\n").find("optimizer.method"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + one + "objective: {separation: {below: 3}}\n")
+                .find("objective.separation.below"),
+            std::string::npos);
+  EXPECT_NE(LoadError(ok + one + one.substr(12)).find("already tuned"), std::string::npos);
+  EXPECT_NE(LoadError(one).find("training_runs"), std::string::npos);
+  const std::string e = LoadError(ok + "parameters:\n  - {path: apf.k_a, min: -1, max: 2}\n");
+  EXPECT_NE(e.find("wingman-tune-bad.yaml"), std::string::npos) << e;
+  EXPECT_NE(e.find("makes run 0's scenario invalid"), std::string::npos) << e;
+}
+
+TEST(TuningJob, NormalisedCoordinatesRoundTripAndLogIsGeometric) {
+  const Parameter lin{"a", 2, 6, 3, Scale::kLinear, ""};
+  const Parameter lg{"b", 10, 1000, 100, Scale::kLog, ""};
+  EXPECT_DOUBLE_EQ(ToUnit(lin, 3), 0.25);
+  EXPECT_DOUBLE_EQ(FromUnit(lin, 0.25), 3);
+  EXPECT_DOUBLE_EQ(ToUnit(lg, 100), 0.5);
+  EXPECT_NEAR(FromUnit(lg, 0.5), 100, 1e-12);
+  EXPECT_EQ(FromUnit(lg, 1.0), 1000);  // clamped to the bound despite rounding
+  EXPECT_EQ(FromUnit(lin, 1.5), 6);
+}
+
+TEST(Residuals, FollowTheObjectiveTerms) {
+  ObjectiveSpec o;
+  o.separation_below_m = 15;
+  o.separation_weight = 2;
+  o.no_fly_below_m = 100;
+  o.no_fly_weight = 0.5;
+  o.formation_error_weight = 0.1;
+  o.time_weight = 0.05;
+  o.not_reached_s = 200;
+  mc::RunRecord r;
+  r.status = "ok";
+  r.metrics.fill(std::nan(""));
+  auto set = [&](const char* name, double v) {
+    for (std::size_t i = 0; i < mc::kMetricColumns.size(); ++i) {
+      if (std::string(mc::kMetricColumns[i]) == name) r.metrics[i] = v;
+    }
+  };
+  set("min_separation_m", 12);
+  set("no_fly_min_clearance_m", -20);  // 20 m inside
+  set("rms_formation_error_m", 30);
+  set("formations_commanded", 2);
+  set("formations_reached", 1);
+  set("time_to_formation_mean_s", 40);
+  const auto x = Residuals(o, r);
+  EXPECT_DOUBLE_EQ(x[0], 2 * 3.0);
+  EXPECT_DOUBLE_EQ(x[1], 0.5 * 120.0);
+  EXPECT_EQ(x[2], 0.0);  // no obstacles: NaN clearance costs nothing
+  EXPECT_DOUBLE_EQ(x[3], 3.0);
+  EXPECT_DOUBLE_EQ(x[4], 0.05 * (40 + 200) / 2);
+  EXPECT_EQ(x[5], 0.0);
+  set("min_separation_m", 20);
+  EXPECT_EQ(Residuals(o, r)[0], 0.0);
+  r.status = "stalled";
+  const auto f = Residuals(o, r);
+  EXPECT_EQ(f[5], o.failure_residual);
+  EXPECT_EQ(f[0] + f[1] + f[2] + f[3] + f[4], 0.0);
+}
+
+TEST(Evaluator, BitIdenticalAtAnyThreadCountAndPerCandidate) {
+  const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  const std::vector<std::vector<double>> cands = {{0.5, 20000}, {4, 5000}, {8, 150000}};
+  const std::vector<BatchResult> one = Evaluator(j, 1).Evaluate(cands, 0, 6);
+  const std::vector<BatchResult> two = Evaluator(j, 2).Evaluate(cands, 0, 6);
+  ASSERT_EQ(one.size(), 3u);
+  for (std::size_t c = 0; c < 3; ++c) {
+    EXPECT_EQ(one[c].objective, two[c].objective);
+    EXPECT_EQ(one[c].residuals, two[c].residuals);
+    ASSERT_EQ(one[c].records.size(), 6u);
+    for (std::size_t i = 0; i < 6; ++i) EXPECT_EQ(one[c].records[i].run_id, static_cast<long>(i));
+  }
+  // A candidate evaluated alone gives the bits it gave in the batch.
+  EXPECT_EQ(Evaluator(j, 2).Evaluate({cands[1]}, 0, 6)[0].objective, one[1].objective);
+  // The gains reach the simulation: different candidates, different objectives.
+  EXPECT_NE(one[0].objective, one[1].objective);
+  EXPECT_NE(one[1].objective, one[2].objective);
+}
+
+void ExpectTunedWithinBounds(const TuningJob& j, const TuneResult& r) {
+  ASSERT_GT(r.evaluations, 2);
+  EXPECT_LE(r.evaluations, j.optimizer.max_evaluations + 1 + static_cast<int>(j.parameters.size()));
+  EXPECT_EQ(r.history.front().objective, r.initial_training.objective);  // starts at the initial
+  EXPECT_LT(r.best_training.objective, r.initial_training.objective);
+  for (const HistoryEntry& h : r.history) {
+    for (std::size_t i = 0; i < h.values.size(); ++i) {
+      EXPECT_GE(h.values[i], j.parameters[i].min);
+      EXPECT_LE(h.values[i], j.parameters[i].max);
+    }
+    EXPECT_GE(h.objective, r.best_training.objective);  // best is the lowest evaluated
+  }
+  EXPECT_EQ(r.initial_validation.stats.runs, j.validation_runs);
+  EXPECT_EQ(r.best_validation.stats.runs, j.validation_runs);
+  EXPECT_EQ(r.best_validation.gate.size(), j.campaign.requirements.size());
+}
+
+TEST(Tune, BobyqaImprovesTheWeakStartAndIsDeterministic) {
+  const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  TuneOptions o1, o2;
+  o1.threads = 1;
+  o2.threads = 2;
+  const TuneResult a = Tune(j, o1), b = Tune(j, o2);
+  ExpectTunedWithinBounds(j, a);
+  EXPECT_GT(a.best_training.values[0], 2.0);  // the weak lateral gain was raised
+  // The validation runs were never seen by the optimiser, and the gain helps there too.
+  EXPECT_LT(a.best_validation.objective, a.initial_validation.objective);
+  ASSERT_EQ(a.history.size(), b.history.size());
+  for (std::size_t i = 0; i < a.history.size(); ++i) {
+    EXPECT_EQ(a.history[i].values, b.history[i].values);
+    EXPECT_EQ(a.history[i].objective, b.history[i].objective);
+  }
+  EXPECT_EQ(a.best_validation.objective, b.best_validation.objective);
+  EXPECT_EQ(a.stop_reason, b.stop_reason);
+}
+
+TEST(Tune, CeresLeastSquaresImprovesTheWeakStart) {
+  TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  j.optimizer.method = Method::kCeresLm;
+  j.optimizer.max_evaluations = 40;
+  TuneOptions o;
+  o.threads = 2;
+  const TuneResult r = Tune(j, o);
+  ExpectTunedWithinBounds(j, r);
+  EXPECT_EQ(r.method, "ceres_lm");
+  EXPECT_FALSE(r.stop_reason.empty());
+}
+
+TEST(Tune, EvaluationBudgetStopsAndIsReportedNotConverged) {
+  TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  j.optimizer.max_evaluations = 4;
+  j.optimizer.ftol_rel = 0;
+  j.optimizer.xtol = 1e-12;
+  const TuneResult r = Tune(j, TuneOptions{});
+  EXPECT_EQ(r.evaluations, 4);
+  EXPECT_FALSE(r.converged);
+  EXPECT_NE(r.stop_reason.find("max_evaluations"), std::string::npos) << r.stop_reason;
+}
+
+TEST(TuneCli, WritesResultsAndRejectsABadJob) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "wingman-tune-cli";
+  std::filesystem::remove_all(dir);
+  const std::string cmd = std::string(WINGMAN_BINARY) + " tune " + Data("tune-job.yaml") +
+                          " --out " + dir.string() + " --quiet --threads 2 > " +
+                          (dir.string() + ".out") + " 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(dir / "tuning.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["job"], "tune-test");
+  EXPECT_EQ(j["parameters"].size(), 2u);
+  EXPECT_LT(j["best"]["training"]["objective"].get<double>(),
+            j["initial"]["training"]["objective"].get<double>());
+  EXPECT_EQ(j["history"].size(), j["evaluations"].get<std::size_t>());
+  std::ifstream yaml(dir / "tuned.yaml");
+  std::string text((std::istreambuf_iterator<char>(yaml)), {});
+  EXPECT_NE(text.find("apf.control.lateral.kp: "), std::string::npos);
+  std::ifstream csv(dir / "history.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "evaluation,wall_s,objective,apf.control.lateral.kp,apf.follower.k_r1");
+
+  const std::string bad = WriteJob("cli-bad", "training_runs: 4\nparameters: []\n");
+  const std::string out = dir.string() + ".bad";
+  const int rc = std::system((std::string(WINGMAN_BINARY) + " tune " + bad + " --out " +
+                              dir.string() + "-bad > " + out + " 2>&1")
+                                 .c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  std::ifstream msg(out);
+  std::string m((std::istreambuf_iterator<char>(msg)), {});
+  EXPECT_NE(m.find("wingman-tune-cli-bad.yaml"), std::string::npos) << m;
+  EXPECT_NE(m.find("parameters"), std::string::npos) << m;
+}
+
+}  // namespace
+}  // namespace wingman::tune
