@@ -1,4 +1,4 @@
-add_executable(wingman_bench wingman_bench.cpp)
-target_link_libraries(wingman_bench PRIVATE wingman::core wingman::montecarlo benchmark::benchmark wingman_warnings
-                                            wingman_fp_policy)
+add_executable(wingman_bench wingman_bench.cpp tuning_bench.cpp)
+target_link_libraries(wingman_bench PRIVATE wingman::core wingman::montecarlo wingman::tuner
+                                            benchmark::benchmark wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_bench PRIVATE WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -147,10 +147,13 @@ int RunTune(const TuneArgs& a) {
   std::cout << std::setprecision(5) << "tuned " << job.name << " with " << r.method << ": "
             << r.evaluations << " evaluations (" << r.runs_executed << " runs) in " << r.wall_s
             << " s, " << per_minute << " evaluations/min; " << r.stop_reason << "\n";
-  std::cout << "  parameter                          initial          best\n";
+  std::size_t width = 9;
+  for (const tune::Parameter& p : job.parameters) width = std::max(width, p.path.size());
+  std::cout << "  " << std::left << std::setw(static_cast<int>(width)) << "parameter" << std::right
+            << "      initial          best\n";
   for (std::size_t i = 0; i < job.parameters.size(); ++i) {
-    std::cout << "  " << std::left << std::setw(32) << job.parameters[i].path << std::right
-              << std::setw(11) << job.parameters[i].initial << "  " << std::setw(12)
+    std::cout << "  " << std::left << std::setw(static_cast<int>(width)) << job.parameters[i].path
+              << std::right << std::setw(11) << job.parameters[i].initial << "  " << std::setw(12)
               << r.best_training.values[i] << "\n";
   }
   std::cout << "  objective       initial      best    requirements met (initial -> best)\n"

@@ -1,0 +1,34 @@
+# Tunes the twelve APF gains and radii of the paper's 2D scenario (Sect. VII.C) on 64 runs of
+# the overnight campaign (its dispersions, wind, link noise, latency and dropouts), then
+# validates the result on 512 runs the optimiser never saw. A tuned key replaces a
+# campaign dispersion of the same key (here apf.k_a). Format: docs/TUNING.md.
+name: apf-2d-gains
+campaign: ../campaigns/apf-2d-nofly-10k.yaml
+training_runs: 64      # run ids 0-63
+validation_runs: 512   # run ids 64-575
+parameters:
+  - {path: apf.k_a, min: 0.3, max: 3, initial: 1, scale: log}                   # eq 13
+  - {path: apf.leader.k_r1, min: 2000, max: 200000, initial: 20000, scale: log}  # eq 15
+  - {path: apf.leader.k_r2, min: 2, max: 50, initial: 10, scale: log}
+  - {path: apf.follower.k_r1, min: 2000, max: 200000, initial: 20000, scale: log}
+  - {path: apf.follower.k_r2, min: 2, max: 50, initial: 10, scale: log}
+  - {path: apf.no_fly_zone.k_r1, min: 50000, max: 5000000, initial: 500000, scale: log}
+  - {path: apf.no_fly_zone.k_r2, min: 100, max: 2500, initial: 500, scale: log}
+  - {path: apf.radius.r_min_leader_m, min: 15, max: 50, initial: 25}             # eqs 20-21
+  - {path: apf.radius.r_min_follower_m, min: 10, max: 40, initial: 20}
+  - {path: "world.no_fly_zones[0].repulsive_radius_m", min: 2000, max: 4000, initial: 2800}
+  - {path: apf.control.lateral.kp, min: 1, max: 8, initial: 3}                  # deg per m/s
+  - {path: apf.control.forward.kp, min: 0.3, max: 3, initial: 1}
+objective:
+  separation: {below_m: 15, weight: 2}          # per metre of separation below 15 m
+  no_fly: {below_m: 100, weight: 0.5}           # per metre of clearance below 100 m
+  formation_error: {weight: 0.1}                # per metre of RMS slot error
+  time_to_formation: {weight: 0.05, not_reached_s: 200}
+  failure: {residual: 100}
+optimizer:
+  method: bobyqa
+  max_evaluations: 900
+  max_time_s: 900
+  xtol: 0.001
+  ftol_rel: 0.0001
+  initial_step: 0.15

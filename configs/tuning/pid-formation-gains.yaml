@@ -1,0 +1,26 @@
+# Tunes the six gains of the Sect. V formation PID loops on 64 runs of the PID campaign and
+# validates them on 512 runs the optimiser never saw. Gains in file units (docs/CONFIG.md):
+# lateral in deg of heading per m, forward in m/s per m, height in m/s per m.
+name: pid-formation-gains
+campaign: ../campaigns/pid-formation-1k.yaml
+training_runs: 64      # run ids 0-63
+validation_runs: 512   # run ids 64-575
+parameters:
+  - {path: formation_pid.lateral.kp, min: 0.1, max: 2, initial: 0.4, scale: log}
+  - {path: formation_pid.lateral.kd, min: 0.2, max: 5, initial: 1, scale: log}
+  - {path: formation_pid.forward.kp, min: 0.1, max: 2, initial: 0.4, scale: log}
+  - {path: formation_pid.forward.kd, min: 0.1, max: 3, initial: 0.5, scale: log}
+  - {path: formation_pid.height.kp, min: 0.05, max: 1, initial: 0.25, scale: log}
+  - {path: formation_pid.height.kd, min: 0.02, max: 1, initial: 0.1, scale: log}
+objective:
+  separation: {below_m: 20, weight: 2}
+  formation_error: {weight: 0.1}
+  time_to_formation: {weight: 0.1, not_reached_s: 200}
+  failure: {residual: 100}
+optimizer:
+  method: bobyqa
+  max_evaluations: 400
+  max_time_s: 900
+  xtol: 0.001
+  ftol_rel: 0.0001
+  initial_step: 0.15

@@ -1,0 +1,86 @@
+#!/usr/bin/python3
+"""Plots a `wingman tune` result: the objective against evaluations (each candidate and the
+best so far), every parameter's initial and best value within its bounds, and the
+requirements on the validation runs for the initial and the best candidate. Usage:
+plot_tuning.py DIR/tuning.json OUT.png [--title T]"""
+
+import argparse
+import json
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def unit(p, v):
+    if p["scale"] == "log":
+        return math.log(v / p["min"]) / math.log(p["max"] / p["min"])
+    return (v - p["min"]) / (p["max"] - p["min"])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("result")
+    ap.add_argument("out")
+    ap.add_argument("--title", default="")
+    a = ap.parse_args()
+    with open(a.result) as f:
+        r = json.load(f)
+    hist = r["history"]
+    n = [h["evaluation"] for h in hist]
+    j = [h["objective"] for h in hist]
+    best, run = [], math.inf
+    for v in j:
+        run = min(run, v)
+        best.append(run)
+
+    fig = plt.figure(figsize=(16, 9))
+    grid = fig.add_gridspec(2, 2, height_ratios=[1, 1])
+    ax = fig.add_subplot(grid[0, :])
+    ax.semilogy(n, j, ".", ms=3, color="0.6", label="candidate")
+    ax.semilogy(n, best, "-", color="C0", lw=2, label="best so far")
+    ax.set_xlabel("evaluation (one batch of %d training runs)" % r["training_runs"]["count"])
+    ax.set_ylabel("objective (mean sum of squared residuals)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper right")
+    ax.set_title(
+        a.title
+        or "%s: %s, %d evaluations in %.0f s (%.0f/min), %s"
+        % (r["job"], r["method"], r["evaluations"], r["wall_s"], r["evaluations_per_minute"],
+           r["stop_reason"])
+    )
+
+    ax = fig.add_subplot(grid[1, 0])
+    params = r["parameters"]
+    ys = range(len(params))
+    ax.barh([y + 0.2 for y in ys], [unit(p, p["initial"]) for p in params], 0.4, label="initial",
+            color="0.7")
+    ax.barh([y - 0.2 for y in ys], [unit(p, p["best"]) for p in params], 0.4, label="best",
+            color="C0")
+    ax.set_yticks(list(ys))
+    ax.set_yticklabels(["%s = %.4g" % (p["path"], p["best"]) for p in params], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("position within the bounds (log scale where the job says so)")
+    ax.legend(loc="lower right", fontsize=8)
+
+    ax = fig.add_subplot(grid[1, 1])
+    ax.axis("off")
+    lines = ["validation: %d runs never seen in training" % r["validation_runs"]["count"], ""]
+    for name in ("initial", "best"):
+        v = r[name]["validation"]
+        lines.append("%s candidate: objective %.4g" % (name, v["objective"]))
+        for g in v["requirements"]:
+            lines.append(("  PASS  " if g["pass"] else "  FAIL  ") + g["text"])
+        lines.append("")
+    t = r["initial"]["training"]["objective"], r["best"]["training"]["objective"]
+    lines.append("training objective %.4g -> %.4g" % t)
+    ax.text(0, 1, "\n".join(lines), va="top", family="monospace", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(a.out, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
