@@ -148,15 +148,30 @@ int RunStats() {
   const mc::Store store = mc::Store::Open(A().store, true);
   const auto meta = store.Meta();
   double threshold = 15;
+  std::vector<mc::Requirement> requirements;
   try {
-    threshold = mc::ParseCampaign(meta.at("campaign_text"), meta.at("campaign_file"),
-                                  meta.at("scenario_file"), meta.at("scenario_text"))
-                    .separation_threshold_m;
+    const mc::CampaignSpec c =
+        mc::ParseCampaign(meta.at("campaign_text"), meta.at("campaign_file"),
+                          meta.at("scenario_file"), meta.at("scenario_text"));
+    threshold = c.separation_threshold_m;
+    requirements = c.requirements;
   } catch (const std::exception&) {
   }
   const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), threshold);
   if (A().json) {
     nlohmann::json j = StatsJson(s);
+    nlohmann::json gate = nlohmann::json::array();
+    for (const mc::GateResult& g : mc::EvaluateRequirements(s, requirements)) {
+      gate.push_back({{"metric", g.requirement.metric},
+                      {"stat", g.requirement.stat},
+                      {"min", g.requirement.min ? JsonNumber(*g.requirement.min) : nullptr},
+                      {"max", g.requirement.max ? JsonNumber(*g.requirement.max) : nullptr},
+                      {"known", g.known},
+                      {"value", JsonNumber(g.value)},
+                      {"pass", g.pass},
+                      {"text", g.text}});
+    }
+    j["requirements"] = gate;
     j["campaign"] = meta.at("campaign_name");
     j["config_hash"] = meta.at("config_hash");
     j["separation_threshold_m"] = threshold;

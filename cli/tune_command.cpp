@@ -47,7 +47,9 @@ void AddTuneCommand(CLI::App& app, TuneArgs* a) {
   a->cmd = app.add_subcommand(
       "tune", "Tune gains on a campaign's runs (NLopt or Ceres), validated on unseen runs");
   a->cmd->add_option("job", a->job, "Tuning job YAML (docs/TUNING.md)")->required();
-  a->cmd->add_option("--out", a->out, "Directory for tuning.json, history.csv and tuned.yaml")
+  a->cmd
+      ->add_option("--out", a->out,
+                   "Directory for tuning.json, history.csv, tuned.yaml and tuned-campaign.yaml")
       ->required();
   a->cmd->add_option("--threads", a->threads, "OpenMP threads (default: all cores)")
       ->check(CLI::Range(1, 4096));
@@ -143,6 +145,7 @@ int RunTune(const TuneArgs& a) {
     yaml << job.parameters[i].path << ": " << r.best_training.values[i] << '\n';
   }
   WriteFile(dir / "tuned.yaml", yaml.str());
+  WriteFile(dir / "tuned-campaign.yaml", tune::TunedCampaignYaml(job, r.best_training.values));
 
   std::cout << std::setprecision(5) << "tuned " << job.name << " with " << r.method << ": "
             << r.evaluations << " evaluations (" << r.runs_executed << " runs) in " << r.wall_s
@@ -168,7 +171,8 @@ int RunTune(const TuneArgs& a) {
       std::cout << "    validation, best: " << g.text << "\n";
     }
   }
-  std::cout << "  wrote " << (dir / "tuning.json").string() << ", history.csv, tuned.yaml\n";
+  std::cout << "  wrote " << (dir / "tuning.json").string()
+            << ", history.csv, tuned.yaml, tuned-campaign.yaml\n";
   return 0;
 }
 

@@ -331,6 +331,17 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     e << d;
     c.disturbances_yaml = e.c_str();
   }
+  if (const YAML::Node ov = m.Raw("overrides")) {
+    if (!ov.IsMap()) {
+      m.Fail(ov, "overrides",
+             "expected a mapping of scenario keys to numbers, got " + Describe(ov));
+    }
+    for (const auto& kv : ov) {
+      const std::string key = kv.first.Scalar();
+      const double v = m.ToNumber(kv.second, "overrides." + key, kAny);
+      c.overrides.push_back({key, v, file + ":" + std::to_string(LineOf(kv.second))});
+    }
+  }
   if (const YAML::Node rq = m.Raw("requirements")) {
     if (!rq.IsSequence()) m.Fail(rq, "requirements", "expected a list, got " + Describe(rq));
     for (std::size_t i = 0; i < rq.size(); ++i) {
@@ -548,6 +559,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     drawn["generated_schedule"] = made;
   }
   if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Load(c.disturbances_yaml);
+  for (const Override& o : c.overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   SampledRun out;
   out.scenario = ParseScenarioNode(tree, where);

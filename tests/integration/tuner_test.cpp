@@ -206,6 +206,34 @@ TEST(Tune, EvaluationBudgetStopsAndIsReportedNotConverged) {
   EXPECT_NE(r.stop_reason.find("max_evaluations"), std::string::npos) << r.stop_reason;
 }
 
+TEST(TunedCampaign, FliesExactlyWhatTheTunerEvaluated) {
+  const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  const std::vector<double> best = {5.25, 31000};
+  const std::string path = std::filesystem::temp_directory_path() / "wingman-tuned-campaign.yaml";
+  std::ofstream(path) << TunedCampaignYaml(j, best);
+  const mc::CampaignSpec c = mc::LoadCampaign(path);
+  EXPECT_EQ(c.name, "mc-test-tuned");
+  ASSERT_EQ(c.overrides.size(), 2u);
+  EXPECT_EQ(c.overrides[0].path, "apf.control.lateral.kp");
+  EXPECT_EQ(c.overrides[0].value, 5.25);
+  const mc::RunContext ctx = mc::MakeRunContext(c);
+  const std::vector<BatchResult> ev = Evaluator(j, 2).Evaluate({best}, 7, 3);
+  for (long run = 7; run < 10; ++run) {
+    std::string diff;
+    EXPECT_TRUE(mc::SameBits(mc::ExecuteRun(c, ctx, run), ev[0].records[run - 7], &diff)) << diff;
+  }
+  // A campaign's overrides must be numbers at keys the scenario knows.
+  std::string text = TunedCampaignYaml(j, best);
+  std::ofstream(path) << text.replace(text.find("5.25"), 4, "fast");
+  try {
+    (void)mc::LoadCampaign(path);
+    ADD_FAILURE() << "a non-numeric override was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("overrides.apf.control.lateral.kp"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(TuneCli, WritesResultsAndRejectsABadJob) {
   const std::filesystem::path dir = std::filesystem::temp_directory_path() / "wingman-tune-cli";
   std::filesystem::remove_all(dir);
@@ -223,6 +251,7 @@ TEST(TuneCli, WritesResultsAndRejectsABadJob) {
   std::ifstream yaml(dir / "tuned.yaml");
   std::string text((std::istreambuf_iterator<char>(yaml)), {});
   EXPECT_NE(text.find("apf.control.lateral.kp: "), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(dir / "tuned-campaign.yaml"));
   std::ifstream csv(dir / "history.csv");
   std::string header;
   std::getline(csv, header);

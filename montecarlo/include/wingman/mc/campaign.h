@@ -66,6 +66,14 @@ struct TestFaults {
   std::set<long> throw_runs, nan_runs, hang_runs, crash_runs;
 };
 
+/// A number set at a scenario key path after the dispersions and generators, in the file's
+/// units (the tuner's candidate gains). It replaces a dispersion of the same path.
+struct Override {
+  std::string path;
+  double value{0};
+  std::string origin{"override"};  ///< file:line, for messages
+};
+
 struct CampaignSpec {
   std::string file;           ///< as given
   std::string text;           ///< the exact campaign file
@@ -80,7 +88,8 @@ struct CampaignSpec {
   std::optional<ObstacleGenerator> obstacles;
   std::optional<ShapeGenerator> shapes;
   std::optional<ManoeuvreGenerator> manoeuvres;
-  std::string disturbances_yaml;  ///< merged into each run's scenario as `disturbances`
+  std::string disturbances_yaml;    ///< merged into each run's scenario as `disturbances`
+  std::vector<Override> overrides;  ///< `overrides:`, set in every run after the draws
   std::vector<Requirement> requirements;
   double separation_threshold_m{15};
   double wall_budget_s{60};
@@ -102,14 +111,6 @@ struct LatinHypercube {
   std::vector<std::vector<std::uint32_t>> strata;  ///< [component][run]
 };
 [[nodiscard]] LatinHypercube MakeLatinHypercube(const CampaignSpec& c);
-
-/// A number set at a scenario key path after the dispersions and generators, in the file's
-/// units (the tuner's candidate gains). It replaces a dispersion of the same path.
-struct Override {
-  std::string path;
-  double value{0};
-  std::string origin{"override"};  ///< file:line, for messages
-};
 
 /// One concrete run: the scenario and the values that were drawn for it (JSON text).
 struct SampledRun {

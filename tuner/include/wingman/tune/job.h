@@ -70,4 +70,10 @@ struct TuningJob {
 [[nodiscard]] std::vector<mc::Override> Overrides(const TuningJob& job,
                                                   const std::vector<double>& values);
 
+/// The job's campaign with `values` as its `overrides:` (merged with any it had), renamed
+/// `<name>-tuned` and its scenario path made absolute: a campaign file that flies the tuned
+/// gains (`wingman mc`), for a full-size check and a comparison report.
+[[nodiscard]] std::string TunedCampaignYaml(const TuningJob& job,
+                                            const std::vector<double>& values);
+
 }  // namespace wingman::tune
