@@ -26,3 +26,6 @@ if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(wingman_tests PRIVATE WINGMAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 endif()
 gtest_discover_tests(wingman_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME Reports.CampaignComparisonAndTuningPlot
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reports/reports_test.sh $<TARGET_FILE:wingman>
+                 ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,409 @@
+#!/usr/bin/python3
+"""Writes a campaign report: one HTML page with the campaign's requirement verdicts, event
+probabilities and metric quantiles with their 95 % intervals (from `wingman stats --json`),
+the distribution of every metric, which dispersed values drive the worst outcomes, and the
+worst runs replayed (bit-checked by `wingman replay`) and plotted. With --compare, a second
+campaign (for example the same one flown with tuned gains) is drawn beside the first.
+Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--wingman BIN]"""
+
+import argparse
+import html
+import json
+import math
+import os
+import re
+import sqlite3
+import subprocess
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import yaml  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+METRICS = [  # (column, label, lower is worse)
+    ("min_separation_m", "minimum separation, m", True),
+    ("no_fly_min_clearance_m", "no-fly-zone clearance, m (negative: inside)", True),
+    ("obstacle_min_clearance_m", "obstacle clearance, m", True),
+    ("rms_formation_error_m", "RMS slot error, m", False),
+    ("time_to_formation_max_s", "time to the last commanded formation, s", False),
+    ("peak_bank_deg", "peak bank, deg", False),
+    ("peak_load_factor", "peak load factor, g", False),
+    ("saturation_fraction", "fraction of steps with an actuator saturated", False),
+]
+COLOURS = ["C0", "C3"]
+
+
+class Campaign:
+    def __init__(self, path, wingman):
+        self.path = path
+        db = sqlite3.connect("file:%s?mode=ro" % path, uri=True)
+        self.meta = dict(db.execute("SELECT key, value FROM meta"))
+        cur = db.execute("SELECT * FROM runs ORDER BY run_id")
+        cols = [c[0] for c in cur.description]
+        self.rows = [dict(zip(cols, r)) for r in cur]
+        db.close()
+        out = subprocess.run([wingman, "stats", path, "--json"], check=True, capture_output=True,
+                             text=True).stdout
+        self.stats = json.loads(out)
+        self.name = self.meta.get("campaign_name", os.path.basename(path))
+
+    def values(self, col):
+        return [r[col] for r in self.rows if r["status"] == "ok" and r[col] is not None]
+
+
+def ecdf_plot(campaigns, out):
+    present = [m for m in METRICS if any(c.values(m[0]) for c in campaigns)]
+    cols = 2
+    rows = math.ceil(len(present) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(13, 3.2 * rows), squeeze=False)
+    for ax, (col, label, _) in zip(axes.flat, present):
+        for c, colour in zip(campaigns, COLOURS):
+            v = sorted(c.values(col))
+            if not v:
+                continue
+            n = len(v)
+            ax.step(v, [(i + 1) / n for i in range(n)], where="post", color=colour,
+                    label="%s (n = %d)" % (c.name, n))
+            st = c.stats["metrics"].get(col)
+            if st and st["quantiles"]:
+                for key, y in (("p1", 0.01), ("p50", 0.5), ("p95", 0.95)):
+                    q = st["quantiles"][key]
+                    if q["value"] is None:
+                        continue
+                    lo = q["lower95"] if q["lower95"] is not None else q["value"]
+                    hi = q["upper95"] if q["upper95"] is not None else q["value"]
+                    ax.errorbar([q["value"]], [y], xerr=[[q["value"] - lo], [hi - q["value"]]],
+                                fmt="o", color=colour, ms=4, capsize=3)
+        for c in campaigns[:1]:
+            for g in c.stats.get("requirements", []):
+                if g["metric"] == col:
+                    for bound in (g["min"], g["max"]):
+                        if bound is not None:
+                            ax.axvline(bound, ls="--", color="k", lw=1)
+        ax.set_xlabel(label)
+        ax.set_ylabel("fraction of runs")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    for ax in list(axes.flat)[len(present):]:
+        ax.axis("off")
+    fig.suptitle("Distributions (runs ok); dots: 1, 50, 95 % quantiles with 95 % intervals; "
+                 "dashed: requirements", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def events_plot(campaigns, out):
+    names = list(campaigns[0].stats["events"].keys())
+    fig, ax = plt.subplots(figsize=(9, 0.6 * len(names) + 1.5))
+    for k, (c, colour) in enumerate(zip(campaigns, COLOURS)):
+        for i, name in enumerate(names):
+            e = c.stats["events"].get(name)
+            if not e:
+                continue
+            y = i + (0.15 if k else -0.15) * (len(campaigns) > 1)
+            ax.errorbar([e["probability"]], [y],
+                        xerr=[[e["probability"] - e["lower95"]], [e["upper95"] - e["probability"]]],
+                        fmt="o", color=colour, capsize=4, label=c.name if i == 0 else None)
+            ax.annotate("%d/%d" % (e["events"], e["n"]), (e["upper95"], y), xytext=(4, -3),
+                        textcoords="offset points", fontsize=7)
+    ax.set_yticks(range(len(names)))
+    ax.set_yticklabels(names)
+    ax.invert_yaxis()
+    ax.set_xlabel("probability per run, exact 95 % Clopper-Pearson interval")
+    ax.set_xlim(left=0)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def flat_dispersed(row):
+    """Scalar drawn values of a run by key path (lists flattened as path[i])."""
+    out = {}
+    for k, v in json.loads(row["dispersed"] or "{}").items():
+        if k.startswith("generated_"):
+            continue
+        if isinstance(v, (int, float)):
+            out[k] = float(v)
+        elif isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
+            for i, x in enumerate(v):
+                out["%s[%d]" % (k, i)] = float(x)
+    return out
+
+
+def ranks(xs):
+    order = sorted(range(len(xs)), key=lambda i: xs[i])
+    r = [0.0] * len(xs)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and xs[order[j + 1]] == xs[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            r[order[k]] = (i + j) / 2.0
+        i = j + 1
+    return r
+
+
+def spearman(xs, ys):
+    if len(xs) < 3:
+        return float("nan")
+    rx, ry = ranks(xs), ranks(ys)
+    mx, my = sum(rx) / len(rx), sum(ry) / len(ry)
+    sxy = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
+    sxx = sum((a - mx) ** 2 for a in rx)
+    syy = sum((b - my) ** 2 for b in ry)
+    return sxy / math.sqrt(sxx * syy) if sxx > 0 and syy > 0 else float("nan")
+
+
+def sensitivity_plot(c, out):
+    ok = [r for r in c.rows if r["status"] == "ok"]
+    drawn = [flat_dispersed(r) for r in ok]
+    keys = sorted({k for d in drawn for k in d})
+    targets = [m for m in ("min_separation_m", "no_fly_min_clearance_m", "obstacle_min_clearance_m")
+               if any(r[m] is not None for r in ok)]
+    if not keys or not targets:
+        return []
+    table = []
+    fig, axes = plt.subplots(1, len(targets), figsize=(6.5 * len(targets), 0.32 * len(keys) + 1.6),
+                             squeeze=False)
+    for ax, t in zip(axes.flat, targets):
+        rho = []
+        for k in keys:
+            pairs = [(d[k], r[t]) for d, r in zip(drawn, ok) if k in d and r[t] is not None]
+            rho.append(spearman([p[0] for p in pairs], [p[1] for p in pairs]) if pairs else float("nan"))
+        ax.barh(range(len(keys)), [0 if math.isnan(x) else x for x in rho],
+                color=["C3" if x < 0 else "C0" for x in rho])
+        ax.set_yticks(range(len(keys)))
+        ax.set_yticklabels(keys, fontsize=7)
+        ax.invert_yaxis()
+        ax.set_xlim(-1, 1)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_xlabel("Spearman rank correlation with %s" % t)
+        ax.grid(True, axis="x", alpha=0.3)
+        table.append((t, sorted(zip(keys, rho), key=lambda kv: -abs(kv[1]) if not math.isnan(kv[1]) else 0)[:3]))
+    fig.suptitle("%s: which drawn values move the clearances (red: a larger value, a smaller clearance)"
+                 % c.name, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return table
+
+
+def set_path(tree, path, value):
+    steps = re.findall(r"([^.\[\]]+)|\[(\d+)\]", path)
+    cur = tree
+    for i, (key, idx) in enumerate(steps):
+        last = i + 1 == len(steps)
+        if idx:
+            j = int(idx)
+            if last:
+                cur[j] = value
+            else:
+                cur = cur[j]
+        else:
+            if last:
+                cur[key] = value
+            else:
+                cur = cur.setdefault(key, {})
+
+
+def run_scenario(c, row, path):
+    """The run's scenario as far as drawing needs: the base with its drawn values applied."""
+    tree = yaml.safe_load(c.meta["scenario_text"])
+    drawn = json.loads(row["dispersed"] or "{}")
+    for k, v in drawn.items():
+        if k == "generated_obstacles":
+            obs = tree.setdefault("world", {}).setdefault("obstacles", [])
+            for north, east, alt, radius, tol, speed, course in v:
+                o = {"north_m": north, "east_m": east, "altitude_m": alt, "radius_m": radius,
+                     "tolerance_m": tol}
+                if speed:
+                    o["velocity_ned_mps"] = [speed * math.cos(math.radians(course)),
+                                             speed * math.sin(math.radians(course)), 0.0]
+                obs.append(o)
+        elif not k.startswith("generated_"):
+            try:
+                set_path(tree, k, v)
+            except (KeyError, IndexError, TypeError):
+                pass
+    with open(path, "w") as f:
+        yaml.safe_dump(tree, f)
+
+
+def worst_runs(c, n):
+    picks = []
+    for col in ("min_separation_m", "no_fly_min_clearance_m", "obstacle_min_clearance_m"):
+        rows = sorted((r for r in c.rows if r[col] is not None), key=lambda r: r[col])
+        for r in rows[:n]:
+            if all(r["run_id"] != p[1]["run_id"] for p in picks):
+                picks.append((col, r))
+    failed = [r for r in c.rows if r["status"] != "ok"][:n]
+    for r in failed:
+        if all(r["run_id"] != p[1]["run_id"] for p in picks):
+            picks.append(("status", r))
+    return picks
+
+
+def replay(c, k, picks, outdir, wingman):
+    done = []
+    for why, r in picks:
+        rid = r["run_id"]
+        trace = os.path.join(outdir, "c%d-run-%d.csv" % (k, rid))
+        png = os.path.join(outdir, "c%d-run-%d.png" % (k, rid))
+        p = subprocess.run([wingman, "replay", c.path, "--run", str(rid), "--trace", trace],
+                           capture_output=True, text=True)
+        verdict = "bit-identical" if p.returncode == 0 else "DIFFERS (exit %d)" % p.returncode
+        if not os.path.exists(trace) or os.path.getsize(trace) == 0:
+            done.append((why, r, verdict, None))
+            continue
+        scen = os.path.join(outdir, "c%d-run-%d-scenario.yaml" % (k, rid))
+        run_scenario(c, r, scen)
+        subprocess.run([sys.executable, os.path.join(HERE, "plot_trace.py"), trace, png,
+                        "--scenario", scen, "--title",
+                        "%s run %d (worst %s)" % (c.name, rid, why)], check=True)
+        done.append((why, r, verdict, os.path.basename(png)))
+    return done
+
+
+def fmt(x, digits=4):
+    if x is None:
+        return "–"
+    if isinstance(x, float):
+        return "%.*g" % (digits, x)
+    return str(x)
+
+
+def metric_table(campaigns):
+    h = ["<table><tr><th>metric</th>"]
+    for c in campaigns:
+        h.append("<th>%s: n</th><th>mean [95 %%]</th><th>p1 [95 %%]</th><th>p50</th>"
+                 "<th>p95 [95 %%]</th><th>min</th><th>max</th>" % html.escape(c.name))
+    h.append("</tr>")
+    for col, label, _ in METRICS:
+        if not any(c.stats["metrics"].get(col, {}).get("n") for c in campaigns):
+            continue
+        h.append("<tr><td>%s</td>" % html.escape(label))
+        for c in campaigns:
+            m = c.stats["metrics"].get(col, {"n": 0})
+            if not m.get("n"):
+                h.append("<td>0</td>" + "<td></td>" * 6)
+                continue
+            q = m["quantiles"]
+            h.append("<td>%d</td><td>%s [%s, %s]</td><td>%s [%s, %s]</td><td>%s</td>"
+                     "<td>%s [%s, %s]</td><td>%s</td><td>%s</td>" % (
+                         m["n"], fmt(m["mean"]), fmt(m["mean_lower95"]), fmt(m["mean_upper95"]),
+                         fmt(q["p1"]["value"]), fmt(q["p1"]["lower95"]), fmt(q["p1"]["upper95"]),
+                         fmt(q["p50"]["value"]), fmt(q["p95"]["value"]), fmt(q["p95"]["lower95"]),
+                         fmt(q["p95"]["upper95"]), fmt(m["min"]), fmt(m["max"])))
+        h.append("</tr>")
+    h.append("</table>")
+    return "".join(h)
+
+
+def requirement_table(campaigns):
+    reqs = campaigns[0].stats.get("requirements", [])
+    if not reqs:
+        return "<p>The campaign states no requirements.</p>"
+    h = ["<table><tr><th>requirement</th>"]
+    h += ["<th>%s</th>" % html.escape(c.name) for c in campaigns]
+    h.append("</tr>")
+    for i, g in enumerate(reqs):
+        bound = (">= %s" % fmt(g["min"])) if g["min"] is not None else ""
+        bound += (" <= %s" % fmt(g["max"])) if g["max"] is not None else ""
+        h.append("<tr><td>%s %s %s</td>" % (html.escape(g["metric"]), html.escape(g["stat"]),
+                                            html.escape(bound)))
+        for c in campaigns:
+            rq = c.stats.get("requirements", [])
+            x = rq[i] if i < len(rq) else None
+            if x is None:
+                h.append("<td></td>")
+            else:
+                h.append('<td class="%s">%s %s</td>' % ("pass" if x["pass"] else "fail",
+                                                       "PASS" if x["pass"] else "FAIL",
+                                                       fmt(x["value"])))
+        h.append("</tr>")
+    h.append("</table>")
+    return "".join(h)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("store")
+    ap.add_argument("outdir")
+    ap.add_argument("--compare", help="a second campaign store drawn beside the first")
+    ap.add_argument("--worst", type=int, default=2, help="worst runs replayed per clearance")
+    ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
+    a = ap.parse_args()
+    os.makedirs(a.outdir, exist_ok=True)
+    campaigns = [Campaign(a.store, a.wingman)]
+    if a.compare:
+        campaigns.append(Campaign(a.compare, a.wingman))
+    ecdf_plot(campaigns, os.path.join(a.outdir, "distributions.png"))
+    events_plot(campaigns, os.path.join(a.outdir, "events.png"))
+    sens = []
+    for k, c in enumerate(campaigns):
+        t = sensitivity_plot(c, os.path.join(a.outdir, "sensitivity-%d.png" % k))
+        sens.append((c, t, "sensitivity-%d.png" % k))
+    worst = []
+    for k, c in enumerate(campaigns):
+        worst.append((c, replay(c, k, worst_runs(c, a.worst), a.outdir, a.wingman)))
+
+    title = "Campaign report: " + " vs ".join(c.name for c in campaigns)
+    h = ["<!doctype html><html><head><meta charset='utf-8'><title>%s</title><style>"
+         "body{font-family:sans-serif;max-width:1300px;margin:auto}"
+         "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
+         ".pass{background:#dfd}.fail{background:#fdd}img{max-width:100%%}</style></head><body>"
+         % html.escape(title), "<h1>%s</h1>" % html.escape(title)]
+    h.append("<table><tr><th></th>%s</tr>" % "".join("<th>%s</th>" % html.escape(c.name) for c in campaigns))
+    for key in ("campaign_file", "runs", "seed", "config_hash", "git_revision", "host", "created_utc",
+                "last_finished_utc"):
+        h.append("<tr><td>%s</td>%s</tr>" % (key, "".join(
+            "<td>%s</td>" % html.escape(str(c.meta.get(key, ""))) for c in campaigns)))
+    h.append("<tr><td>statuses</td>%s</tr>" % "".join(
+        "<td>%s</td>" % html.escape(", ".join("%d %s" % (v, k) for k, v in c.stats["statuses"].items()))
+        for c in campaigns))
+    h.append("</table>")
+    h.append("<h2>Requirements</h2>" + requirement_table(campaigns))
+    h.append("<h2>Events</h2><img src='events.png'>")
+    h.append("<h2>Metrics</h2>" + metric_table(campaigns) + "<img src='distributions.png'>")
+    h.append("<h2>What drives the clearances</h2>")
+    for c, t, png in sens:
+        if t:
+            h.append("<p>%s: strongest rank correlations: %s</p><img src='%s'>" % (
+                html.escape(c.name), html.escape("; ".join(
+                    "%s: %s" % (target, ", ".join("%s %+.2f" % kv for kv in top)) for target, top in t)),
+                png))
+    h.append("<h2>Worst runs, replayed</h2>")
+    for c, done in worst:
+        h.append("<h3>%s</h3><table><tr><th>run</th><th>worst in</th><th>status</th>"
+                 "<th>min separation, m</th><th>no-fly clearance, m</th><th>obstacle clearance, m</th>"
+                 "<th>replay</th><th>drawn values</th></tr>" % html.escape(c.name))
+        for why, r, verdict, _ in done:
+            h.append("<tr><td>%d</td><td>%s</td><td>%s</td><td>%s</td><td>%s</td><td>%s</td>"
+                     "<td class='%s'>%s</td><td style='font-size:11px'>%s</td></tr>" % (
+                         r["run_id"], why, html.escape(r["status"]), fmt(r["min_separation_m"]),
+                         fmt(r["no_fly_min_clearance_m"]), fmt(r["obstacle_min_clearance_m"]),
+                         "pass" if verdict == "bit-identical" else "fail", verdict,
+                         html.escape(r["dispersed"] or "")))
+        h.append("</table>")
+        for why, r, verdict, png in done:
+            if png:
+                h.append("<p>run %d (%s)</p><img src='%s'>" % (r["run_id"], why, png))
+    h.append("<p>Generated by reports/campaign_report.py from %s.</p></body></html>"
+             % html.escape(", ".join(c.path for c in campaigns)))
+    with open(os.path.join(a.outdir, "report.html"), "w") as f:
+        f.write("\n".join(h))
+    fails = sum(1 for _, d in worst for x in d if x[2] != "bit-identical")
+    print("report: %s (%d runs replayed, %d differ)" % (
+        os.path.join(a.outdir, "report.html"), sum(len(d) for _, d in worst), fails))
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The report scripts end to end: a small campaign and its tuned twin, the comparison report
+# (worst runs replayed and bit-checked), and the tuning plot. Usage: reports_test.sh WINGMAN SRC
+set -euo pipefail
+wm=$1
+src=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "FAIL: $*"; exit 1; }
+
+"$wm" mc "$src/tests/data/mc-campaign.yaml" --out "$tmp/a.db" --quiet >/dev/null
+"$wm" tune "$src/tests/data/tune-job.yaml" --out "$tmp/tune" --quiet --max-evaluations 8 >/dev/null
+"$wm" mc "$tmp/tune/tuned-campaign.yaml" --out "$tmp/b.db" --quiet >/dev/null
+/usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/a.db" "$tmp/report" --compare "$tmp/b.db" \
+  --worst 1 --wingman "$wm" > "$tmp/report.out"
+grep -q "0 differ" "$tmp/report.out" || fail "a replayed run differs: $(cat "$tmp/report.out")"
+html=$tmp/report/report.html
+for want in "mc-test vs mc-test-tuned" "min_separation_m p5" "bit-identical" "events.png" \
+            "distributions.png" "rank correlations" "c1-run-"; do
+  grep -q -- "$want" "$html" || fail "report lacks '$want'"
+done
+for png in events distributions sensitivity-0 sensitivity-1; do
+  test -s "$tmp/report/$png.png" || fail "no $png.png"
+done
+ls "$tmp/report"/c0-run-*.png >/dev/null || fail "no worst-run plot"
+/usr/bin/python3 "$src/reports/plot_tuning.py" "$tmp/tune/tuning.json" "$tmp/tuning.png"
+test -s "$tmp/tuning.png" || fail "no tuning plot"
+echo "reports: ok"
