@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # The main job: installs dependencies, builds, checks the airframe's Level 1 handling
 # qualities, runs a 10,000-run Monte-Carlo campaign on the paper's Sect. VII.C scenario
-# (resuming it if the store exists) and prints its statistics and requirement verdicts, then
-# flies the paper's three scenarios once each (Sect. V PID; Sect. VII.C 2D APF with a no-fly
-# zone; Sect. VIII.B 3D APF with a moving obstacle), writes their traces and plots them, and
-# plots the 2D field at one instant. Output goes to out/ (or the directory in $1).
+# (resuming it if the store exists) and prints its statistics and requirement verdicts, tunes
+# the APF's twelve gains and radii on 64 of its runs (validated on 512 others), flies the
+# whole campaign again with the tuned gains, and writes a report comparing the two
+# (out/report/report.html). Then it flies the paper's three scenarios once each (Sect. V PID;
+# Sect. VII.C 2D APF with a no-fly zone; Sect. VIII.B 3D APF with a moving obstacle), writes
+# their traces and plots them, and plots the 2D field at one instant. Output goes to out/ (or
+# the directory in $1). WINGMAN_TUNE_MAX_EVALS caps the tuner's evaluations (CI uses it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out}
@@ -28,6 +31,22 @@ esac
 echo
 $wm stats "$store"
 $wm stats "$store" --json > "$out/apf-2d-nofly-10k-stats.json"
+echo
+tune_args=()
+[ -n "${WINGMAN_TUNE_MAX_EVALS:-}" ] && tune_args=(--max-evaluations "$WINGMAN_TUNE_MAX_EVALS")
+$wm tune configs/tuning/apf-2d-gains.yaml --out "$out/tune-apf-2d" --quiet "${tune_args[@]}"
+/usr/bin/python3 reports/plot_tuning.py "$out/tune-apf-2d/tuning.json" "$out/tune-apf-2d/tuning.png"
+echo
+tuned="$out/apf-2d-nofly-10k-tuned.db"
+rm -f "$tuned" "$tuned"-*  # the tuned gains may differ from the last job's: fly them afresh
+rc=0
+$wm mc "$out/tune-apf-2d/tuned-campaign.yaml" --out "$tuned" --gate --quiet || rc=$?
+case $rc in
+  0) ;;
+  1) echo "(the tuned gains do not meet every requirement either: see the gate above)" ;;
+  *) exit "$rc" ;;
+esac
+/usr/bin/python3 reports/campaign_report.py "$store" "$out/report" --compare "$tuned"
 echo
 $wm sim configs/paper/pid-formation.yaml --trace "$out/pid-formation.csv"
 plot "$out/pid-formation.csv" "$out/pid-formation.png" --snapshots 0,30,60,90,120,200 \
