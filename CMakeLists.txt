@@ -37,7 +37,20 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
-find_library(SLICOT_LIBRARY NAMES slicot REQUIRED)
+# The LQR design (SLICOT SB02MD) is the one user of LAPACK and BLAS. Debian switches
+# libblas.so.3 / liblapack.so.3 to whichever implementation has the highest priority (ATLAS
+# arrives with Ceres, OpenBLAS with other packages), and each rounds differently in the last
+# bits. Linking SLICOT with the static reference LAPACK and BLAS makes every gain, and so
+# every run, the same whatever the machine's BLAS alternative.
+find_library(SLICOT_STATIC_LIBRARY NAMES libslicot.a REQUIRED)
+find_library(REFERENCE_LAPACK NAMES liblapack.a REQUIRED NO_DEFAULT_PATH
+             PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/lapack /usr/lib/lapack)
+find_library(REFERENCE_BLAS NAMES libblas.a REQUIRED NO_DEFAULT_PATH
+             PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/blas /usr/lib/blas)
+find_library(GFORTRAN_LIBRARY NAMES gfortran libgfortran.so.5 REQUIRED
+             HINTS /usr/lib/gcc/${CMAKE_LIBRARY_ARCHITECTURE}/12)
+set(WINGMAN_LQR_LIBRARIES ${SLICOT_STATIC_LIBRARY} ${REFERENCE_LAPACK} ${REFERENCE_BLAS}
+                          ${GFORTRAN_LIBRARY} m)
 
 include(GNUInstallDirs)  # before the targets: their install paths use it
 execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
