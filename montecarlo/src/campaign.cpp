@@ -438,10 +438,51 @@ LatinHypercube MakeLatinHypercube(const CampaignSpec& c) {
   return l;
 }
 
+namespace {
+
+/// The campaign's YAML texts parsed once per thread (parsing is 3/4 of sampling a run; the
+/// parsed trees are cloned per run, never shared between threads or runs). Cloned nodes
+/// carry no line marks: an error in a sampled run names its file, run and key.
+struct ParsedTexts {
+  std::string scenario_text, disturbances_yaml;
+  std::vector<std::vector<std::string>> choice_texts;
+  YAML::Node scenario, disturbances;
+  std::vector<std::vector<YAML::Node>> choices;
+};
+
+const ParsedTexts& Parsed(const CampaignSpec& c) {
+  thread_local ParsedTexts p;
+  const bool same = p.scenario && p.scenario_text == c.scenario_text &&
+                    p.disturbances_yaml == c.disturbances_yaml &&
+                    p.choice_texts.size() == c.dispersions.size() && [&] {
+                      for (std::size_t i = 0; i < c.dispersions.size(); ++i) {
+                        if (p.choice_texts[i] != c.dispersions[i].choices) return false;
+                      }
+                      return true;
+                    }();
+  if (!same) {
+    p = ParsedTexts{};
+    p.scenario_text = c.scenario_text;
+    p.disturbances_yaml = c.disturbances_yaml;
+    p.scenario = YAML::Load(c.scenario_text);
+    if (!c.disturbances_yaml.empty()) p.disturbances = YAML::Load(c.disturbances_yaml);
+    for (const Dispersion& d : c.dispersions) {
+      p.choice_texts.push_back(d.choices);
+      std::vector<YAML::Node> nodes;
+      for (const std::string& t : d.choices) nodes.push_back(YAML::Load(t));
+      p.choices.push_back(std::move(nodes));
+    }
+  }
+  return p;
+}
+
+}  // namespace
+
 SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                      const std::vector<Override>& overrides) {
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
-  YAML::Node tree = YAML::Load(c.scenario_text);
+  const ParsedTexts& parsed = Parsed(c);
+  YAML::Node tree = YAML::Clone(parsed.scenario);
   nlohmann::json drawn = nlohmann::json::object();
   std::size_t dim = 0;
   for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
@@ -452,7 +493,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     if (d.dist == Distribution::kChoice) {
       const std::size_t k =
           std::min(d.choices.size() - 1, static_cast<std::size_t>(r.Uniform() * d.choices.size()));
-      value = YAML::Load(d.choices[k]);
+      value = YAML::Clone(parsed.choices[di][k]);
       record = d.choices[k];
     } else {
       std::vector<double> xs;
@@ -558,7 +599,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     tree["schedule"] = sched;
     drawn["generated_schedule"] = made;
   }
-  if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Load(c.disturbances_yaml);
+  if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
   for (const Override& o : c.overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   SampledRun out;
