@@ -60,7 +60,7 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   PendingRuns p = PrepareStore(c, MakeRunContext(c), opt, &sum);
   StoreWriter writer(*p.store);
-  std::size_t next = 0;
+  long next = 0;  // shard index of the next run id to consider
   int active = size - 1;
   while (active > 0) {
     MPI_Status st;
@@ -80,12 +80,14 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     }
     const bool stop = opt.stop && opt.stop->load();
     long long run = -1;
-    if (!stop && next < p.runs.size()) run = p.runs[next++];
+    while (next < p.size() && !p.Pending(next)) ++next;
+    if (!stop && next < p.size()) run = p.RunId(next++);
     if (run < 0) --active;
     MPI_Send(&run, 1, MPI_LONG_LONG, st.MPI_SOURCE, kTagWork, MPI_COMM_WORLD);
   }
   writer.Close();
-  sum.interrupted = next < p.runs.size();
+  while (next < p.size() && !p.Pending(next)) ++next;
+  sum.interrupted = next < p.size();
   FinishStore(p, sum);
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;

@@ -228,35 +228,42 @@ PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const Run
   }
   store.SetMeta("last_started_utc", UtcNow());
   p.inflight_path = opt.out_path + "-inflight";
-  auto statuses = store.Statuses();
   // Runs a previous process had in flight (it was killed, or one of them crashed it) are
   // re-run first, each in a child process: a killed campaign resumes with the same rows, and a
   // run that crashes the process is recorded as crashed instead of crashing this one too.
   std::vector<RunRecord> recovered;
   for (long run : InFlight::Left(p.inflight_path)) {
-    if (statuses.count(run) || !InShard(run, opt.shard_k, opt.shard_n)) continue;
+    if (!InShard(run, opt.shard_k, opt.shard_n) || store.Has(run)) continue;
+    bool twice = false;
+    for (const RunRecord& r : recovered) twice = twice || r.run_id == run;
+    if (twice) continue;
     recovered.push_back(RunIsolated(c, ctx, run));
-    statuses[run] = recovered.back().status;
     if (recovered.back().status == "crashed") ++sum->crashed_found;
   }
   store.Write(recovered);
-  std::vector<long> isolated;
-  for (long run = 0; run < c.runs; ++run) {
-    if (!InShard(run, opt.shard_k, opt.shard_n)) continue;
-    ++sum->planned;
-    const auto it = statuses.find(run);
-    const bool redo = it != statuses.end() && opt.rerun_failed &&
-                      (it->second == "error" || it->second == "crashed" || it->second == "timeout");
-    if (it != statuses.end() && !redo) {
-      ++sum->skipped;
-      continue;
-    }
-    if (redo && it->second == "crashed") {
+  // One pass over the stored statuses (in run-id order, streamed) marks what is done.
+  p.first = opt.shard_k - 1;
+  p.stride = opt.shard_n;
+  const long size = c.runs > p.first ? (c.runs - p.first + p.stride - 1) / p.stride : 0;
+  p.done.assign(static_cast<std::size_t>(size), false);
+  sum->planned += size;
+  long skipped = 0;
+  std::vector<long> isolated;  // stored as crashed and to be re-run: rare, so a list
+  store.ForEachStatus([&](long run, const std::string& status) {
+    if (run < 0 || run >= c.runs || !InShard(run, opt.shard_k, opt.shard_n)) return;
+    const auto i = static_cast<std::size_t>((run - p.first) / p.stride);
+    const bool redo =
+        opt.rerun_failed && (status == "error" || status == "crashed" || status == "timeout");
+    if (!redo) {
+      p.done[i] = true;
+      ++skipped;
+    } else if (status == "crashed") {
+      p.done[i] = true;
       isolated.push_back(run);  // it may crash again: never inside this process
-    } else {
-      p.runs.push_back(run);
     }
-  }
+  });
+  sum->skipped += skipped;
+  p.count = size - skipped - static_cast<long>(isolated.size());
   std::vector<RunRecord> again;
   for (long run : isolated) again.push_back(RunIsolated(c, ctx, run));
   store.Write(again);
@@ -274,7 +281,7 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   RunnerSummary sum;
   const RunContext ctx = MakeRunContext(c);
   PendingRuns p = PrepareStore(c, ctx, opt, &sum);
-  const std::vector<long>& pending = p.runs;
+  const long n = p.count;
   const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
   InFlight inflight(p.inflight_path, threads);
   StoreWriter writer(*p.store);
@@ -282,7 +289,7 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   std::atomic<bool> finished{false};
 
   std::thread progress;
-  if (opt.progress && !pending.empty()) {
+  if (opt.progress && n > 0) {
     progress = std::thread([&] {
       const bool tty = ::isatty(STDERR_FILENO);
       auto last = std::chrono::steady_clock::now();
@@ -298,11 +305,11 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
         const double el = std::chrono::duration<double>(now - t0).count();
         const long d = done.load();
         const double rate = el > 0 ? d / el : 0;
-        const double eta = rate > 0 ? (static_cast<double>(pending.size()) - d) / rate : 0;
+        const double eta = rate > 0 ? (static_cast<double>(n) - d) / rate : 0;
         std::ostringstream line;
-        line << std::fixed << std::setprecision(1) << "[mc] " << d << "/" << pending.size()
-             << " runs (" << 100.0 * d / static_cast<double>(pending.size()) << " %), " << rate
-             << " runs/s, ETA " << eta << " s, " << failures.load() << " not ok";
+        line << std::fixed << std::setprecision(1) << "[mc] " << d << "/" << n << " runs ("
+             << 100.0 * d / static_cast<double>(n) << " %), " << rate << " runs/s, ETA " << eta
+             << " s, " << failures.load() << " not ok";
         if (tty) {
           std::fprintf(stderr, "\r%s   ", line.str().c_str());
         } else {
@@ -314,13 +321,16 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
     });
   }
 
-  const long n = static_cast<long>(pending.size());
+  // Over the shard's run ids in order, skipping the done ones (the bitmap is read-only here).
+  const long size = p.size();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (long i = 0; i < n; ++i) {
+  for (long i = 0; i < size; ++i) {
+    if (!p.Pending(i)) continue;
     if (opt.stop && opt.stop->load()) continue;  // stop dispatching; finished runs are kept
     const int slot = omp_get_thread_num();
-    inflight.Set(slot, pending[i]);
-    RunRecord r = ExecuteRun(c, ctx, pending[i]);
+    const long run = p.RunId(i);
+    inflight.Set(slot, run);
+    RunRecord r = ExecuteRun(c, ctx, run);
     if (r.status != "ok") ++failures;
     writer.Push(std::move(r));
     inflight.Clear(slot);

@@ -150,6 +150,17 @@ std::map<long, std::string> Store::Statuses() const {
   return out;
 }
 
+void Store::ForEachStatus(const std::function<void(long, const std::string&)>& f) const {
+  Statement st(db_, "SELECT run_id, status FROM runs ORDER BY run_id");
+  while (st.Step()) f(static_cast<long>(sqlite3_column_int64(st.get(), 0)), Text(st.get(), 1));
+}
+
+bool Store::Has(long run_id) const {
+  Statement st(db_, "SELECT 1 FROM runs WHERE run_id = ?");
+  sqlite3_bind_int64(st.get(), 1, run_id);
+  return st.Step();
+}
+
 void Store::Write(const std::vector<RunRecord>& rows) {
   if (rows.empty()) return;
   std::string sql = "INSERT OR REPLACE INTO runs(run_id, status, message, wall_s, dispersed";

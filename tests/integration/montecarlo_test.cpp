@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -162,6 +163,87 @@ TEST(Runner, ShardsMergedEqualTheWholeCampaign) {
       std::string(WINGMAN_BINARY) + " merge " + merged + " " + s1 + " 2>/dev/null";
   EXPECT_NE(std::system(again.c_str()), 0);
   ExpectSameRows(Rows(whole), Rows(merged));
+}
+
+// A store holding scattered rows (holes at the start, in the middle and at the end of the
+// shard) resumes by running exactly the missing ids: stored rows are never re-run (their
+// marker message survives), and the result equals an uninterrupted campaign.
+TEST(Runner, ResumeWithHolesRunsExactlyTheMissingIds) {
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const std::string whole = Temp("whole.db");
+  (void)RunCampaign(c, Options(whole, 2));
+  const auto all = Rows(whole);
+  ASSERT_EQ(static_cast<long>(all.size()), c.runs);
+  const std::set<long> kept = {1, 2, 3, 6, 7, 8, 9, 10, 15, 16, 17, 20, 21, 22};
+  for (const auto& [k, n] : std::vector<std::pair<int, int>>{{1, 1}, {2, 3}}) {
+    const std::string out = Temp("holes" + std::to_string(k) + ".db");
+    std::vector<RunRecord> stored;
+    long shard_runs = 0;
+    for (RunRecord r : all) {
+      if (!InShard(r.run_id, k, n)) continue;
+      ++shard_runs;
+      if (!kept.count(r.run_id)) continue;
+      r.message = "kept";
+      stored.push_back(r);
+    }
+    {
+      Store st = Store::Create(out, CampaignMeta(c, k, n));
+      st.Write(stored);
+    }
+    RunnerOptions o = Options(out, 2);
+    o.shard_k = k;
+    o.shard_n = n;
+    const RunnerSummary s = RunCampaign(c, o);
+    EXPECT_EQ(s.planned, shard_runs) << "shard " << k << "/" << n;
+    EXPECT_EQ(s.skipped, static_cast<long>(stored.size())) << "shard " << k << "/" << n;
+    EXPECT_EQ(s.executed, shard_runs - static_cast<long>(stored.size()));
+    const auto rows = Rows(out);
+    ASSERT_EQ(static_cast<long>(rows.size()), shard_runs) << "shard " << k << "/" << n;
+    for (const RunRecord& r : rows) {
+      ASSERT_TRUE(InShard(r.run_id, k, n)) << r.run_id;
+      const RunRecord& want = all[static_cast<std::size_t>(r.run_id)];
+      if (kept.count(r.run_id)) {
+        EXPECT_EQ(r.message, "kept") << "stored run " << r.run_id << " was run again";
+      } else {
+        std::string diff;
+        EXPECT_TRUE(SameBits(r, want, &diff)) << "run " << r.run_id << ": " << diff;
+      }
+    }
+  }
+  // --rerun-failed: stored error/timeout rows run again in the campaign, crashed ones in a
+  // child process; every other stored row is kept.
+  const std::string out = Temp("failed.db");
+  std::vector<RunRecord> stored;
+  for (RunRecord r : all) {
+    if (!kept.count(r.run_id)) continue;
+    r.message = "kept";
+    if (r.run_id == 2 || r.run_id == 9) r.status = "error";
+    if (r.run_id == 16) r.status = "timeout";
+    if (r.run_id == 7 || r.run_id == 21) r.status = "crashed";
+    stored.push_back(r);
+  }
+  {
+    Store st = Store::Create(out, CampaignMeta(c, 1, 1));
+    st.Write(stored);
+  }
+  RunnerOptions o = Options(out, 2);
+  o.rerun_failed = true;
+  const RunnerSummary s = RunCampaign(c, o);
+  EXPECT_EQ(s.skipped, static_cast<long>(kept.size()) - 5);
+  EXPECT_EQ(s.executed, c.runs - static_cast<long>(kept.size()) + 5);
+  const auto rows = Rows(out);
+  ASSERT_EQ(static_cast<long>(rows.size()), c.runs);
+  for (const RunRecord& r : rows) {
+    const bool redo =
+        r.run_id == 2 || r.run_id == 9 || r.run_id == 16 || r.run_id == 7 || r.run_id == 21;
+    if (kept.count(r.run_id) && !redo) {
+      EXPECT_EQ(r.message, "kept") << "stored run " << r.run_id << " was run again";
+    } else {
+      std::string diff;
+      EXPECT_TRUE(SameBits(r, all[static_cast<std::size_t>(r.run_id)], &diff))
+          << "run " << r.run_id << ": " << diff;
+    }
+  }
 }
 
 TEST(Runner, ADifferentCampaignOnAnExistingStoreIsRefused) {

@@ -52,11 +52,22 @@ struct RunContext {
 
 /// The store side of a campaign start, shared by the threaded and the MPI runners: opens or
 /// creates the store (refusing a different campaign or shard), re-runs in a child process
-/// the runs a dead process left in flight, and lists the run ids still to do.
+/// the runs a dead process left in flight, and marks the run ids still to do.
+///
+/// The shard's run ids are `first + i * stride` for i in [0, size()); one bit per id says
+/// whether it is done (stored, or re-run during the start), so memory is 1 bit a run
+/// (12.5 kB for 100 000 runs) rather than a list of ids. Read-only once built: runner
+/// threads may query it concurrently.
 struct PendingRuns {
   std::unique_ptr<Store> store;
-  std::vector<long> runs;
   std::string inflight_path;
+  long first{0};           ///< the shard's first run id (shard_k - 1)
+  long stride{1};          ///< shard_n
+  std::vector<bool> done;  ///< [shard index] true: nothing to do for that run id
+  long count{0};           ///< run ids still to do (false bits)
+  [[nodiscard]] long size() const { return static_cast<long>(done.size()); }
+  [[nodiscard]] long RunId(long i) const { return first + i * stride; }
+  [[nodiscard]] bool Pending(long i) const { return !done[static_cast<std::size_t>(i)]; }
 };
 [[nodiscard]] PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx,
                                        const RunnerOptions& opt, RunnerSummary* sum);

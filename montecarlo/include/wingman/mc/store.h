@@ -41,6 +41,11 @@ class Store {
   void SetMeta(const std::string& key, const std::string& value);
   /// Run id -> status of every stored row.
   [[nodiscard]] std::map<long, std::string> Statuses() const;
+  /// Streams (run id, status) of every stored row in run-id order, without holding them; `f`
+  /// must not write to this store.
+  void ForEachStatus(const std::function<void(long, const std::string&)>& f) const;
+  /// True when a row for `run_id` is stored.
+  [[nodiscard]] bool Has(long run_id) const;
   /// Writes rows in one transaction (a re-run replaces the row of its id).
   void Write(const std::vector<RunRecord>& rows);
   /// Every row in run-id order.
