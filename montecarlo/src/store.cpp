@@ -72,6 +72,15 @@ sqlite3* OpenDb(const std::string& path, int flags) {
     throw StoreError(msg);
   }
   sqlite3_busy_timeout(db, 10000);
+  // A bounded page cache (SQLite's default is 2 MB): the runner appends rows in run-id order,
+  // touching only the right edge of the table's B-tree, and readers scan it once, so 256 KiB
+  // (64 pages; a 256-row batch dirties about 10) keeps the memory of a campaign flat in its
+  // number of runs.
+  if (sqlite3_exec(db, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr) != SQLITE_OK) {
+    const std::string msg = Err(db, "cannot configure the store " + path);
+    sqlite3_close(db);
+    throw StoreError(msg);
+  }
   return db;
 }
 
