@@ -72,6 +72,15 @@ sqlite3* OpenDb(const std::string& path, int flags) {
     throw StoreError(msg);
   }
   sqlite3_busy_timeout(db, 10000);
+  // A bounded page cache (SQLite's default is 2 MB): the runner appends rows in run-id order,
+  // touching only the right edge of the table's B-tree, and readers scan it once, so 256 KiB
+  // (64 pages; a 256-row batch dirties about 10) keeps the memory of a campaign flat in its
+  // number of runs.
+  if (sqlite3_exec(db, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr) != SQLITE_OK) {
+    const std::string msg = Err(db, "cannot configure the store " + path);
+    sqlite3_close(db);
+    throw StoreError(msg);
+  }
   return db;
 }
 
@@ -148,6 +157,17 @@ std::map<long, std::string> Store::Statuses() const {
   Statement st(db_, "SELECT run_id, status FROM runs ORDER BY run_id");
   while (st.Step()) out[static_cast<long>(sqlite3_column_int64(st.get(), 0))] = Text(st.get(), 1);
   return out;
+}
+
+void Store::ForEachStatus(const std::function<void(long, const std::string&)>& f) const {
+  Statement st(db_, "SELECT run_id, status FROM runs ORDER BY run_id");
+  while (st.Step()) f(static_cast<long>(sqlite3_column_int64(st.get(), 0)), Text(st.get(), 1));
+}
+
+bool Store::Has(long run_id) const {
+  Statement st(db_, "SELECT 1 FROM runs WHERE run_id = ?");
+  sqlite3_bind_int64(st.get(), 1, run_id);
+  return st.Step();
 }
 
 void Store::Write(const std::vector<RunRecord>& rows) {
