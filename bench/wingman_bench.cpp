@@ -10,6 +10,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 namespace wingman {
@@ -19,32 +21,49 @@ std::string Config(const char* name) {
   return std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + name;
 }
 
-// One aircraft-step: autopilots, LQR inner loops and the exact ZOH step with navigation.
+// One aircraft-step, exactly as Simulate does it (StepAircraft): autopilots, LQR inner loops,
+// the per-step metrics (bank, load factor, saturation), the exact ZOH step with navigation,
+// the wind drift and the envelope check. The leader of the PID scenario turning to 170 deg
+// while climbing at 2 m/s.
 void BM_AircraftStep(benchmark::State& state) {
-  const AirframeParams p = DefaultAirframe();
-  const InnerLoopGains g = DesignInnerLoops(p, InnerLoopWeights{});
-  const DiscreteAirframe d = Discretise(p, 0.01);
-  const AutopilotGains ag;
-  AircraftState x;
-  x.pos_ned_m.z() = -3048;
+  const ScenarioSpec s = LoadScenarioFile(Config("pid-formation.yaml"));
+  const PreparedPlant plant = Prepare(s);
+  AircraftLoop a;
+  a.x.pos_ned_m.z() = -3048;
+  a.f = Condition(s.airframe, a.x);
   ManoeuvreCommand c;
   c.mode = FlightMode::kHeadingVariableAltitude;
   c.heading_rad = Deg(170);
   c.vertical_speed_mps = 2;
-  const AutopilotTargets t = ApplyCommand(p, x, HoldCurrent(p, x), c);
-  AutopilotMemory am;
-  InnerLoopMemory im;
+  const AutopilotTargets t = ApplyCommand(s.airframe, a.x, HoldCurrent(s.airframe, a.x), c);
+  const Vec3 drift = Vec3::Zero();
+  double peak = 0;
   for (auto _ : state) {
-    const AutopilotStep a = UpdateAutopilot(p, ag, am, x, t, 0.01);
-    const InnerLoopStep s = UpdateInnerLoops(p, g, im, x, a.output, 0.01);
-    am = a.memory;
-    im = s.memory;
-    x = StepAirframe(p, d, x, s.command);
-    benchmark::DoNotOptimize(x);
+    const AircraftStepMetrics m = StepAircraft(s, plant, s.autopilot, t, 0.0, drift, true, &a);
+    peak = std::max(peak, m.load_factor);
+    benchmark::DoNotOptimize(peak);
   }
+  if (!a.x.lon.allFinite() || !a.x.lat.allFinite()) state.SkipWithError("non-finite state");
   // The Time column is the cost of one aircraft-step.
 }
 BENCHMARK(BM_AircraftStep);
+
+// The libm calls of one aircraft-step, for the arithmetic count of docs/PERFORMANCE.md: the
+// two sin/cos pairs of the flight condition (GCC makes each a sincos call) and the hypot of
+// the load factor, on arguments like the step's.
+void BM_AircraftStepLibm(benchmark::State& state) {
+  double g = 0.01, chi = 1.0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(g);
+    benchmark::DoNotOptimize(chi);
+    const double v = std::cos(g) * std::cos(chi) + std::sin(chi) * std::sin(g);
+    const double h = std::hypot(v, 9.8 + g);
+    benchmark::DoNotOptimize(h);
+    g += 1e-9;
+    chi += 1e-7;
+  }
+}
+BENCHMARK(BM_AircraftStepLibm);
 
 // A whole paper scenario, one run per iteration, with the given APF solver.
 void BM_Scenario(benchmark::State& state, const char* file, int solver) {

@@ -1,4 +1,5 @@
 add_library(wingman_core STATIC
+  src/aircraft_step.cpp
   src/airframe.cpp
   src/apf.cpp
   src/config.cpp

@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_executable(wingman_tests
+  unit/aircraft_step_test.cpp
   unit/airframe_test.cpp
   unit/apf_test.cpp
   unit/config_test.cpp

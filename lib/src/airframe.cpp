@@ -1,5 +1,6 @@
 #include "wingman/airframe.h"
 
+#include "step_laws.h"
 #include "wingman/linalg.h"
 
 namespace wingman {
@@ -77,20 +78,7 @@ AirframeParams DefaultAirframe() {
 }
 
 FlightCondition Condition(const AirframeParams& p, const AircraftState& s) {
-  FlightCondition f;
-  f.speed_mps = p.trim.speed_mps + s.lon[0];
-  f.alpha_rad = p.trim.alpha_rad + s.lon[1];
-  f.theta_rad = p.trim.theta_rad + s.lon[3];
-  f.gamma_rad = f.theta_rad - f.alpha_rad;
-  f.beta_rad = s.lat[0];
-  f.phi_rad = s.lat[3];
-  f.psi_rad = s.lat[4];
-  f.course_rad = f.psi_rad + f.beta_rad;
-  const double cg = std::cos(f.gamma_rad);
-  f.vel_ned_mps = {f.speed_mps * cg * std::cos(f.course_rad),
-                   f.speed_mps * cg * std::sin(f.course_rad), -f.speed_mps * std::sin(f.gamma_rad)};
-  f.altitude_m = -s.pos_ned_m.z();
-  return f;
+  return laws::Condition(p, s);
 }
 
 DiscreteAirframe Discretise(const AirframeParams& p, double dt_s) {
@@ -100,31 +88,15 @@ DiscreteAirframe Discretise(const AirframeParams& p, double dt_s) {
 }
 
 ActuatorCommand Saturate(const AirframeParams& p, const ActuatorCommand& u, bool* saturated) {
-  const Trim& t = p.trim;
-  const ActuatorLimits& l = p.limits;
-  ActuatorCommand o;
-  o.elevator_rad = Clamp(u.elevator_rad, l.elevator_min_rad - t.elevator_rad,
-                         l.elevator_max_rad - t.elevator_rad);
-  o.throttle =
-      Clamp(u.throttle, l.throttle_min - p.throttle_trim, l.throttle_max - p.throttle_trim);
-  o.aileron_rad =
-      Clamp(u.aileron_rad, l.aileron_min_rad - t.aileron_rad, l.aileron_max_rad - t.aileron_rad);
-  o.rudder_rad =
-      Clamp(u.rudder_rad, l.rudder_min_rad - t.rudder_rad, l.rudder_max_rad - t.rudder_rad);
-  if (saturated) {
-    *saturated = o.elevator_rad != u.elevator_rad || o.throttle != u.throttle ||
-                 o.aileron_rad != u.aileron_rad || o.rudder_rad != u.rudder_rad;
-  }
-  return o;
+  return laws::Saturate(p, u, saturated);
 }
 
 AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
                            const AircraftState& s, const ActuatorCommand& u) {
   AircraftState n;
-  n.lon = d.phi_lon * s.lon + d.gamma_lon * Eigen::Vector2d(u.elevator_rad, u.throttle);
-  n.lat = d.phi_lat * s.lat + d.gamma_lat * Eigen::Vector2d(u.aileron_rad, u.rudder_rad);
-  const Vec3 v0 = Condition(p, s).vel_ned_mps;
-  const Vec3 v1 = Condition(p, n).vel_ned_mps;
+  laws::ZohStep(d, s, u, &n);
+  const Vec3 v0 = laws::Condition(p, s).vel_ned_mps;
+  const Vec3 v1 = laws::Condition(p, n).vel_ned_mps;
   n.pos_ned_m = s.pos_ned_m + 0.5 * d.dt_s * (v0 + v1);
   return n;
 }
@@ -132,21 +104,12 @@ AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
 AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
                            const AircraftState& s, const FlightCondition& fs,
                            const ActuatorCommand& u, FlightCondition* fn) {
-  const Vec3 v0 = fs.vel_ned_mps;  // fs and fn may be the same object
-  AircraftState n;
-  n.lon = d.phi_lon * s.lon + d.gamma_lon * Eigen::Vector2d(u.elevator_rad, u.throttle);
-  n.lat = d.phi_lat * s.lat + d.gamma_lat * Eigen::Vector2d(u.aileron_rad, u.rudder_rad);
-  n.pos_ned_m = s.pos_ned_m;
-  *fn = Condition(p, n);
-  n.pos_ned_m = s.pos_ned_m + 0.5 * d.dt_s * (v0 + fn->vel_ned_mps);
-  fn->altitude_m = -n.pos_ned_m.z();
-  return n;
+  return laws::StepAirframe(p, d, s, fs, u, fn);
 }
 
 void Derivatives(const AirframeParams& p, const AircraftState& s, const ActuatorCommand& u,
                  Vec4* lon_dot, Vec5* lat_dot) {
-  *lon_dot = p.a_lon * s.lon + p.b_lon * Eigen::Vector2d(u.elevator_rad, u.throttle);
-  *lat_dot = p.a_lat * s.lat + p.b_lat * Eigen::Vector2d(u.aileron_rad, u.rudder_rad);
+  laws::Derivatives(p, s, u, lon_dot, lat_dot);
 }
 
 }  // namespace wingman

@@ -38,9 +38,7 @@ PreparedPlant Prepare(const ScenarioSpec& s) {
 namespace {
 
 struct Craft {
-  AircraftState x;
-  InnerLoopMemory inner;
-  AutopilotMemory autopilot;
+  AircraftLoop loop;  ///< state, its flight condition, autopilot and inner-loop memory, controls
   FormationPidMemory formation;
   ApfControlMemory apf_control;
   ApfCommand apf;  ///< held between APF ticks
@@ -48,16 +46,12 @@ struct Craft {
   Kinematics kin;
   AutopilotTargets targets;
   FollowerMode mode{FollowerMode::kFormation};
-  AutopilotOutput ap;
-  ActuatorCommand u;
-  bool saturated{false};
   double slot_error_m{std::numeric_limits<double>::quiet_NaN()};
   long saturated_steps{0};
   double sq_error_sum{0};
   long error_samples{0};
   Vec3 gust_ned_mps{Vec3::Zero()};
   double stalled_s{0};
-  FlightCondition f{};  ///< of x, kept with it (one trigonometric evaluation per step)
 };
 
 std::string Label(int i) { return AircraftLabel(i); }
@@ -150,11 +144,12 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
 
   std::vector<Craft> crafts(n);
   auto init_craft = [&](Craft& c, const AircraftInit& init) {
-    c.x.pos_ned_m = init.pos_ned_m;
-    c.x.lat[4] = init.heading_rad;
-    c.x.lon[0] = init.speed_mps.value_or(p.trim.speed_mps) - p.trim.speed_mps;
-    c.targets = HoldCurrent(p, c.x);
-    c.f = Condition(p, c.x);
+    AircraftState& x = c.loop.x;
+    x.pos_ned_m = init.pos_ned_m;
+    x.lat[4] = init.heading_rad;
+    x.lon[0] = init.speed_mps.value_or(p.trim.speed_mps) - p.trim.speed_mps;
+    c.targets = HoldCurrent(p, x);
+    c.loop.f = Condition(p, x);
     c.mode = s.follower_mode;
   };
   init_craft(crafts[0], s.leader);
@@ -179,7 +174,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       for (int i = 0; i < n; ++i) {
         // The leader always, autonomous followers too: they fly the manoeuvre on their own.
         if (i == 0 || crafts[i].mode == FollowerMode::kAutonomous) {
-          crafts[i].targets = ApplyCommand(p, crafts[i].x, crafts[i].targets, *e.manoeuvre);
+          crafts[i].targets = ApplyCommand(p, crafts[i].loop.x, crafts[i].targets, *e.manoeuvre);
         }
       }
     }
@@ -187,7 +182,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       for (int i = 1; i < n; ++i) {
         if (crafts[i].mode != *e.follower_mode) {
           crafts[i].mode = *e.follower_mode;
-          crafts[i].targets = HoldCurrent(p, crafts[i].x);
+          crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
           crafts[i].formation = {};
           crafts[i].apf_control = {};
           crafts[i].apf = {};
@@ -246,7 +241,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
 
     std::vector<Kinematics>& kins = kinematics;
     for (int i = 0; i < n; ++i) {
-      crafts[i].kin = KinematicsFrom(crafts[i].x, crafts[i].f);
+      crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
       crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
       kins[i] = crafts[i].kin;
     }
@@ -332,51 +327,10 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       break;
     }
 
-    // Control of every aircraft from the state at t (synchronous update).
-    const Eigen::Matrix3d leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
-    bool all_in_slot = s.followers > 0;
-    for (int i = 0; i < n; ++i) {
-      Craft& c = crafts[i];
-      c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
-      c.bank_offset_rad = 0.0;
-      const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
-      if (in_formation) {
-        const Vec3& slot = shape.slots[i - 1];
-        if (s.law == FormationLaw::kPid) {
-          const FormationErrors e = PidFormationErrors(leader, slot, c.x.pos_ned_m, c.x.lat[4]);
-          const FormationPidStep fs =
-              UpdatePidFormation(s.formation_pid, c.formation, e, leader, c.x.lat[4], dt);
-          c.formation = fs.memory;
-          c.targets = fs.targets;
-        } else {
-          const ApfControlStep as =
-              UpdateApfControl(s.apf.control, c.apf_control, c.apf, leader, c.kin.pos_ned_m,
-                               c.kin.vel_ned_mps, c.kin.psi_rad, slot.z(), s.apf.planar, dt);
-          c.apf_control = as.memory;
-          c.targets = as.targets;
-          c.bank_offset_rad = as.bank_offset_rad;
-        }
-        c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - c.x.pos_ned_m).norm();
-        c.sq_error_sum += c.slot_error_m * c.slot_error_m;
-        ++c.error_samples;
-        all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
-      } else if (i > 0) {
-        all_in_slot = false;
-      }
-      const AutopilotStep ap =
-          UpdateAutopilot(p, in_formation ? formation_autopilot : s.autopilot, c.autopilot, c.x,
-                          c.f, c.targets, dt, c.bank_offset_rad);
-      c.autopilot = ap.memory;
-      c.ap = ap.output;
-      const InnerLoopStep il = UpdateInnerLoops(p, plant.gains, c.inner, c.x, c.ap, dt);
-      c.inner = il.memory;
-      c.u = il.command;
-      c.saturated = il.saturated;
-    }
-
-    // Metrics at t.
+    // Metrics at t that involve more than one aircraft or the world, from the positions at t
+    // (before any aircraft advances).
     for (PairSeparation& pr : m.pairs) {
-      const double d = (crafts[pr.a].x.pos_ned_m - crafts[pr.b].x.pos_ned_m).norm();
+      const double d = (crafts[pr.a].loop.x.pos_ned_m - crafts[pr.b].loop.x.pos_ned_m).norm();
       if (d < pr.min_m) {
         pr.min_m = d;
         pr.time_s = t;
@@ -386,7 +340,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     // schedule and avoids nothing, so world clearances are over the followers.
     bool any_inside = false;
     for (int i = 1; i < n; ++i) {
-      const Vec3& pos = crafts[i].x.pos_ned_m;
+      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
       for (std::size_t o = 0; o < s.world.obstacles.size(); ++o) {
         const double c = Clearance(s.world.obstacles[o], t, pos);
         if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
@@ -403,6 +357,74 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     }
     if (any_inside && step < steps) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
     ++recorded;
+
+    // Every aircraft: its controls from the state at t, its per-step metrics at t and, unless
+    // this is the last instant, its advance to t + dt. Nothing here reads another aircraft's
+    // state (the leader's comes from `kins`), so the update stays synchronous.
+    const bool tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
+    const bool advance = step < steps;
+    const Eigen::Matrix3d leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
+    bool all_in_slot = s.followers > 0;
+    bool any_sat = false;
+    int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+    for (int i = 0; i < n; ++i) {
+      Craft& c = crafts[i];
+      AircraftLoop& a = c.loop;
+      c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
+      c.bank_offset_rad = 0.0;
+      const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
+      if (in_formation) {
+        const Vec3& slot = shape.slots[i - 1];
+        if (s.law == FormationLaw::kPid) {
+          const FormationErrors e = PidFormationErrors(leader, slot, a.x.pos_ned_m, a.x.lat[4]);
+          const FormationPidStep fs =
+              UpdatePidFormation(s.formation_pid, c.formation, e, leader, a.x.lat[4], dt);
+          c.formation = fs.memory;
+          c.targets = fs.targets;
+        } else {
+          const ApfControlStep as =
+              UpdateApfControl(s.apf.control, c.apf_control, c.apf, leader, c.kin.pos_ned_m,
+                               c.kin.vel_ned_mps, c.kin.psi_rad, slot.z(), s.apf.planar, dt);
+          c.apf_control = as.memory;
+          c.targets = as.targets;
+          c.bank_offset_rad = as.bank_offset_rad;
+        }
+        c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
+        c.sq_error_sum += c.slot_error_m * c.slot_error_m;
+        ++c.error_samples;
+        all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
+      } else if (i > 0) {
+        all_in_slot = false;
+      }
+      if (tracing) {
+        const FlightCondition& f = a.f;
+        samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
+                      f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
+      }
+      const AircraftStepMetrics sm =
+          StepAircraft(s, plant, in_formation ? formation_autopilot : s.autopilot, c.targets,
+                       c.bank_offset_rad, dist.wind_mean_ned_mps + c.gust_ned_mps, advance, &a);
+      if (tracing) {
+        samples[i].ap = a.ap;
+        samples[i].actuators = a.u;
+      }
+      if (sm.bank_rad > m.peak_bank_rad) {
+        m.peak_bank_rad = sm.bank_rad;
+        m.peak_bank_aircraft = i;
+        m.peak_bank_time_s = t;
+      }
+      if (sm.load_factor > m.peak_load_factor) {
+        m.peak_load_factor = sm.load_factor;
+        m.peak_load_factor_aircraft = i;
+        m.peak_load_factor_time_s = t;
+      }
+      if (sm.saturated) {
+        ++c.saturated_steps;
+        any_sat = true;
+      }
+      if (!sm.inside && left_envelope < 0) left_envelope = i;
+    }
+    if (any_sat) ++sat_steps_any;
     FormationReach& reach = m.formations.back();
     if (!reach.reached_after_s) {
       if (all_in_slot) {
@@ -414,80 +436,34 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
         in_slot_since.reset();
       }
     }
-    bool any_sat = false;
-    for (int i = 0; i < n; ++i) {
-      Craft& c = crafts[i];
-      const FlightCondition& f = c.f;
-      if (std::abs(f.phi_rad) > m.peak_bank_rad) {
-        m.peak_bank_rad = std::abs(f.phi_rad);
-        m.peak_bank_aircraft = i;
-        m.peak_bank_time_s = t;
-      }
-      Vec4 lon_dot;
-      Vec5 lat_dot;
-      Derivatives(p, c.x, c.u, &lon_dot, &lat_dot);
-      const double gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
-      const double chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
-      const double cg = std::cos(f.gamma_rad);
-      const double nz =
-          std::hypot(f.speed_mps * chi_dot * cg, f.speed_mps * gamma_dot + kG0 * cg) / kG0;
-      if (nz > m.peak_load_factor) {
-        m.peak_load_factor = nz;
-        m.peak_load_factor_aircraft = i;
-        m.peak_load_factor_time_s = t;
-      }
-      if (c.saturated) {
-        ++c.saturated_steps;
-        any_sat = true;
-      }
-    }
-    if (any_sat) ++sat_steps_any;
+    if (tracing) trace(t, samples);
+    if (!advance) break;
 
-    if (trace && (step % std::max(1, opt.trace_every) == 0 || step == steps)) {
-      for (int i = 0; i < n; ++i) {
-        const Craft& c = crafts[i];
-        const FlightCondition& f = c.f;
-        samples[i] = {c.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
-                      f.beta_rad,    c.targets, c.ap,        c.u,       c.slot_error_m};
-      }
-      trace(t, samples);
-    }
-    if (step == steps) break;
-
-    // Advance.
-    for (int i = 0; i < n; ++i) {
-      Craft& c = crafts[i];
-      c.x = StepAirframe(p, plant.discrete, c.x, c.f, c.u, &c.f);
-      c.x.pos_ned_m += dt * (dist.wind_mean_ned_mps + c.gust_ned_mps);
-      c.f.altitude_m = -c.x.pos_ned_m.z();
+    if (left_envelope >= 0 && result.status == RunStatus::kOk) {
+      // Only a run that ends here pays for its message.
+      const int i = left_envelope;
+      const AircraftState& x = crafts[i].loop.x;
       const EnvelopeLimits& env = s.envelope;
-      const bool inside = Finite(c.x) && std::abs(c.x.lon[0]) <= env.speed_deviation_mps &&
-                          std::abs(c.x.lon[1]) <= env.alpha_deviation_rad &&
-                          std::abs(c.x.lat[3]) <= env.bank_rad &&
-                          std::abs(c.x.lon[3]) <= env.pitch_deviation_rad;
-      if (!inside && result.status == RunStatus::kOk) {
-        // Only a run that ends here pays for its message.
-        std::ostringstream why;
-        why << std::setprecision(4) << Label(i);
-        result.status = RunStatus::kEnvelope;
-        if (!Finite(c.x)) {
-          result.status = RunStatus::kNonFinite;
-          why << " state became non-finite at t=" << t + dt << " s (step " << step + 1 << ")";
-        } else if (std::abs(c.x.lon[0]) > env.speed_deviation_mps) {
-          why << " speed deviation " << c.x.lon[0] << " m/s exceeds " << env.speed_deviation_mps
-              << " at t=" << t + dt << " s";
-        } else if (std::abs(c.x.lon[1]) > env.alpha_deviation_rad) {
-          why << " alpha deviation " << ToDeg(c.x.lon[1]) << " deg exceeds "
-              << ToDeg(env.alpha_deviation_rad) << " at t=" << t + dt << " s";
-        } else if (std::abs(c.x.lat[3]) > env.bank_rad) {
-          why << " bank " << ToDeg(c.x.lat[3]) << " deg exceeds " << ToDeg(env.bank_rad)
-              << " at t=" << t + dt << " s";
-        } else {
-          why << " pitch deviation " << ToDeg(c.x.lon[3]) << " deg exceeds "
-              << ToDeg(env.pitch_deviation_rad) << " at t=" << t + dt << " s";
-        }
-        result.message = why.str();
+      std::ostringstream why;
+      why << std::setprecision(4) << Label(i);
+      result.status = RunStatus::kEnvelope;
+      if (!Finite(x)) {
+        result.status = RunStatus::kNonFinite;
+        why << " state became non-finite at t=" << t + dt << " s (step " << step + 1 << ")";
+      } else if (std::abs(x.lon[0]) > env.speed_deviation_mps) {
+        why << " speed deviation " << x.lon[0] << " m/s exceeds " << env.speed_deviation_mps
+            << " at t=" << t + dt << " s";
+      } else if (std::abs(x.lon[1]) > env.alpha_deviation_rad) {
+        why << " alpha deviation " << ToDeg(x.lon[1]) << " deg exceeds "
+            << ToDeg(env.alpha_deviation_rad) << " at t=" << t + dt << " s";
+      } else if (std::abs(x.lat[3]) > env.bank_rad) {
+        why << " bank " << ToDeg(x.lat[3]) << " deg exceeds " << ToDeg(env.bank_rad)
+            << " at t=" << t + dt << " s";
+      } else {
+        why << " pitch deviation " << ToDeg(x.lon[3]) << " deg exceeds "
+            << ToDeg(env.pitch_deviation_rad) << " at t=" << t + dt << " s";
       }
+      result.message = why.str();
     }
     if (result.status != RunStatus::kOk) {
       ++step;

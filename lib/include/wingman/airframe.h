@@ -95,6 +95,7 @@ struct ActuatorCommand {
 /// Absolute flight quantities derived from a state.
 struct FlightCondition {
   double speed_mps, alpha_rad, theta_rad, gamma_rad, phi_rad, psi_rad, beta_rad, course_rad;
+  double cos_gamma;  ///< cos(gamma_rad), kept for the load factor
   Vec3 vel_ned_mps;
   double altitude_m;
 };

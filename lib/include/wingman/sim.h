@@ -22,6 +22,37 @@ struct PreparedPlant {
 /// Throws std::runtime_error when the LQR design has no stabilising solution.
 [[nodiscard]] PreparedPlant Prepare(const ScenarioSpec& s);
 
+/// What one aircraft carries from one dynamics step to the next in `Simulate`.
+struct AircraftLoop {
+  AircraftState x;
+  FlightCondition f{};  ///< of x, kept with it (one trigonometric evaluation per step)
+  AutopilotMemory autopilot;
+  InnerLoopMemory inner;
+  AutopilotOutput ap;  ///< the autopilot output of the last step
+  ActuatorCommand u;   ///< the saturated command of the last step
+  bool saturated{false};
+};
+
+/// One aircraft's per-step quantities at t, for the run's metrics.
+struct AircraftStepMetrics {
+  double bank_rad{0};     ///< |phi|
+  double load_factor{1};  ///< normal load factor, from the state derivatives under the command
+  bool saturated{false};  ///< an actuator was clipped
+  bool inside{true};      ///< after the advance: finite and inside the envelope
+};
+
+/// One aircraft-step, exactly what `Simulate` does for every aircraft at every dynamics step
+/// (and what `BM_AircraftStep` measures): from the state at t, the autopilots (`targets`,
+/// `bank_offset_rad` as in `UpdateAutopilot`), the LQR inner loops, the per-step metrics;
+/// then, when `advance`, the exact ZOH step with navigation, the drift by the wind
+/// `drift_ned_mps` over the step and the envelope check. Updates `a` in place; `a->f` must
+/// be the condition of `a->x` (`Condition`). Uses `s.airframe`, `s.dt_s`, `s.envelope`.
+[[nodiscard]] AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& plant,
+                                               const AutopilotGains& autopilot,
+                                               const AutopilotTargets& targets,
+                                               double bank_offset_rad, const Vec3& drift_ned_mps,
+                                               bool advance, AircraftLoop* a);
+
 struct PairSeparation {
   int a{0}, b{0};  ///< aircraft indices: 0 leader, k follower Fk
   double min_m{0};
