@@ -17,14 +17,8 @@ AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& pla
   AircraftLoop& c = *a;
 
   // Controls from the state at t.
-  const AutopilotStep ap =
-      laws::UpdateAutopilot(p, autopilot, c.autopilot, c.x, c.f, targets, dt, bank_offset_rad);
-  c.autopilot = ap.memory;
-  c.ap = ap.output;
-  const InnerLoopStep il = laws::UpdateInnerLoops(p, plant.gains, c.inner, c.x, c.ap, dt);
-  c.inner = il.memory;
-  c.u = il.command;
-  c.saturated = il.saturated;
+  laws::StepAutopilot(p, autopilot, &c.autopilot, c.x, c.f, targets, dt, bank_offset_rad, &c.ap);
+  c.saturated = laws::StepInnerLoops(p, plant.gains, &c.inner, c.x, c.ap, dt, &c.u);
 
   // Per-step metrics at t.
   AircraftStepMetrics m;
@@ -41,7 +35,7 @@ AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& pla
   if (!advance) return m;
 
   // Advance to t + dt.
-  c.x = laws::StepAirframe(p, plant.discrete, c.x, c.f, c.u, &c.f);
+  laws::AdvanceAirframe(p, plant.discrete, c.u, &c.x, &c.f);
   c.x.pos_ned_m += dt * drift_ned_mps;
   c.f.altitude_m = -c.x.pos_ned_m.z();
   const EnvelopeLimits& env = s.envelope;

@@ -104,7 +104,11 @@ AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
 AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
                            const AircraftState& s, const FlightCondition& fs,
                            const ActuatorCommand& u, FlightCondition* fn) {
-  return laws::StepAirframe(p, d, s, fs, u, fn);
+  AircraftState n = s;
+  FlightCondition f = fs;  // fs and fn may be the same object
+  laws::AdvanceAirframe(p, d, u, &n, &f);
+  *fn = f;
+  return n;
 }
 
 void Derivatives(const AirframeParams& p, const AircraftState& s, const ActuatorCommand& u,
