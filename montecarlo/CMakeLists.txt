@@ -17,8 +17,10 @@ target_include_directories(wingman_montecarlo PUBLIC
 target_link_libraries(wingman_montecarlo
   PUBLIC wingman::core
   PRIVATE OpenMP::OpenMP_CXX SQLite::SQLite3 Boost::headers yaml-cpp
-          nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
+          nlohmann_json::nlohmann_json $<BUILD_INTERFACE:wingman_warnings>
+          $<BUILD_INTERFACE:wingman_fp_policy>)
 find_package(MPI COMPONENTS CXX)
+set(WINGMAN_WITH_MPI "${MPI_CXX_FOUND}" PARENT_SCOPE)  # for the package config
 if(MPI_CXX_FOUND)
   target_sources(wingman_montecarlo PRIVATE src/mpi_runner.cpp)
   target_link_libraries(wingman_montecarlo PUBLIC MPI::MPI_CXX)
@@ -29,3 +31,6 @@ else()
 endif()
 target_compile_definitions(wingman_montecarlo PRIVATE
   WINGMAN_VERSION="${PROJECT_VERSION}" WINGMAN_GIT_REVISION="${WINGMAN_GIT_REVISION}")
+
+install(TARGETS wingman_montecarlo EXPORT wingmanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/wingman DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -19,3 +19,6 @@ target_link_libraries(wingman_tuner
   PUBLIC wingman::montecarlo
   PRIVATE ${WINGMAN_NLOPT} Ceres::ceres OpenMP::OpenMP_CXX yaml-cpp
           $<BUILD_INTERFACE:wingman_warnings> $<BUILD_INTERFACE:wingman_fp_policy>)
+
+install(TARGETS wingman_tuner EXPORT wingmanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/wingman DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
