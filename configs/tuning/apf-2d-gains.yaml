@@ -21,9 +21,9 @@ parameters:
   - {path: apf.control.forward.kp, min: 0.3, max: 3, initial: 1}
 objective:
   separation: {below_m: 15, weight: 2}          # per metre of separation below 15 m
-  no_fly: {below_m: 100, weight: 0.5}           # per metre of clearance below 100 m
+  no_fly: {below_m: 100, weight: 0.05}          # per metre of clearance below 100 m
   formation_error: {weight: 0.1}                # per metre of RMS slot error
-  time_to_formation: {weight: 0.05, not_reached_s: 200}
+  time_to_formation: {weight: 0.1, not_reached_s: 200}
   failure: {residual: 100}
 optimizer:
   method: bobyqa
