@@ -23,9 +23,16 @@ double DistanceTo(const Field& f, const Repulsor& r, const Vec3& x_ned, Vec3* un
   return d;
 }
 
+/// origin + R x for a leader-frame point (its z taken as 0 in a planar field). The sums are
+/// written out in the order Eigen 3.4's fixed-size product takes with SSE2 (rows 0 and 1 as
+/// one packet, row 2 as a scalar reduction) so that recorded results keep their bits, and so
+/// that EvaluateFullField can take the same order from tabulated products.
 Vec3 ToNed(const Field& f, const Vec3& x_leader) {
-  const Vec3 x = f.planar ? Vec3(x_leader.x(), x_leader.y(), 0.0) : x_leader;
-  return f.origin_ned_m + f.rotation * x;
+  const Eigen::Matrix3d& r = f.rotation;
+  const double a = x_leader.x(), b = x_leader.y(), c = f.planar ? 0.0 : x_leader.z();
+  return {f.origin_ned_m.x() + ((r(0, 0) * a + r(0, 1) * b) + r(0, 2) * c),
+          f.origin_ned_m.y() + ((r(1, 0) * a + r(1, 1) * b) + r(1, 2) * c),
+          f.origin_ned_m.z() + (r(2, 0) * a + (r(2, 1) * b + r(2, 2) * c))};
 }
 
 }  // namespace

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <cstdint>
 #include <random>
+#include <string>
+#include <vector>
 
 namespace wingman {
 namespace {
@@ -214,6 +218,91 @@ TEST(Grid, StencilEqualsFullGridBitwiseOnRandomizedCases) {
     EXPECT_EQ(s.forward_mps, fg.forward_mps);
     EXPECT_EQ(s.lateral_mps, fg.lateral_mps);
     EXPECT_EQ(s.up_mps, fg.up_mps);
+  }
+}
+
+// Every value of the full grid is PotentialAt's at that point, to the bit: parts and total,
+// for every repulsor kind (a no-fly zone whose floor and ceiling cut the grid too), both laws,
+// 2D and 3D, points exactly on a repulsive radius and at zero distance, and geometries where
+// the evaluation cannot skip a row's far points (a frame pitched 90 degrees, a radius too
+// small for its margin, a leader far from the NED origin).
+TEST(Grid, FullFieldIsPotentialAtBitForBit) {
+  auto bits = [](double v) { return std::bit_cast<std::uint64_t>(v); };
+  struct Case {
+    std::string name;
+    Field f;
+    GridSpec g;
+  };
+  std::vector<Case> cases;
+  for (bool planar : {true, false}) {
+    for (RepulsionLaw law : {RepulsionLaw::kDang, RepulsionLaw::kFiras}) {
+      const std::string name =
+          std::string(planar ? "2D" : "3D") + (law == RepulsionLaw::kDang ? " Dang" : " FIRAS");
+      const GridSpec g{planar, planar ? 64.0 : 30.0, 16.0, 2.0};
+      Field f = MixedField(planar, law);
+      // A banded no-fly zone through the grid, a follower on a grid point (zero distance).
+      f.repulsors.push_back({RepulsorKind::kNoFlyZone,
+                             f.origin_ned_m + Vec3(-30, -20, 0),
+                             45,
+                             {5e3, 10},
+                             2995,
+                             3006});
+      f.repulsors.push_back({RepulsorKind::kFollower, f.origin_ned_m, 25, {1e4, 8}});
+      cases.push_back({name + " mixed", f, g});
+      // Axis-aligned: points exactly at d = r0 (= 3 h) from a grid-point centre, and beyond.
+      Field a = f;
+      a.rotation = Eigen::Matrix3d::Identity();
+      a.origin_ned_m = Vec3(100, -50, -3000);
+      a.repulsors.push_back(
+          {RepulsorKind::kObstacle, a.origin_ned_m + Vec3(4, -6, planar ? 0 : 2), 6, {3e4, 12}});
+      a.repulsors.push_back(
+          {RepulsorKind::kNoFlyZone, a.origin_ned_m + Vec3(-10, 8, 0), 8, {5e3, 10}, 2990, 3010});
+      cases.push_back({name + " aligned", a, g});
+      // Pitched 90 degrees: a no-fly zone's horizontal distance is constant along a row.
+      Field v = f;
+      v.rotation = LeaderRotation(0.3, Deg(90), 0.2, true);
+      cases.push_back({name + " vertical rows", v, g});
+      // A radius too small for the margin, a leader 2000 km from the NED origin.
+      Field t = f;
+      t.repulsors.push_back(
+          {RepulsorKind::kObstacle, f.origin_ned_m + Vec3(1, 1, 0), 1e-9, {3e4, 12}});
+      cases.push_back({name + " tiny radius", t, g});
+      Field far = f;
+      const Vec3 shift(2e6, -1.5e6, 0);
+      far.origin_ned_m += shift;
+      far.goal_ned_m += shift;
+      for (Repulsor& r : far.repulsors) r.centre_ned_m += shift;
+      cases.push_back({name + " far", far, g});
+    }
+  }
+  // The planar field on a 3D grid and the other way round.
+  cases.push_back({"2D field, 3D grid", cases[0].f, GridSpec{false, 30, 10, 2}});
+  cases.push_back({"3D field, 2D grid", cases[10].f, GridSpec{true, 40, 10, 2}});
+  for (const Case& c : cases) {
+    const FullField full = EvaluateFullField(c.f, c.g);
+    const GridSize n = full.size;
+    ASSERT_EQ(full.total.size(), static_cast<std::size_t>(n.Count())) << c.name;
+    ASSERT_EQ(full.parts.size(), static_cast<std::size_t>(n.Count())) << c.name;
+    long mismatches = 0, repelled = 0;
+    for (int k = 0; k < n.nz; ++k) {
+      for (int j = 0; j < n.ny; ++j) {
+        for (int i = 0; i < n.nx; ++i) {
+          const long at = full.Index(i, j, k);
+          const PotentialParts p = PotentialAt(c.f, GridPoint(c.g, n, i, j, k));
+          const PotentialParts& q = full.parts[at];
+          const bool same =
+              bits(p.attraction) == bits(q.attraction) && bits(p.vehicles) == bits(q.vehicles) &&
+              bits(p.obstacles) == bits(q.obstacles) && bits(p.no_fly) == bits(q.no_fly) &&
+              bits(p.Total()) == bits(full.total[at]);
+          if (!same && ++mismatches <= 3) {
+            ADD_FAILURE() << c.name << " at (" << i << ", " << j << ", " << k << ")";
+          }
+          repelled += p.vehicles > 0 || p.obstacles > 0 || p.no_fly > 0;
+        }
+      }
+    }
+    EXPECT_EQ(mismatches, 0) << c.name;
+    EXPECT_GT(repelled, 0) << c.name;  // the repulsion is on the grid, not only the attraction
   }
 }
 
