@@ -6,6 +6,11 @@
 namespace wingman {
 namespace {
 
+/// |v|^2 as (x^2 + y^2) + z^2, the order Eigen 3.4 takes with SSE2 (a packet, then the tail;
+/// without SIMD it sums x^2 + (y^2 + z^2)), written out so that recorded results keep their
+/// bits and EvaluateFullField's lanes repeat it on every target.
+double SquaredNorm(const Vec3& v) { return (v.x() * v.x() + v.y() * v.y()) + v.z() * v.z(); }
+
 /// Distance from a NED point to a repulsor and its unit direction (d distance / d x, NED);
 /// `active` false when the point is outside a no-fly zone's altitude band.
 double DistanceTo(const Field& f, const Repulsor& r, const Vec3& x_ned, Vec3* unit, bool* active) {
@@ -18,7 +23,7 @@ double DistanceTo(const Field& f, const Repulsor& r, const Vec3& x_ned, Vec3* un
   } else if (f.planar) {
     delta.z() = 0.0;
   }
-  const double d = delta.norm();
+  const double d = std::sqrt(SquaredNorm(delta));
   *unit = d > 0.0 ? Vec3(delta / d) : Vec3::Zero();
   return d;
 }
@@ -69,7 +74,7 @@ PotentialParts PotentialAt(const Field& f, const Vec3& x_leader_m) {
   const Vec3 x = ToNed(f, x_leader_m);
   Vec3 e = f.goal_ned_m - x;
   if (f.planar) e.z() = 0.0;
-  p.attraction = 0.5 * f.k_a * e.squaredNorm();  // eq 13
+  p.attraction = 0.5 * f.k_a * SquaredNorm(e);  // eq 13
   for (const Repulsor& r : f.repulsors) {
     Vec3 unit;
     bool active;
