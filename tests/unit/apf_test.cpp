@@ -280,9 +280,12 @@ TEST(Grid, FullFieldIsPotentialAtBitForBit) {
   cases.push_back({"3D field, 2D grid", cases[10].f, GridSpec{true, 40, 10, 2}});
   for (const Case& c : cases) {
     const FullField full = EvaluateFullField(c.f, c.g);
+    const FullField totals = EvaluateFullField(c.f, c.g, false);
     const GridSize n = full.size;
     ASSERT_EQ(full.total.size(), static_cast<std::size_t>(n.Count())) << c.name;
     ASSERT_EQ(full.parts.size(), static_cast<std::size_t>(n.Count())) << c.name;
+    ASSERT_EQ(totals.total.size(), static_cast<std::size_t>(n.Count())) << c.name;
+    EXPECT_TRUE(totals.parts.empty()) << c.name;
     long mismatches = 0, repelled = 0;
     for (int k = 0; k < n.nz; ++k) {
       for (int j = 0; j < n.ny; ++j) {
@@ -293,7 +296,7 @@ TEST(Grid, FullFieldIsPotentialAtBitForBit) {
           const bool same =
               bits(p.attraction) == bits(q.attraction) && bits(p.vehicles) == bits(q.vehicles) &&
               bits(p.obstacles) == bits(q.obstacles) && bits(p.no_fly) == bits(q.no_fly) &&
-              bits(p.Total()) == bits(full.total[at]);
+              bits(p.Total()) == bits(full.total[at]) && bits(p.Total()) == bits(totals.total[at]);
           if (!same && ++mismatches <= 3) {
             ADD_FAILURE() << c.name << " at (" << i << ", " << j << ", " << k << ")";
           }

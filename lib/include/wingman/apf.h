@@ -87,6 +87,7 @@ struct GridSize {
                                            const Vec3& x_leader_m);
 
 /// The whole field on the grid (for plots and the paper's full-grid method); x fastest.
+/// `parts` is empty unless asked for (plots need it, the solver only needs `total`).
 struct FullField {
   GridSize size;
   std::vector<double> total;
@@ -95,7 +96,11 @@ struct FullField {
     return (static_cast<long>(k) * size.ny + j) * size.nx + i;
   }
 };
-[[nodiscard]] FullField EvaluateFullField(const Field& f, const GridSpec& g);
+/// Every value is bitwise PotentialAt's at that grid point (a test checks it): the points of
+/// a row are evaluated together, SIMD where the target has it, with the same IEEE operations
+/// in the same order, and only where a repulsor can reach them.
+[[nodiscard]] FullField EvaluateFullField(const Field& f, const GridSpec& g,
+                                          bool with_parts = true);
 
 /// Gradient at grid index `at` with MATLAB `gradient` rules: central differences inside,
 /// one-sided at the edges. From a full field, or from the stencil only (the potential at the
