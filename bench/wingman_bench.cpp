@@ -10,6 +10,7 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 
 namespace wingman {
@@ -111,8 +112,9 @@ BENCHMARK_CAPTURE(BM_ApfFollowerUpdate, analytic, kAnalytic)
     ->Range(4, 64)
     ->Complexity(benchmark::oN);
 
-// The full-grid evaluation of one follower's field against spacing (a +-100 m cube).
-void BM_FullGridField(benchmark::State& state) {
+// The full-grid evaluation of one follower's field against spacing (a +-100 m cube), with
+// the parts (what `wingman field` writes) or the totals only (what the full-grid solver uses).
+void BM_FullGridField(benchmark::State& state, bool with_parts) {
   const double spacing = static_cast<double>(state.range(0));
   ScenarioSpec s = LoadScenarioFile(Config("apf-3d-moving-obstacle.yaml"));
   FormationShape shape;
@@ -121,16 +123,94 @@ void BM_FullGridField(benchmark::State& state) {
   for (int i = 0; i <= 4; ++i) k[i].pos_ned_m = Vec3(0, 50.0 * i - 100, -3048);
   const Field f = BuildFollowerField(s, k, 1, 0.0, shape);
   const GridSpec g{false, 100, 100, spacing};
-  for (auto _ : state) benchmark::DoNotOptimize(EvaluateFullField(f, g).total.data());
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(EvaluateFullField(f, g, with_parts).total.data());
+  }
+  const double points = static_cast<double>(SizeOf(g).Count());
   state.SetComplexityN(SizeOf(g).Count());
-  state.counters["points"] = static_cast<double>(SizeOf(g).Count());
+  state.counters["points"] = points;
+  state.counters["time_per_point"] = benchmark::Counter(
+      points, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_FullGridField)
+BENCHMARK_CAPTURE(BM_FullGridField, parts, true)
     ->Arg(16)
     ->Arg(8)
     ->Arg(4)
     ->Unit(benchmark::kMillisecond)
     ->Complexity(benchmark::oN);
+BENCHMARK_CAPTURE(BM_FullGridField, totals, false)
+    ->Arg(16)
+    ->Arg(8)
+    ->Arg(4)
+    ->Unit(benchmark::kMillisecond)
+    ->Complexity(benchmark::oN);
+
+// One follower update (field build + SolveApf) on the paper's 3D scenario: its grid (+-160 m
+// by +-160 m by +-100 m at 4 m, 81 x 81 x 51 points) and F1's field at t = 25 s, when the
+// obstacle passes between F1 and F2 and all five repulsors are inside the grid. The
+// whole-scenario benchmarks hide this ratio behind the aircraft dynamics.
+struct Apf3dInstant {
+  ScenarioSpec s;
+  std::vector<Kinematics> k;
+  FormationShape shape;
+  double t_s{25.0};
+};
+const Apf3dInstant& Apf3dAt25s() {
+  static const Apf3dInstant in = [] {
+    Apf3dInstant r;
+    r.s = LoadScenarioFile(Config("apf-3d-moving-obstacle.yaml"));
+    SimOptions o;
+    o.trace_every = 1;
+    o.probe = FieldProbe{r.t_s, 1, [](double, const Field&, const ApfCommand&, const Vec3&) {}};
+    std::vector<TraceSample> last;
+    (void)Simulate(r.s, Prepare(r.s), o,
+                   [&](double, const std::vector<TraceSample>& a) { last = a; });
+    for (const TraceSample& a : last) {
+      r.k.push_back({a.pos_ned_m, Vec3::Zero(), a.speed_mps, a.psi_rad, a.theta_rad, a.phi_rad});
+    }
+    MakeShape("arrow", r.s.followers, r.s.spacing_m, &r.shape);  // the shape from t = 25 s
+    return r;
+  }();
+  return in;
+}
+double ApfUpdate3d(GradientSolver solver) {
+  const Apf3dInstant& in = Apf3dAt25s();
+  const Field f = BuildFollowerField(in.s, in.k, 1, in.t_s, in.shape);
+  const ApfCommand c =
+      SolveApf(f, in.s.apf.grid, solver, in.s.apf.velocity, in.k[1].pos_ned_m, in.k[1].psi_rad);
+  return c.direction_follower.x();
+}
+void BM_ApfUpdate3d(benchmark::State& state, int solver) {
+  const Apf3dInstant& in = Apf3dAt25s();
+  for (auto _ : state) benchmark::DoNotOptimize(ApfUpdate3d(static_cast<GradientSolver>(solver)));
+  state.counters["points"] = static_cast<double>(SizeOf(in.s.apf.grid).Count());
+  state.counters["repulsors"] =
+      static_cast<double>(BuildFollowerField(in.s, in.k, 1, in.t_s, in.shape).repulsors.size());
+}
+BENCHMARK_CAPTURE(BM_ApfUpdate3d, stencil, kStencil);
+BENCHMARK_CAPTURE(BM_ApfUpdate3d, analytic, kAnalytic);
+BENCHMARK_CAPTURE(BM_ApfUpdate3d, full_grid, kFull)->Unit(benchmark::kMillisecond);
+// The same updates timed side by side in each iteration (one full-grid, 1000 stencil), so that
+// the ratio is printed: full_over_stencil is the stencil's speed-up per follower update.
+void BM_ApfUpdate3dRatio(benchmark::State& state) {
+  using Clock = std::chrono::steady_clock;
+  std::chrono::duration<double> full{0}, stencil{0};
+  long updates = 0;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    benchmark::DoNotOptimize(ApfUpdate3d(GradientSolver::kFullGrid));
+    const auto t1 = Clock::now();
+    for (int i = 0; i < 1000; ++i) benchmark::DoNotOptimize(ApfUpdate3d(GradientSolver::kStencil));
+    const auto t2 = Clock::now();
+    full += t1 - t0;
+    stencil += t2 - t1;
+    ++updates;
+  }
+  state.counters["full_grid_ms"] = 1e3 * full.count() / static_cast<double>(updates);
+  state.counters["stencil_us"] = 1e6 * stencil.count() / (1000.0 * static_cast<double>(updates));
+  state.counters["full_over_stencil"] = 1000.0 * full.count() / stencil.count();
+}
+BENCHMARK(BM_ApfUpdate3dRatio)->Unit(benchmark::kMillisecond);
 
 // The CI smoke campaign at 1 and 2 threads: runs per second and, from the two, the parallel
 // efficiency (runs/s at 2 threads / (2 x runs/s at 1 thread)). Each iteration writes a new store.
