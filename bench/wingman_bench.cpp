@@ -9,8 +9,8 @@
 #include "wingman/sim.h"
 
 #include <unistd.h>
+#include <chrono>  // the side-by-side timing of BM_ApfUpdate3dRatio
 
-#include <chrono>
 #include <cstdio>
 
 namespace wingman {
