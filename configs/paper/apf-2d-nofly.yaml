@@ -26,6 +26,7 @@ apf:
   solver: stencil
   rate_hz: 1
   grid: {half_extent_m: 300, spacing_m: 2}
+  velocity: {gains: [0.15, 0.20, 0.15], caps_mps: [5, 6, 3]}  # eq 23 (the defaults, written out to be tuned)
 autopilot:
   heading: {kp: 1.6, limit_deg: 15}
 world:

@@ -14,9 +14,9 @@ parameters:
   - {path: apf.follower.k_r2, min: 2, max: 50, initial: 10, scale: log}
   - {path: apf.no_fly_zone.k_r1, min: 50000, max: 5000000, initial: 500000, scale: log}
   - {path: apf.no_fly_zone.k_r2, min: 100, max: 2500, initial: 500, scale: log}
-  - {path: apf.radius.r_min_leader_m, min: 15, max: 50, initial: 25}             # eqs 20-21
   - {path: apf.radius.r_min_follower_m, min: 10, max: 40, initial: 20}
   - {path: "world.no_fly_zones[0].repulsive_radius_m", min: 2000, max: 4000, initial: 2800}
+  - {path: "apf.velocity.caps_mps[1]", min: 3, max: 20, initial: 6}            # eq 23, lateral
   - {path: apf.control.lateral.kp, min: 1, max: 8, initial: 3}                  # deg per m/s
   - {path: apf.control.forward.kp, min: 0.3, max: 3, initial: 1}
 objective:
@@ -29,6 +29,6 @@ optimizer:
   method: bobyqa
   max_evaluations: 900
   max_time_s: 900
-  xtol: 0.001
-  ftol_rel: 0.0001
+  xtol: 0.002
+  ftol_rel: 0               # off: the objective is noisy at small steps; stop on xtol
   initial_step: 0.15

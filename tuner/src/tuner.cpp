@@ -148,7 +148,7 @@ class Run {
 const char* NloptResultText(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS:
-      return "success";
+      return "the optimizer's own convergence test (converged)";
     case nlopt::STOPVAL_REACHED:
       return "stopval reached";
     case nlopt::FTOL_REACHED:
