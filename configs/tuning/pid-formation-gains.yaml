@@ -7,7 +7,7 @@ training_runs: 64      # run ids 0-63
 validation_runs: 512   # run ids 64-575
 parameters:
   - {path: formation_pid.lateral.kp, min: 0.1, max: 2, initial: 0.4, scale: log}
-  - {path: formation_pid.lateral.kd, min: 0.2, max: 5, initial: 1, scale: log}
+  - {path: formation_pid.lateral.kd, min: 0.2, max: 10, initial: 1, scale: log}
   - {path: formation_pid.forward.kp, min: 0.1, max: 2, initial: 0.4, scale: log}
   - {path: formation_pid.forward.kd, min: 0.1, max: 3, initial: 0.5, scale: log}
   - {path: formation_pid.height.kp, min: 0.05, max: 1, initial: 0.25, scale: log}
