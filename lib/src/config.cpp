@@ -517,13 +517,7 @@ World ReadWorld(std::optional<Map> m) {
 }  // namespace
 
 ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::Exception& ex) {
-    throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
-                      "not valid YAML: " + ex.msg);
-  }
+  const YAML::Node root = LoadYaml(yaml_text, file);
   return ParseScenarioNode(root, file);
 }
 

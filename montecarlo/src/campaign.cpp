@@ -248,13 +248,7 @@ YAML::Node NumberNode(double v) { return YAML::Node(v); }
 
 CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
                            const std::string& scenario_file, const std::string& scenario_text) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& ex) {
-    throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
-                      "not valid YAML: " + ex.msg);
-  }
+  const YAML::Node root = LoadYaml(text, file);
   if (!root || !root.IsMap()) throw ConfigError(file, 0, "", "expected a mapping");
   Map m(file, root, "");
   CampaignSpec c;
@@ -400,13 +394,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
 CampaignSpec LoadCampaign(const std::string& path) {
   const std::string text = ReadFile(path, path, 0, "");
   // The scenario path is relative to the campaign file.
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& ex) {
-    throw ConfigError(path, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
-                      "not valid YAML: " + ex.msg);
-  }
+  const YAML::Node root = LoadYaml(text, path);
   if (!root.IsMap() || !root["scenario"] || !root["scenario"].IsScalar()) {
     throw ConfigError(path, root.IsMap() ? LineOf(root) : 0, "scenario",
                       "missing; expected the path of a scenario file");

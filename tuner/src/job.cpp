@@ -14,6 +14,7 @@ using detail::kAny;
 using detail::kNonNegative;
 using detail::kPositive;
 using detail::LineOf;
+using detail::LoadYaml;
 using detail::Map;
 
 namespace {
@@ -99,13 +100,7 @@ TuningJob LoadTuningJob(const std::string& path) {
   if (!in) throw ConfigError(path, 0, "", "cannot read the file");
   std::stringstream buf;
   buf << in.rdbuf();
-  YAML::Node root;
-  try {
-    root = YAML::Load(buf.str());
-  } catch (const YAML::Exception& ex) {
-    throw ConfigError(path, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
-                      "not valid YAML: " + ex.msg);
-  }
+  const YAML::Node root = LoadYaml(buf.str(), path);
   if (!root || !root.IsMap()) throw ConfigError(path, 0, "", "expected a mapping");
   Map m(path, root, "");
   TuningJob job;

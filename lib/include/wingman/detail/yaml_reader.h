@@ -24,6 +24,16 @@ inline int LineOf(const YAML::Node& n) {
   return m.line >= 0 ? m.line + 1 : 0;
 }
 
+/// Parses YAML text; a syntax error becomes a ConfigError at its line in `file`.
+inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& ex) {
+    throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
+                      "not valid YAML: " + ex.msg);
+  }
+}
+
 inline std::string Describe(const YAML::Node& n) {
   if (!n.IsDefined() || n.IsNull()) return "nothing";
   if (n.IsScalar()) return "'" + n.Scalar() + "'";
