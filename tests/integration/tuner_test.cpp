@@ -195,6 +195,29 @@ TEST(Tune, CeresLeastSquaresImprovesTheWeakStart) {
   EXPECT_FALSE(r.stop_reason.empty());
 }
 
+TEST(Tune, GlobalMlslSearchIsDeterministicAndNoWorseThanTheStart) {
+  TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  j.optimizer.method = Method::kMlslBobyqa;
+  j.optimizer.max_evaluations = 40;
+  TuneOptions o1, o2;
+  o1.threads = 1;
+  o2.threads = 2;
+  const TuneResult a = Tune(j, o1), b = Tune(j, o2);
+  ExpectTunedWithinBounds(j, a);
+  EXPECT_FALSE(a.converged);  // MLSL ends on its budget
+  ASSERT_EQ(a.history.size(), b.history.size());
+  for (std::size_t i = 0; i < a.history.size(); ++i) {
+    EXPECT_EQ(a.history[i].values, b.history[i].values);
+    EXPECT_EQ(a.history[i].objective, b.history[i].objective);
+  }
+  // It samples the whole box, not only around the start: some candidate lies far from it.
+  double farthest = 0;
+  for (const HistoryEntry& h : a.history) {
+    farthest = std::max(farthest, std::abs(ToUnit(j.parameters[1], h.values[1]) - 0.5));
+  }
+  EXPECT_GT(farthest, 0.25);
+}
+
 TEST(Tune, EvaluationBudgetStopsAndIsReportedNotConverged) {
   TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
   j.optimizer.max_evaluations = 4;

@@ -24,9 +24,10 @@ struct MethodInfo {
   const char* name;
 };
 constexpr MethodInfo kMethods[] = {
-    {Method::kBobyqa, "bobyqa"},         {Method::kCobyla, "cobyla"},
-    {Method::kNelderMead, "neldermead"}, {Method::kSbplx, "sbplx"},
-    {Method::kCeresLm, "ceres_lm"},      {Method::kCeresDogleg, "ceres_dogleg"}};
+    {Method::kBobyqa, "bobyqa"},           {Method::kCobyla, "cobyla"},
+    {Method::kNelderMead, "neldermead"},   {Method::kSbplx, "sbplx"},
+    {Method::kMlslBobyqa, "mlsl_bobyqa"},  {Method::kCeresLm, "ceres_lm"},
+    {Method::kCeresDogleg, "ceres_dogleg"}};
 
 Parameter ReadParameter(Map m) {
   Parameter p;

@@ -171,11 +171,10 @@ void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
   if (o.method == Method::kCobyla) alg = nlopt::LN_COBYLA;
   if (o.method == Method::kNelderMead) alg = nlopt::LN_NELDERMEAD;
   if (o.method == Method::kSbplx) alg = nlopt::LN_SBPLX;
-  nlopt::opt opt(alg, n);
+  const bool global = o.method == Method::kMlslBobyqa;
+  nlopt::opt opt(global ? nlopt::G_MLSL_LDS : alg, n);
   opt.set_lower_bounds(std::vector<double>(n, 0.0));
   opt.set_upper_bounds(std::vector<double>(n, 1.0));
-  opt.set_xtol_abs(o.xtol);
-  opt.set_ftol_rel(o.ftol_rel);
   opt.set_maxeval(o.max_evaluations);
   opt.set_maxtime(o.max_time_s);
   std::vector<double> u;
@@ -185,7 +184,17 @@ void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
     // A first step that stays inside the box (BOBYQA needs room on one side).
     step[i] = std::min(o.initial_step, std::max(u[i], 1.0 - u[i]));
   }
-  opt.set_initial_step(step);
+  nlopt::opt local(nlopt::LN_BOBYQA, n);
+  nlopt::opt& tolerant = global ? local : opt;  // MLSL itself stops on the budgets only
+  tolerant.set_xtol_abs(o.xtol);
+  tolerant.set_ftol_rel(o.ftol_rel);
+  tolerant.set_initial_step(step);
+  if (global) {
+    // The Sobol sequence is deterministic; NLopt's own generator is seeded for the rest.
+    nlopt::srand(job.campaign.seed);
+    opt.set_local_optimizer(local);
+    (void)run.Evaluate({u});  // the initial candidate first: the history's baseline
+  }
   auto f = [](unsigned dim, const double* x, double*, void* data) -> double {
     Run& r = *static_cast<Run*>(data);
     return r.Evaluate({std::vector<double>(x, x + dim)}).front().objective;

@@ -33,7 +33,9 @@ struct ObjectiveSpec {
 };
 inline constexpr int kResidualsPerRun = 6;
 
-enum class Method { kBobyqa, kCobyla, kNelderMead, kSbplx, kCeresLm, kCeresDogleg };
+/// NLopt local (BOBYQA, COBYLA, Nelder-Mead, Sbplx), NLopt global (MLSL over a Sobol sequence
+/// with BOBYQA searches from the promising points), Ceres least squares (LM, dogleg).
+enum class Method { kBobyqa, kCobyla, kNelderMead, kSbplx, kMlslBobyqa, kCeresLm, kCeresDogleg };
 
 struct OptimizerSpec {
   Method method{Method::kBobyqa};
