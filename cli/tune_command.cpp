@@ -24,9 +24,22 @@ nlohmann::json AssessmentJson(const tune::Assessment& a) {
                     {"text", g.text}});
   }
   return {{"values", a.values},
-          {"objective", JsonNumber(a.objective)},
+          {"objective", a.stats.runs > 0 ? JsonNumber(a.objective) : nullptr},
           {"stats", StatsJson(a.stats)},
           {"requirements", gate}};
+}
+
+/// "3 of 64 (2 error, 1 stalled)": the runs whose status is not ok.
+std::string NotOk(const tune::Assessment& a) {
+  long bad = 0;
+  std::string what;
+  for (const auto& [status, n] : a.stats.statuses) {
+    if (status == "ok") continue;
+    bad += n;
+    what += (what.empty() ? "" : ", ") + std::to_string(n) + " " + status;
+  }
+  return std::to_string(bad) + " of " + std::to_string(a.stats.runs) +
+         (what.empty() ? "" : " (" + what + ")");
 }
 
 std::string Gate(const tune::Assessment& a) {
@@ -163,7 +176,11 @@ int RunTune(const TuneArgs& a) {
             << "  training    " << std::setw(9) << r.initial_training.objective << " "
             << std::setw(9) << r.best_training.objective << "    " << Gate(r.initial_training)
             << " -> " << Gate(r.best_training) << "\n";
+  std::cout << "  runs not ok: training " << NotOk(r.initial_training) << " -> "
+            << NotOk(r.best_training) << "\n";
   if (job.validation_runs > 0) {
+    std::cout << "  runs not ok: validation " << NotOk(r.initial_validation) << " -> "
+              << NotOk(r.best_validation) << "\n";
     std::cout << "  validation  " << std::setw(9) << r.initial_validation.objective << " "
               << std::setw(9) << r.best_validation.objective << "    " << Gate(r.initial_validation)
               << " -> " << Gate(r.best_validation) << "\n";

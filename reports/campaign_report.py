@@ -56,6 +56,8 @@ class Campaign:
 
 def ecdf_plot(campaigns, out):
     present = [m for m in METRICS if any(c.values(m[0]) for c in campaigns)]
+    if not present:
+        return False  # no run ended ok: nothing to draw
     cols = 2
     rows = math.ceil(len(present) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(13, 3.2 * rows), squeeze=False)
@@ -94,6 +96,7 @@ def ecdf_plot(campaigns, out):
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)
+    return True
 
 
 def events_plot(campaigns, out):
@@ -217,6 +220,11 @@ def run_scenario(c, row, path):
     """The run's scenario as far as drawing needs: the base with its drawn values applied."""
     tree = yaml.safe_load(c.meta["scenario_text"])
     drawn = json.loads(row["dispersed"] or "{}")
+    campaign = yaml.safe_load(c.meta.get("campaign_text", "")) or {}
+    # Choice draws are stored as YAML texts; overrides come after the draws, as in SampleRun.
+    drawn = {k: (yaml.safe_load(v) if isinstance(v, str) else v) for k, v in drawn.items()}
+    for k, v in (campaign.get("overrides") or {}).items():
+        drawn[k] = v
     for k, v in drawn.items():
         if k == "generated_obstacles":
             obs = tree.setdefault("world", {}).setdefault("obstacles", [])
@@ -259,15 +267,19 @@ def replay(c, k, picks, outdir, wingman):
         p = subprocess.run([wingman, "replay", c.path, "--run", str(rid), "--trace", trace],
                            capture_output=True, text=True)
         verdict = "bit-identical" if p.returncode == 0 else "DIFFERS (exit %d)" % p.returncode
-        if not os.path.exists(trace) or os.path.getsize(trace) == 0:
+        samples = 0
+        if os.path.exists(trace):
+            with open(trace) as f:
+                samples = sum(1 for _ in f) - 1
+        if samples < 2:  # the run failed before it flew: nothing to plot
             done.append((why, r, verdict, None))
             continue
         scen = os.path.join(outdir, "c%d-run-%d-scenario.yaml" % (k, rid))
         run_scenario(c, r, scen)
-        subprocess.run([sys.executable, os.path.join(HERE, "plot_trace.py"), trace, png,
-                        "--scenario", scen, "--title",
-                        "%s run %d (worst %s)" % (c.name, rid, why)], check=True)
-        done.append((why, r, verdict, os.path.basename(png)))
+        p = subprocess.run([sys.executable, os.path.join(HERE, "plot_trace.py"), trace, png,
+                            "--scenario", scen, "--title",
+                            "%s run %d (worst %s)" % (c.name, rid, why)])
+        done.append((why, r, verdict, os.path.basename(png) if p.returncode == 0 else None))
     return done
 
 
@@ -319,8 +331,10 @@ def requirement_table(campaigns):
         h.append("<tr><td>%s %s %s</td>" % (html.escape(g["metric"]), html.escape(g["stat"]),
                                             html.escape(bound)))
         for c in campaigns:
-            rq = c.stats.get("requirements", [])
-            x = rq[i] if i < len(rq) else None
+            same = [x for x in c.stats.get("requirements", [])
+                    if (x["metric"], x["stat"], x["min"], x["max"]) ==
+                    (g["metric"], g["stat"], g["min"], g["max"])]
+            x = same[0] if same else None
             if x is None:
                 h.append("<td></td>")
             else:
@@ -344,7 +358,7 @@ def main():
     campaigns = [Campaign(a.store, a.wingman)]
     if a.compare:
         campaigns.append(Campaign(a.compare, a.wingman))
-    ecdf_plot(campaigns, os.path.join(a.outdir, "distributions.png"))
+    have_distributions = ecdf_plot(campaigns, os.path.join(a.outdir, "distributions.png"))
     events_plot(campaigns, os.path.join(a.outdir, "events.png"))
     sens = []
     for k, c in enumerate(campaigns):
@@ -371,7 +385,8 @@ def main():
     h.append("</table>")
     h.append("<h2>Requirements</h2>" + requirement_table(campaigns))
     h.append("<h2>Events</h2><img src='events.png'>")
-    h.append("<h2>Metrics</h2>" + metric_table(campaigns) + "<img src='distributions.png'>")
+    h.append("<h2>Metrics</h2>" + metric_table(campaigns) +
+             ("<img src='distributions.png'>" if have_distributions else "<p>No run ended ok.</p>"))
     h.append("<h2>What drives the clearances</h2>")
     for c, t, png in sens:
         if t:

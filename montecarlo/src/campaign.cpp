@@ -330,8 +330,10 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
       m.Fail(ov, "overrides",
              "expected a mapping of scenario keys to numbers, got " + Describe(ov));
     }
+    std::set<std::string> seen;
     for (const auto& kv : ov) {
       const std::string key = kv.first.Scalar();
+      if (!seen.insert(key).second) m.Fail(kv.first, "overrides." + key, "duplicate key");
       const double v = m.ToNumber(kv.second, "overrides." + key, kAny);
       c.overrides.push_back({key, v, file + ":" + std::to_string(LineOf(kv.second))});
     }
@@ -438,6 +440,26 @@ struct ParsedTexts {
   std::vector<std::vector<YAML::Node>> choices;
 };
 
+/// A deep copy in which every alias is a node of its own (YAML::Clone keeps aliases shared).
+YAML::Node Expanded(const YAML::Node& n) {
+  if (n.IsMap()) {
+    YAML::Node out(YAML::NodeType::Map);
+    for (const auto& kv : n) out[Expanded(kv.first)] = Expanded(kv.second);
+    return out;
+  }
+  if (n.IsSequence()) {
+    YAML::Node out(YAML::NodeType::Sequence);
+    for (const auto& x : n) out.push_back(Expanded(x));
+    return out;
+  }
+  if (n.IsScalar()) {
+    YAML::Node out(n.Scalar());
+    if (!n.Tag().empty() && n.Tag() != "?" && n.Tag() != "!") out.SetTag(n.Tag());
+    return out;
+  }
+  return YAML::Node(n.Type());
+}
+
 const ParsedTexts& Parsed(const CampaignSpec& c) {
   thread_local ParsedTexts p;
   const bool same = p.scenario && p.scenario_text == c.scenario_text &&
@@ -452,12 +474,14 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
     p = ParsedTexts{};
     p.scenario_text = c.scenario_text;
     p.disturbances_yaml = c.disturbances_yaml;
-    p.scenario = YAML::Load(c.scenario_text);
-    if (!c.disturbances_yaml.empty()) p.disturbances = YAML::Load(c.disturbances_yaml);
+    // Aliases expanded into distinct nodes: a dispersion or override written through one
+    // alias must not change the other places it stands for.
+    p.scenario = Expanded(LoadYaml(c.scenario_text, c.scenario_file));
+    if (!c.disturbances_yaml.empty()) p.disturbances = LoadYaml(c.disturbances_yaml, c.file);
     for (const Dispersion& d : c.dispersions) {
       p.choice_texts.push_back(d.choices);
       std::vector<YAML::Node> nodes;
-      for (const std::string& t : d.choices) nodes.push_back(YAML::Load(t));
+      for (const std::string& t : d.choices) nodes.push_back(Expanded(LoadYaml(t, d.origin)));
       p.choices.push_back(std::move(nodes));
     }
   }
@@ -511,6 +535,10 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     SetAt(tree, d.path, value, d.origin);
     drawn[d.path] = record;
   }
+  // Overrides replace the draws of their keys and come before the generators, which build on
+  // the scenario (a generated manoeuvre turns from the leader's heading).
+  for (const Override& o : c.overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
+  for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
   auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * g.Uniform(); };
   auto count = [&](int lo, int hi) {
@@ -567,9 +595,15 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     }
     if (c.manoeuvres) {
       const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
-      double heading = tree["leader"] && tree["leader"]["heading_deg"]
-                           ? tree["leader"]["heading_deg"].as<double>()
-                           : 0.0;
+      double heading = 0.0;
+      if (tree["leader"] && tree["leader"]["heading_deg"]) {
+        const YAML::Node h = tree["leader"]["heading_deg"];
+        if (!h.IsScalar() || !YAML::convert<double>::decode(h, heading)) {
+          throw ConfigError(
+              where, 0, "leader.heading_deg",
+              "expected a number (the manoeuvre generator turns from it), got " + Describe(h));
+        }
+      }
       for (int k = 0; k < n; ++k) {
         YAML::Node e;
         const double t = in(c.manoeuvres->time_s);
@@ -588,8 +622,6 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     drawn["generated_schedule"] = made;
   }
   if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
-  for (const Override& o : c.overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
-  for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
   SampledRun out;
   out.scenario = ParseScenarioNode(tree, where);
   out.scenario.random_seed = c.seed;

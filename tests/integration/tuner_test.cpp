@@ -74,6 +74,10 @@ TEST(TuningJob, BadInputNamesFileKeyAndWhatWasExpected) {
             std::string::npos);
   EXPECT_NE(LoadError(ok + one + one.substr(12)).find("already tuned"), std::string::npos);
   EXPECT_NE(LoadError(one).find("training_runs"), std::string::npos);
+  EXPECT_NE(LoadError(ok + "parameters:\n  - {path: \"schedule[0].time_s\", min: 3, max: 8}\n"
+                           "  - {path: \"schedule[00].time_s\", min: 3, max: 8}\n")
+                .find("already tuned"),
+            std::string::npos);
   const std::string e = LoadError(ok + "parameters:\n  - {path: apf.k_a, min: -1, max: 2}\n");
   EXPECT_NE(e.find("wingman-tune-bad.yaml"), std::string::npos) << e;
   EXPECT_NE(e.find("makes run 0's scenario invalid"), std::string::npos) << e;
@@ -255,6 +259,72 @@ TEST(TunedCampaign, FliesExactlyWhatTheTunerEvaluated) {
     EXPECT_NE(std::string(e.what()).find("overrides.apf.control.lateral.kp"), std::string::npos)
         << e.what();
   }
+}
+
+TEST(Tune, AnExceptionInsideTheOptimiserReachesTheCallerWithItsMessage) {
+  for (Method m : {Method::kBobyqa, Method::kCeresLm}) {
+    TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+    j.optimizer.method = m;
+    TuneOptions o;
+    o.progress = [](const HistoryEntry& h, double) {
+      if (h.evaluation == 3) throw std::runtime_error("disk full while logging");
+    };
+    try {
+      (void)Tune(j, o);
+      ADD_FAILURE() << MethodName(m) << ": the exception was swallowed";
+    } catch (const std::runtime_error& e) {
+      EXPECT_EQ(std::string(e.what()), "disk full while logging") << MethodName(m);
+    }
+  }
+}
+
+/// A campaign on a copy of the test scenario with `extra_apf` added under `apf:`.
+std::string WriteCampaign(const std::string& name, const std::string& extra_apf,
+                          const std::string& campaign_tail) {
+  const auto dir = std::filesystem::temp_directory_path();
+  std::ifstream in(Data("mc-scenario.yaml"));
+  std::string scen((std::istreambuf_iterator<char>(in)), {});
+  const std::size_t at = scen.find("apf:\n") + 5;
+  scen.insert(at, extra_apf);
+  const std::string sp = dir / ("wingman-" + name + "-scenario.yaml");
+  std::ofstream(sp) << scen;
+  const std::string cp = dir / ("wingman-" + name + "-campaign.yaml");
+  std::ofstream(cp) << "name: " << name << "\nscenario: " << sp << "\nruns: 4\nseed: 3\n"
+                    << campaign_tail;
+  return cp;
+}
+
+std::string CampaignError(const std::string& path) {
+  try {
+    (void)mc::LoadCampaign(path);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CampaignOverrides, DoNotWriteThroughYamlAliases) {
+  const std::string c =
+      WriteCampaign("alias", "  leader: &g {k_r1: 20000, k_r2: 10}\n  follower: *g\n",
+                    "overrides: {apf.follower.k_r1: 5000}\ndispersions:\n"
+                    "  - {path: apf.leader.k_r2, dist: uniform, min: 11, max: 12}\n");
+  const mc::CampaignSpec spec = mc::LoadCampaign(c);
+  const ScenarioSpec s = mc::SampleRun(spec, mc::MakeLatinHypercube(spec), 1).scenario;
+  EXPECT_EQ(s.apf.leader.k_r1, 20000);
+  EXPECT_EQ(s.apf.follower.k_r1, 5000);
+  EXPECT_GT(s.apf.leader.k_r2, 11);
+  EXPECT_EQ(s.apf.follower.k_r2, 10);
+}
+
+TEST(CampaignOverrides, BadInputIsLocated) {
+  EXPECT_NE(CampaignError(WriteCampaign("dupov", "", "overrides: {apf.k_a: 5, apf.k_a: 0.5}\n"))
+                .find("overrides.apf.k_a: duplicate key"),
+            std::string::npos);
+  // A broken scenario named by its file, also when the campaign samples it.
+  const std::string broken = WriteCampaign("broken", "  grid: [1, 2\n", "");
+  const std::string e = CampaignError(broken);
+  EXPECT_NE(e.find("wingman-broken-scenario.yaml"), std::string::npos) << e;
+  EXPECT_NE(e.find("not valid YAML"), std::string::npos) << e;
 }
 
 TEST(TuneCli, WritesResultsAndRejectsABadJob) {

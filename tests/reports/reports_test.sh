@@ -25,4 +25,12 @@ done
 ls "$tmp/report"/c0-run-*.png >/dev/null || fail "no worst-run plot"
 /usr/bin/python3 "$src/reports/plot_tuning.py" "$tmp/tune/tuning.json" "$tmp/tuning.png"
 test -s "$tmp/tuning.png" || fail "no tuning plot"
+# A campaign whose runs all fail, and one whose runs fail at once: the report still renders.
+sed -e "s#^scenario: .*#scenario: $src/tests/data/mc-scenario.yaml#" -e 's/^runs: 24/runs: 4/' \
+  "$src/tests/data/mc-campaign.yaml" > "$tmp/failing.yaml"
+echo "test_faults: {throw: [0, 1, 2, 3]}" >> "$tmp/failing.yaml"
+"$wm" mc "$tmp/failing.yaml" --out "$tmp/f.db" --quiet >/dev/null || true
+/usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/f.db" "$tmp/freport" \
+  --worst 1 --wingman "$wm" > "$tmp/freport.out" || fail "the report of a failing campaign: $(cat "$tmp/freport.out")"
+grep -q "No run ended ok" "$tmp/freport/report.html" || fail "the failing campaign's report says nothing of it"
 echo "reports: ok"

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
 #include "wingman/detail/yaml_reader.h"
@@ -50,6 +51,12 @@ Parameter ReadParameter(Map m) {
   p.initial = m.Number("initial", mid, {p.min, p.max});
   m.Finish();
   return p;
+}
+
+/// A key path with its list indices written without leading zeros: `a[007].b` -> `a[7].b`,
+/// so that two spellings of one key are recognised as the same parameter.
+std::string CanonicalPath(const std::string& path) {
+  return std::regex_replace(path, std::regex(R"(\[0*(\d))"), "[$1");
 }
 
 }  // namespace
@@ -136,7 +143,7 @@ TuningJob LoadTuningJob(const std::string& path) {
     job.parameters.push_back(
         ReadParameter(Map(path, ps[i], "parameters[" + std::to_string(i) + "]")));
     for (std::size_t k = 0; k < i; ++k) {
-      if (job.parameters[k].path == job.parameters[i].path) {
+      if (CanonicalPath(job.parameters[k].path) == CanonicalPath(job.parameters[i].path)) {
         throw ConfigError(path, LineOf(ps[i]), "parameters[" + std::to_string(i) + "].path",
                           "'" + job.parameters[i].path + "' is already tuned by parameters[" +
                               std::to_string(k) + "]");

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <nlopt.hpp>
 #include <stdexcept>
@@ -195,23 +196,37 @@ void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
     opt.set_local_optimizer(local);
     (void)run.Evaluate({u});  // the initial candidate first: the history's baseline
   }
+  // An exception must not cross NLopt's C code (it would come back as "nlopt failure"):
+  // keep it, stop NLopt, and rethrow it here.
+  struct Context {
+    Run* run;
+    std::exception_ptr error;
+  } ctx{&run, nullptr};
   auto f = [](unsigned dim, const double* x, double*, void* data) -> double {
-    Run& r = *static_cast<Run*>(data);
-    return r.Evaluate({std::vector<double>(x, x + dim)}).front().objective;
+    Context& c = *static_cast<Context*>(data);
+    try {
+      return c.run->Evaluate({std::vector<double>(x, x + dim)}).front().objective;
+    } catch (...) {
+      c.error = std::current_exception();
+      throw nlopt::forced_stop();
+    }
   };
-  opt.set_min_objective(f, &run);
+  opt.set_min_objective(f, &ctx);
   double fmin = 0;
   try {
     const nlopt::result r = opt.optimize(u, fmin);
     res->stop_reason = NloptResultText(r);
-    res->converged = r == nlopt::FTOL_REACHED || r == nlopt::XTOL_REACHED || r == nlopt::SUCCESS;
+    // MLSL has no convergence test of its own: it always ends on a budget.
+    res->converged =
+        !global && (r == nlopt::FTOL_REACHED || r == nlopt::XTOL_REACHED || r == nlopt::SUCCESS);
   } catch (const nlopt::roundoff_limited&) {
     res->stop_reason = "roundoff limited (converged as far as the objective's noise allows)";
     res->converged = true;
-  } catch (const std::exception& e) {
-    res->stop_reason = std::string("NLopt stopped: ") + e.what();
-    res->converged = false;
+  } catch (const nlopt::forced_stop&) {
+    if (ctx.error) std::rethrow_exception(ctx.error);
+    throw;
   }
+  if (ctx.error) std::rethrow_exception(ctx.error);
 }
 
 /// The residuals of the training batch, divided by sqrt(runs) so that Ceres' cost
