@@ -66,8 +66,8 @@ struct TestFaults {
   std::set<long> throw_runs, nan_runs, hang_runs, crash_runs;
 };
 
-/// A number set at a scenario key path after the dispersions and generators, in the file's
-/// units (the tuner's candidate gains). It replaces a dispersion of the same path.
+/// A number set at a scenario key path after the dispersions and before the generators, in
+/// the file's units (the tuner's candidate gains). It replaces a dispersion of the same path.
 struct Override {
   std::string path;
   double value{0};
