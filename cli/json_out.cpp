@@ -323,4 +323,19 @@ nlohmann::json StatsJson(const mc::CampaignStats& s) {
   return {{"runs", s.runs}, {"statuses", s.statuses}, {"metrics", metrics}, {"events", events}};
 }
 
+nlohmann::json GateJson(const std::vector<mc::GateResult>& gate) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const mc::GateResult& g : gate) {
+    out.push_back({{"metric", g.requirement.metric},
+                   {"stat", g.requirement.stat},
+                   {"min", g.requirement.min ? JsonNumber(*g.requirement.min) : nullptr},
+                   {"max", g.requirement.max ? JsonNumber(*g.requirement.max) : nullptr},
+                   {"known", g.known},
+                   {"value", JsonNumber(g.value)},
+                   {"pass", g.pass},
+                   {"text", g.text}});
+  }
+  return out;
+}
+
 }  // namespace wingman::cli

@@ -160,18 +160,7 @@ int RunStats() {
   const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), threshold);
   if (A().json) {
     nlohmann::json j = StatsJson(s);
-    nlohmann::json gate = nlohmann::json::array();
-    for (const mc::GateResult& g : mc::EvaluateRequirements(s, requirements)) {
-      gate.push_back({{"metric", g.requirement.metric},
-                      {"stat", g.requirement.stat},
-                      {"min", g.requirement.min ? JsonNumber(*g.requirement.min) : nullptr},
-                      {"max", g.requirement.max ? JsonNumber(*g.requirement.max) : nullptr},
-                      {"known", g.known},
-                      {"value", JsonNumber(g.value)},
-                      {"pass", g.pass},
-                      {"text", g.text}});
-    }
-    j["requirements"] = gate;
+    j["requirements"] = GateJson(mc::EvaluateRequirements(s, requirements));
     j["campaign"] = meta.at("campaign_name");
     j["config_hash"] = meta.at("config_hash");
     j["separation_threshold_m"] = threshold;

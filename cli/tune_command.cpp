@@ -14,19 +14,10 @@ namespace wingman::cli {
 namespace {
 
 nlohmann::json AssessmentJson(const tune::Assessment& a) {
-  nlohmann::json gate = nlohmann::json::array();
-  for (const mc::GateResult& g : a.gate) {
-    gate.push_back({{"metric", g.requirement.metric},
-                    {"stat", g.requirement.stat},
-                    {"value", JsonNumber(g.value)},
-                    {"pass", g.pass},
-                    {"known", g.known},
-                    {"text", g.text}});
-  }
   return {{"values", a.values},
           {"objective", a.stats.runs > 0 ? JsonNumber(a.objective) : nullptr},
           {"stats", StatsJson(a.stats)},
-          {"requirements", gate}};
+          {"requirements", GateJson(a.gate)}};
 }
 
 /// "3 of 64 (2 error, 1 stalled)": the runs whose status is not ok.
