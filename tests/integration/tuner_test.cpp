@@ -196,6 +196,12 @@ TEST(Tune, CeresLeastSquaresImprovesTheWeakStart) {
   const TuneResult r = Tune(j, o);
   ExpectTunedWithinBounds(j, r);
   EXPECT_EQ(r.method, "ceres_lm");
+  // Points Ceres returns to are answered from memory, not flown again.
+  for (std::size_t a = 0; a < r.history.size(); ++a) {
+    for (std::size_t b = a + 1; b < r.history.size(); ++b) {
+      EXPECT_NE(r.history[a].values, r.history[b].values) << a << " and " << b;
+    }
+  }
   EXPECT_FALSE(r.stop_reason.empty());
 }
 

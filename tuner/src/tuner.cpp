@@ -3,10 +3,12 @@
 #include <ceres/ceres.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <map>
 #include <nlopt.hpp>
 #include <stdexcept>
 
@@ -118,18 +120,30 @@ class Run {
     return v;
   }
 
-  /// Evaluates candidates given in normalised coordinates; records each in the history.
+  /// Evaluates candidates given in normalised coordinates; records each new one in the
+  /// history. A candidate evaluated before (Ceres returns to points it has seen) is answered
+  /// from memory: runs are pure, so the answer is the same bits. The records are dropped.
   std::vector<BatchResult> Evaluate(const std::vector<std::vector<double>>& units) {
-    std::vector<std::vector<double>> values;
-    for (const auto& u : units) values.push_back(Values(u.data()));
-    std::vector<BatchResult> out = ev_.Evaluate(values, 0, job_.training_runs);
+    std::vector<std::vector<double>> values, missing;
+    for (const auto& u : units) {
+      values.push_back(Values(u.data()));
+      if (!seen_.count(values.back()) &&
+          std::find(missing.begin(), missing.end(), values.back()) == missing.end()) {
+        missing.push_back(values.back());
+      }
+    }
+    std::vector<BatchResult> fresh = ev_.Evaluate(missing, 0, job_.training_runs);
     const double wall = std::chrono::duration<double>(Clock::now() - t0_).count();
-    for (std::size_t c = 0; c < out.size(); ++c) {
-      HistoryEntry h{static_cast<int>(history_.size()) + 1, values[c], out[c].objective, wall};
+    for (std::size_t c = 0; c < fresh.size(); ++c) {
+      HistoryEntry h{static_cast<int>(history_.size()) + 1, missing[c], fresh[c].objective, wall};
       if (history_.empty() || h.objective < best_) best_ = h.objective;
       history_.push_back(h);
+      fresh[c].records.clear();
+      seen_[missing[c]] = std::move(fresh[c]);
       if (opt_.progress) opt_.progress(h, best_);
     }
+    std::vector<BatchResult> out;
+    for (const auto& v : values) out.push_back(seen_.at(v));
     return out;
   }
 
@@ -143,6 +157,7 @@ class Run {
   const TuneOptions& opt_;
   Clock::time_point t0_;
   std::vector<HistoryEntry> history_;
+  std::map<std::vector<double>, BatchResult> seen_;  ///< residuals by candidate, ~3 kB each
   double best_{std::numeric_limits<double>::infinity()};
 };
 
