@@ -32,7 +32,8 @@ constexpr MethodInfo kMethods[] = {
 
 Parameter ReadParameter(Map m) {
   Parameter p;
-  p.origin = m.file() + ":" + std::to_string(LineOf(m.node()));
+  p.line = LineOf(m.node());
+  p.origin = m.file() + ":" + std::to_string(p.line);
   const auto path = m.OptString("path");
   if (!path || path->empty()) m.Fail(m.node(), m.Key("path"), "missing; expected a scenario key");
   p.path = *path;
@@ -210,8 +211,7 @@ TuningJob LoadTuningJob(const std::string& path) {
       try {
         (void)mc::SampleRun(job.campaign, lhs, 0, Overrides(job, values));
       } catch (const ConfigError& e) {
-        throw ConfigError(path, std::stoi(p.origin.substr(p.origin.rfind(':') + 1)),
-                          "parameters[" + std::to_string(i) + "].path",
+        throw ConfigError(path, p.line, "parameters[" + std::to_string(i) + "].path",
                           "setting '" + p.path + "' to " + detail::Num(v) +
                               " makes run 0's scenario invalid: " + e.what());
       }

@@ -18,6 +18,7 @@ struct Parameter {
   double min{0}, max{0}, initial{0};
   Scale scale{Scale::kLinear};
   std::string origin;  ///< file:line of the entry
+  int line{0};         ///< of the entry in the job file
 };
 
 /// Per-run residuals; the objective is their mean square over the runs of a batch.
