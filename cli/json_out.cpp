@@ -87,6 +87,37 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
     return out;
   };
   const bool inside = std::isfinite(m.no_fly_deepest.min_m);
+  nlohmann::json events = nlohmann::json::array(), all_clearances = nlohmann::json::array();
+  for (const Event& e : m.events) {
+    events.push_back(
+        {{"kind", EventKindName(e.kind)},
+         {"a", Label(e.a)},
+         {"b", e.b >= 0 ? nlohmann::json(Label(e.b)) : nlohmann::json(nullptr)},
+         {"object", e.object},
+         {"start_s", e.start_s},
+         {"duration_s", e.duration_s},
+         {"worst", Number(e.worst)},
+         {"worst_time_s", e.worst_time_s},
+         {"where_ned_m", {e.where_ned_m.x(), e.where_ned_m.y(), e.where_ned_m.z()}},
+         {"where_leader_m", {e.where_leader_m.x(), e.where_leader_m.y(), e.where_leader_m.z()}},
+         {"phase", PhaseName(e.phase)},
+         {"phase_object", e.phase_object},
+         {"leader_inside", e.at_start.leader_inside},
+         {"slot_inside", e.at_start.slot_inside},
+         {"link_stale", e.at_start.link_stale},
+         {"link_dropped", e.at_start.link_dropped},
+         {"saturated", e.at_start.saturated},
+         {"link_age_s", e.at_start.link_age_s}});
+  }
+  for (const AircraftClearance& c : m.clearances) {
+    all_clearances.push_back({{"aircraft", Label(c.aircraft)},
+                              {"object", c.zone ? s.world.no_fly_zones[c.object].name
+                                                : s.world.obstacles[c.object].name},
+                              {"kind", c.zone ? "zone" : "obstacle"},
+                              {"min_m", Number(c.min_m)},
+                              {"time_s", c.time_s},
+                              {"inside_s", c.inside_s}});
+  }
   return {{"scenario", s.name},
           {"formation_law", s.law == FormationLaw::kPid ? "pid" : "apf"},
           {"guidance", s.law == FormationLaw::kPid                 ? "pid"
@@ -127,7 +158,9 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
             {"no_fly_max_depth_aircraft",
              inside ? nlohmann::json(Label(m.no_fly_deepest.aircraft)) : nlohmann::json(nullptr)},
             {"no_fly_max_depth_time_s",
-             inside ? nlohmann::json(m.no_fly_deepest.time_s) : nlohmann::json(nullptr)}}}};
+             inside ? nlohmann::json(m.no_fly_deepest.time_s) : nlohmann::json(nullptr)},
+            {"events", events},
+            {"clearances", all_clearances}}}};
 }
 
 void PrintText(std::ostream& out, const ScenarioSpec& s, const RunResult& r, double wall_s) {
@@ -188,7 +221,24 @@ void PrintText(std::ostream& out, const ScenarioSpec& s, const RunResult& r, dou
     }
     out << "\n";
   }
-  out << "pairs           ";
+  for (const AircraftClearance& c : m.clearances) {
+    if (c.aircraft != 0) continue;  // the leader's own, apart from the followers' above
+    out << "leader          " << (c.zone ? "zone " : "obstacle ")
+        << (c.zone ? s.world.no_fly_zones[c.object].name : s.world.obstacles[c.object].name)
+        << " clearance " << c.min_m << " m (t = " << c.time_s << " s), " << c.inside_s
+        << " s inside\n";
+  }
+  out << "events          " << m.events.size();
+  for (const Event& e : m.events) {
+    out << "\n                " << EventKindName(e.kind) << " " << Label(e.a)
+        << (e.b >= 0 ? "-" + Label(e.b) : std::string()) << " at t = " << e.start_s << " s for "
+        << e.duration_s << " s, worst " << e.worst << ", " << PhaseName(e.phase)
+        << (e.at_start.leader_inside ? ", leader inside" : "")
+        << (e.at_start.slot_inside ? ", slot inside" : "")
+        << (e.at_start.link_dropped ? ", link dropped" : "")
+        << (e.at_start.saturated ? ", saturated" : "");
+  }
+  out << "\npairs           ";
   for (std::size_t i = 0; i < m.pairs.size(); ++i) {
     const PairSeparation& p = m.pairs[i];
     out << (i ? (i % 5 == 0 ? "\n                " : "  ") : "") << Label(p.a) << "-" << Label(p.b)
@@ -313,14 +363,28 @@ nlohmann::json StatsJson(const mc::CampaignStats& s) {
                        {"max", m.n ? Number(m.max) : nullptr},
                        {"quantiles", q}};
   }
-  for (const mc::EventStat& e : s.events) {
-    events[e.name] = {{"events", e.events},
-                      {"n", e.n},
-                      {"probability", e.probability},
-                      {"lower95", e.lower95},
-                      {"upper95", e.upper95}};
+  auto event = [](const mc::EventStat& e) {
+    return nlohmann::json{{"class", e.name},
+                          {"selector", e.selector},
+                          {"events", e.events},
+                          {"count", e.count},
+                          {"n", e.n},
+                          {"probability", e.probability},
+                          {"lower95", e.lower95},
+                          {"upper95", e.upper95}};
+  };
+  for (const mc::EventStat& e : s.events) events[e.Label()] = event(e);
+  nlohmann::json breakdown = nlohmann::json::array();
+  for (const mc::EventBreakdown& b : s.breakdown) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const mc::EventStat& e : b.rows) rows.push_back(event(e));
+    breakdown.push_back({{"class", b.name}, {"by", b.by}, {"rows", rows}});
   }
-  return {{"runs", s.runs}, {"statuses", s.statuses}, {"metrics", metrics}, {"events", events}};
+  return {{"runs", s.runs},
+          {"statuses", s.statuses},
+          {"metrics", metrics},
+          {"events", events},
+          {"breakdown", breakdown}};
 }
 
 nlohmann::json GateJson(const std::vector<mc::GateResult>& gate) {
@@ -328,6 +392,7 @@ nlohmann::json GateJson(const std::vector<mc::GateResult>& gate) {
   for (const mc::GateResult& g : gate) {
     out.push_back({{"metric", g.requirement.metric},
                    {"stat", g.requirement.stat},
+                   {"select", g.requirement.select.Text()},
                    {"min", g.requirement.min ? JsonNumber(*g.requirement.min) : nullptr},
                    {"max", g.requirement.max ? JsonNumber(*g.requirement.max) : nullptr},
                    {"known", g.known},

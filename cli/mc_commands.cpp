@@ -27,7 +27,8 @@ std::atomic<bool> g_stop{false};
 extern "C" void OnSignal(int) { g_stop = true; }
 
 struct Args {
-  std::string campaign, out, shard = "1/1", junit, store, format_csv, out_file, trace;
+  std::string campaign, out, shard = "1/1", junit, store, format_csv, out_file, trace,
+                             table = "runs";
   std::vector<std::string> inputs;
   int threads = 0;
   long run = -1;
@@ -62,10 +63,25 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
       << ", " << q(3).upper95 << "]  " << std::setw(9) << q(4).value << " " << std::setw(9) << m.min
       << " " << std::setw(9) << m.max << "\n";
   }
-  o << "  events (exact 95% Clopper-Pearson)\n";
-  for (const mc::EventStat& e : s.events) {
-    o << "    P(" << e.name << ") = " << e.events << "/" << e.n << " = " << e.probability << "  ["
-      << e.lower95 << ", " << e.upper95 << "]\n";
+  auto line = [&](const std::string& label, const mc::EventStat& e) {
+    o << "    " << std::left << std::setw(44) << label << std::right << std::setw(6) << e.events
+      << "/" << e.n << " = " << std::setw(9) << e.probability << "  [" << e.lower95 << ", "
+      << e.upper95 << "]";
+    if (e.count != e.events) o << "  (" << e.count << " events)";
+    o << "\n";
+  };
+  o << "  events: runs with at least one (exact 95% Clopper-Pearson); the leader's own apart\n";
+  for (const mc::EventStat& e : s.events) line("P(" + e.Label() + ")", e);
+  if (!s.breakdown.empty())
+    o << "  why: each event class by aircraft or pair, phase and circumstance\n";
+  std::string last;
+  for (const mc::EventBreakdown& b : s.breakdown) {
+    if (b.name != last) o << "    " << b.name << "\n";
+    last = b.name;
+    for (const mc::EventStat& e : b.rows) {
+      if (b.by == "while" && e.events == 0) continue;  // circumstances that never held
+      line("  by " + b.by + ": " + e.selector, e);
+    }
   }
 }
 
@@ -126,7 +142,7 @@ int RunMc() {
   }
   if (a.gate) {
     const mc::Store store = mc::Store::Open(a.out, true);
-    const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), c.separation_threshold_m);
+    const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), c.requirements);
     const auto results = mc::EvaluateRequirements(s, c.requirements);
     bool ok = true;
     std::cout << "gate (" << results.size() << " requirements)\n";
@@ -147,23 +163,20 @@ int RunMc() {
 int RunStats() {
   const mc::Store store = mc::Store::Open(A().store, true);
   const auto meta = store.Meta();
-  double threshold = 15;
   std::vector<mc::Requirement> requirements;
   try {
     const mc::CampaignSpec c =
         mc::ParseCampaign(meta.at("campaign_text"), meta.at("campaign_file"),
                           meta.at("scenario_file"), meta.at("scenario_text"));
-    threshold = c.separation_threshold_m;
     requirements = c.requirements;
   } catch (const std::exception&) {
   }
-  const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), threshold);
+  const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), requirements);
   if (A().json) {
     nlohmann::json j = StatsJson(s);
     j["requirements"] = GateJson(mc::EvaluateRequirements(s, requirements));
     j["campaign"] = meta.at("campaign_name");
     j["config_hash"] = meta.at("config_hash");
-    j["separation_threshold_m"] = threshold;
     std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
     PrintStats(std::cout, meta.at("campaign_name"), s);
@@ -189,7 +202,84 @@ int RunExport() {
     out = &file;
   }
   const mc::Store store = mc::Store::Open(a.store, true);
-  if (a.csv) {
+  auto real = [](std::ostream& o, double v) -> std::ostream& {
+    if (std::isfinite(v)) o << v;
+    return o;
+  };
+  auto events_json = [](const mc::RunRecord& r) {
+    nlohmann::json ev = nlohmann::json::array();
+    for (const mc::EventRow& e : r.events) {
+      ev.push_back({{"kind", e.kind},
+                    {"who", mc::WhoLabel(e.a, e.b)},
+                    {"a", e.a},
+                    {"b", e.b < 0 ? nlohmann::json(nullptr) : nlohmann::json(e.b)},
+                    {"object", e.object},
+                    {"start_s", JsonNumber(e.start_s)},
+                    {"duration_s", JsonNumber(e.duration_s)},
+                    {"worst", JsonNumber(e.worst)},
+                    {"worst_time_s", JsonNumber(e.worst_time_s)},
+                    {"where_ned_m",
+                     {JsonNumber(e.where_ned_m[0]), JsonNumber(e.where_ned_m[1]),
+                      JsonNumber(e.where_ned_m[2])}},
+                    {"where_leader_m",
+                     {JsonNumber(e.where_leader_m[0]), JsonNumber(e.where_leader_m[1]),
+                      JsonNumber(e.where_leader_m[2])}},
+                    {"phase", e.phase},
+                    {"phase_object", e.phase_object},
+                    {"leader_inside", e.leader_inside},
+                    {"slot_inside", e.slot_inside},
+                    {"link_stale", e.link_stale},
+                    {"link_dropped", e.link_dropped},
+                    {"saturated", e.saturated},
+                    {"link_age_s", JsonNumber(e.link_age_s)}});
+    }
+    return ev;
+  };
+  if (a.csv && a.table == "events") {
+    *out << "run_id,seq,kind,who,a,b,object,start_s,duration_s,worst,worst_time_s,north_m,east_m,"
+            "down_m,forward_m,right_m,below_m,phase,phase_object,leader_inside,slot_inside,"
+            "link_stale,link_dropped,saturated,link_age_s\n"
+         << std::setprecision(17);
+    store.ForEach([&](const mc::RunRecord& r) {
+      for (std::size_t i = 0; i < r.events.size(); ++i) {
+        const mc::EventRow& e = r.events[i];
+        *out << r.run_id << ',' << i << ',' << e.kind << ',' << mc::WhoLabel(e.a, e.b) << ',' << e.a
+             << ',';
+        if (e.b >= 0) *out << e.b;
+        *out << ',' << e.object;
+        for (double v :
+             {e.start_s, e.duration_s, e.worst, e.worst_time_s, e.where_ned_m[0], e.where_ned_m[1],
+              e.where_ned_m[2], e.where_leader_m[0], e.where_leader_m[1], e.where_leader_m[2]}) {
+          real(*out << ',', v);
+        }
+        *out << ',' << e.phase << ',' << e.phase_object << ',' << e.leader_inside << ','
+             << e.slot_inside << ',' << e.link_stale << ',' << e.link_dropped << ',' << e.saturated
+             << ',';
+        real(*out, e.link_age_s) << '\n';
+      }
+    });
+  } else if (a.csv && a.table == "pairs") {
+    *out << "run_id,a,b,who,min_m,time_s\n" << std::setprecision(17);
+    store.ForEach([&](const mc::RunRecord& r) {
+      for (const mc::PairRow& p : r.pairs) {
+        *out << r.run_id << ',' << p.a << ',' << p.b << ',' << mc::WhoLabel(p.a, p.b) << ',';
+        real(*out, p.min_m) << ',';
+        real(*out, p.time_s) << '\n';
+      }
+    });
+  } else if (a.csv && a.table == "clearances") {
+    *out << "run_id,aircraft,who,object_kind,object,min_m,time_s,inside_s\n"
+         << std::setprecision(17);
+    store.ForEach([&](const mc::RunRecord& r) {
+      for (const mc::ClearanceRow& c : r.clearances) {
+        *out << r.run_id << ',' << c.aircraft << ',' << AircraftLabel(c.aircraft) << ','
+             << (c.zone ? "zone" : "obstacle") << ',' << c.object << ',';
+        real(*out, c.min_m) << ',';
+        real(*out, c.time_s) << ',';
+        real(*out, c.inside_s) << '\n';
+      }
+    });
+  } else if (a.csv) {
     *out << "run_id,status,wall_s";
     for (const char* c : mc::kMetricColumns) *out << ',' << c;
     *out << ",message,dispersed\n" << std::setprecision(17);
@@ -212,12 +302,32 @@ int RunExport() {
       nlohmann::json m = nlohmann::json::object();
       for (std::size_t i = 0; i < r.metrics.size(); ++i)
         m[mc::kMetricColumns[i]] = JsonNumber(r.metrics[i]);
+      nlohmann::json pairs = nlohmann::json::array(), clearances = nlohmann::json::array();
+      for (const mc::PairRow& p : r.pairs) {
+        pairs.push_back({{"a", p.a},
+                         {"b", p.b},
+                         {"who", mc::WhoLabel(p.a, p.b)},
+                         {"min_m", JsonNumber(p.min_m)},
+                         {"time_s", JsonNumber(p.time_s)}});
+      }
+      for (const mc::ClearanceRow& c : r.clearances) {
+        clearances.push_back({{"aircraft", c.aircraft},
+                              {"who", AircraftLabel(c.aircraft)},
+                              {"object_kind", c.zone ? "zone" : "obstacle"},
+                              {"object", c.object},
+                              {"min_m", JsonNumber(c.min_m)},
+                              {"time_s", JsonNumber(c.time_s)},
+                              {"inside_s", JsonNumber(c.inside_s)}});
+      }
       rows.push_back({{"run_id", r.run_id},
                       {"status", r.status},
                       {"message", r.message},
                       {"wall_s", r.wall_s},
                       {"metrics", m},
-                      {"dispersed", nlohmann::json::parse(r.dispersed_json, nullptr, false)}});
+                      {"dispersed", nlohmann::json::parse(r.dispersed_json, nullptr, false)},
+                      {"events", events_json(r)},
+                      {"pairs", pairs},
+                      {"clearances", clearances}});
     });
     nlohmann::json meta = store.Meta();
     *out << nlohmann::json{{"meta", meta}, {"runs", rows}}.dump(
@@ -335,6 +445,8 @@ McCommands AddMcCommands(CLI::App& app) {
   c.exporter->add_flag("--csv", a.csv, "As CSV");
   c.exporter->add_flag("--json", a.as_json, "As JSON");
   c.exporter->add_option("--out", a.out_file, "Write here instead of standard output");
+  c.exporter->add_option("--table", a.table, "CSV: which table (runs, events, pairs, clearances)")
+      ->check(CLI::IsMember({"runs", "events", "pairs", "clearances"}));
   c.replay = app.add_subcommand("replay", "Re-run one stored run and check it bit for bit");
   c.replay->add_option("store", a.store, "Campaign store")->required();
   c.replay->add_option("--run", a.run, "Run id")->required()->check(CLI::Range(0L, 1L << 40));

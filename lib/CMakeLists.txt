@@ -7,6 +7,7 @@ add_library(wingman_core STATIC
   src/formation.cpp
   src/handling.cpp
   src/linalg.cpp
+  src/leader.cpp
   src/sim.cpp)
 add_library(wingman::core ALIAS wingman_core)
 set_target_properties(wingman_core PROPERTIES EXPORT_NAME core OUTPUT_NAME wingman_core

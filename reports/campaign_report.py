@@ -2,9 +2,13 @@
 """Writes a campaign report: one HTML page with the campaign's requirement verdicts, event
 probabilities and metric quantiles with their 95 % intervals (from `wingman stats --json`),
 the distribution of every metric, which dispersed values drive the worst outcomes, and the
-worst runs replayed (bit-checked by `wingman replay`) and plotted. With --compare, a second
-campaign (for example the same one flown with tuned gains) is drawn beside the first.
-Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--wingman BIN]"""
+worst runs replayed (bit-checked by `wingman replay`) and plotted, and why the events happen:
+each event class by pair or aircraft, phase and circumstance, where its events are (in the
+leader frame and on the map), which dispersed values drive it, and its worst event replayed.
+With --compare, a second campaign (for example the same one flown with tuned gains) is drawn
+beside the first.
+Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--why-replays N]
+[--wingman BIN]"""
 
 import argparse
 import html
@@ -19,6 +23,7 @@ import sys
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.patches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
 
@@ -34,6 +39,33 @@ METRICS = [  # (column, label, lower is worse)
     ("saturation_fraction", "fraction of steps with an actuator saturated", False),
 ]
 COLOURS = ["C0", "C3"]
+# The event classes of `wingman stats` (montecarlo/include/wingman/mc/campaign.h): the kind in
+# the events table, and whose events the class counts (followers: the leader's own apart).
+CLASSES = [
+    ("collision", "collision", "pairs"),
+    ("separation_below_threshold", "separation", "pairs"),
+    ("nfz_incursion", "nfz_entry", "followers"),
+    ("obstacle_contact", "obstacle_contact", "followers"),
+    ("stalled", "stall", "followers"),
+    ("envelope_exit", "envelope_exit", "all"),
+    ("non_finite", "non_finite", "all"),
+]
+PHASES = {  # phase: colour (one campaign), marker (two campaigns, coloured by campaign)
+    "avoidance": ("tab:red", "o"),
+    "shape_change": ("tab:blue", "s"),
+    "join_up": ("tab:green", "^"),
+    "leader_turn": ("tab:orange", "D"),
+    "steady": ("tab:gray", "v"),
+}
+DEEP = ("nfz_entry", "obstacle_contact")  # kinds whose worst is a depth (m) into an object
+FLAGS = ["leader_inside", "slot_inside", "link_stale", "link_dropped", "saturated"]
+TOP_DRIVERS = 8
+
+
+def query(db, sql):
+    cur = db.execute(sql)
+    cols = [c[0] for c in cur.description]
+    return [dict(zip(cols, r)) for r in cur]
 
 
 class Campaign:
@@ -41,10 +73,11 @@ class Campaign:
         self.path = path
         db = sqlite3.connect("file:%s?mode=ro" % path, uri=True)
         self.meta = dict(db.execute("SELECT key, value FROM meta"))
-        cur = db.execute("SELECT * FROM runs ORDER BY run_id")
-        cols = [c[0] for c in cur.description]
-        self.rows = [dict(zip(cols, r)) for r in cur]
+        self.rows = query(db, "SELECT * FROM runs ORDER BY run_id")
+        has_events = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'events'").fetchone()
+        self.events = query(db, "SELECT * FROM events ORDER BY run_id, seq") if has_events else []
         db.close()
+        self.simulated = [r for r in self.rows if r["steps"] is not None]  # as `wingman stats`
         out = subprocess.run([wingman, "stats", path, "--json"], check=True, capture_output=True,
                              text=True).stdout
         self.stats = json.loads(out)
@@ -283,6 +316,146 @@ def replay(c, k, picks, outdir, wingman):
     return done
 
 
+def classes_with_events(campaigns):
+    """The classes that `wingman stats` breaks down (it does for those with events) in either."""
+    seen = {b["class"] for c in campaigns for b in c.stats.get("breakdown", [])}
+    return [cl for cl in CLASSES if cl[0] in seen]
+
+
+def leaders_own(counts, e):
+    return counts == "followers" and e["a"] == 0
+
+
+def severity(kind, counts, e):
+    """Larger is worse: a pair's least distance, an incursion's depth, else the duration."""
+    if counts == "pairs":
+        col, sign = "worst", -1
+    else:
+        col, sign = ("worst" if kind in DEEP else "duration_s"), 1
+    return -math.inf if e[col] is None else sign * e[col]
+
+
+def describe(kind, counts, e):
+    """An event in a few words, its worst figure named as severity ranks it."""
+    if counts == "pairs":
+        what = "least distance %s m" % fmt(e["worst"])
+    elif kind in DEEP:
+        what = "%s m deep in %s" % (fmt(e["worst"]), e["object"])
+    else:
+        what = "for %s s" % fmt(e["duration_s"])
+    return "%s, %s at %s s (%s)" % (e["who"], what, fmt(e["worst_time_s"]), e["phase"])
+
+
+def worst_event(c, kind, counts):
+    """The class's worst event, the followers' before the leader's own."""
+    return max((e for e in c.events if e["kind"] == kind),
+               key=lambda e: (not leaders_own(counts, e), severity(kind, counts, e)), default=None)
+
+
+def base_zones(c):
+    world = (yaml.safe_load(c.meta["scenario_text"]) or {}).get("world") or {}
+    return world.get("no_fly_zones") or []
+
+
+def zones_dispersed(c):
+    return any(k.startswith("world.no_fly_zones") for r in c.rows[:1]
+               for k in json.loads(r["dispersed"] or "{}"))
+
+
+def where_png(cls):
+    return "why-where-%s.png" % cls
+
+
+def where_plot(campaigns, cls, kind, counts, out):
+    """The class's events at their worst instant: in the leader frame and on the map."""
+    fig, (frame, world) = plt.subplots(1, 2, figsize=(15, 7))
+    single = len(campaigns) == 1
+    for k, c in enumerate(campaigns):
+        groups = {}
+        for e in c.events:
+            if e["kind"] == kind:
+                groups.setdefault((e["phase"], leaders_own(counts, e)), []).append(e)
+        for (phase, own), g in sorted(groups.items()):
+            colour, marker = PHASES.get(phase, ("k", "x"))
+            if not single:
+                colour = COLOURS[k]
+            label = "%s%s%s: %d" % ("" if single else c.name + ", ", phase,
+                                    " (the leader's own)" if own else "", len(g))
+            style = dict(s=16, marker=marker, alpha=0.6, edgecolors=colour, label=label,
+                         facecolors="none" if own else colour)
+            frame.scatter([e["right_m"] for e in g], [e["forward_m"] for e in g], **style)
+            world.scatter([e["east_m"] for e in g], [e["north_m"] for e in g], **style)
+        for i, z in enumerate(base_zones(c)):
+            world.add_patch(matplotlib.patches.Circle(
+                (z["east_m"], z["north_m"]), z["radius_m"], fill=False, ls="--",
+                color=COLOURS[k] if not single else "tab:red",
+                label=None if i else "%sno-fly zones of the base scenario%s" % (
+                    "" if single else c.name + ": ",
+                    " (dispersed: each run's differs)" if zones_dispersed(c) else "")))
+    frame.scatter([0], [0], marker="^", s=90, color="k", label="leader", zorder=0)
+    frame.set_xlabel("right of the leader, m")
+    frame.set_ylabel("forward of the leader, m")
+    frame.set_title("leader frame (the leader at the origin, heading up)", fontsize=10)
+    world.set_xlabel("east, m")
+    world.set_ylabel("north, m")
+    world.set_title("map", fontsize=10)
+    for ax in (frame, world):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle("%s, %s events: where they are at their worst instant%s; %s" % (
+        " vs ".join(c.name for c in campaigns), cls, " (a pair's midpoint)" if counts == "pairs"
+        else "", "coloured by phase" if single else "coloured by campaign, marked by phase"),
+        fontsize=11)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def drivers(c, kind, counts):
+    """Every dispersed value's Spearman rank correlation, over the simulated runs, with the run
+    having an event of the class (as the class counts them) and with the number it had."""
+    per_run = {}
+    for e in c.events:
+        if e["kind"] == kind and not leaders_own(counts, e):
+            per_run[e["run_id"]] = per_run.get(e["run_id"], 0) + 1
+    drawn = [(flat_dispersed(r), per_run.get(r["run_id"], 0)) for r in c.simulated]
+    out = {}
+    for key in sorted({k for d, _ in drawn for k in d}):
+        xs = [d[key] for d, _ in drawn if key in d]
+        ns = [n for d, n in drawn if key in d]
+        out[key] = (spearman(xs, [min(n, 1) for n in ns]), spearman(xs, ns))
+    return out
+
+
+def why_replays(campaigns, classes, worst, cap, outdir, wingman):
+    """Each class's worst event in each campaign, its run replayed and plotted unless it was
+    among the worst runs already; at most cap new replays. Returns {(k, class): (event,
+    verdict, png)} and the new replays' results."""
+    known = [{r["run_id"]: (verdict, png) for _, r, verdict, png in done} for _, done in worst]
+    picks = [[] for _ in campaigns]
+    chosen = {}
+    for cls, kind, counts in classes:
+        for k, c in enumerate(campaigns):
+            e = worst_event(c, kind, counts)
+            if e is None:
+                continue
+            chosen[(k, cls)] = e
+            rid = e["run_id"]
+            if rid not in known[k] and all(r["run_id"] != rid for _, r in picks[k]) and \
+                    sum(map(len, picks)) < cap:
+                run = next(r for r in c.rows if r["run_id"] == rid)
+                picks[k].append(("%s, %s at %s s" % (kind, e["who"], fmt(e["worst_time_s"])), run))
+    new = []
+    for k, c in enumerate(campaigns):
+        done = replay(c, k, picks[k], outdir, wingman)
+        new += done
+        known[k].update({r["run_id"]: (verdict, png) for _, r, verdict, png in done})
+    skipped = ("not replayed (at most %d replays)" % cap, None)
+    return {(k, cls): (e,) + known[k].get(e["run_id"], skipped)
+            for (k, cls), e in chosen.items()}, new
+
+
 def fmt(x, digits=4):
     if x is None:
         return "–"
@@ -346,12 +519,124 @@ def requirement_table(campaigns):
     return "".join(h)
 
 
+def class_rows(c, cls):
+    """{(by, selector): figures} of `wingman stats`: the class's own rows, then its breakdown."""
+    out = {("class", e["selector"]): e for e in c.stats["events"].values() if e["class"] == cls}
+    for b in c.stats.get("breakdown", []):
+        if b["class"] == cls:
+            out.update({(b["by"], e["selector"]): e for e in b["rows"]})
+    return out
+
+
+def breakdown_table(campaigns, cls, counts):
+    figures = [class_rows(c, cls) for c in campaigns]
+    keys = list(dict.fromkeys(k for f in figures for k in f))  # first campaign's order
+    # Circumstances that never held at an event's start say nothing; the leader's own go last.
+    keys = [k for k in keys if k[0] != "while" or any(f.get(k, {}).get("events") for f in figures)]
+    dims = list(dict.fromkeys(by for by, _ in keys))
+    keys.sort(key=lambda k: ("who=leader" in k[1].split(), dims.index(k[0])))
+    h = ["<table><tr><th>by</th><th>selection</th>"]
+    h += ["<th>%s: runs with one</th><th>P [95 %%]</th><th>events</th>" % html.escape(c.name)
+          for c in campaigns]
+    h.append("</tr>")
+    leader = False
+    for by, sel in keys:
+        if "who=leader" in sel.split() and not leader:
+            leader = True
+            h.append("<tr><th colspan='%d' class='leader'>The leader's own events, apart: the "
+                     "manned leader's track is never the followers' fault</th></tr>"
+                     % (2 + 3 * len(campaigns)))
+        h.append("<tr%s><td>%s</td><td>%s</td>" % (" class='leader'" if leader else "", by,
+                                                   html.escape(sel or "all")))
+        for c, f in zip(campaigns, figures):
+            e = f.get((by, sel))
+            if e is None:  # no such event in this campaign
+                h.append("<td>0/%d</td><td>0</td><td>0</td>" % len(c.simulated))
+            else:
+                h.append("<td>%d/%d</td><td>%s [%s, %s]</td><td>%d</td>" % (
+                    e["events"], e["n"], fmt(e["probability"]), fmt(e["lower95"]),
+                    fmt(e["upper95"]), e["count"]))
+        h.append("</tr>")
+    h.append("</table>")
+    if counts == "followers" and any(by in ("phase", "while") and "who=" not in sel
+                                     for by, sel in keys):
+        h.append("<p>The phase and circumstance rows without a who= count every aircraft's "
+                 "events, the leader's own included.</p>")
+    return "".join(h)
+
+
+def drivers_table(campaigns, kind, counts):
+    rho = [drivers(c, kind, counts) for c in campaigns]
+
+    def strength(key):  # the largest |rho| with an event over the campaigns
+        return max((abs(r[key][0]) for r in rho if key in r and not math.isnan(r[key][0])),
+                   default=0.0)
+
+    keys = sorted({k for r in rho for k in r}, key=lambda k: -strength(k))[:TOP_DRIVERS]
+    if not keys:
+        return "<p>The campaign disperses no numeric value.</p>"
+    h = ["<p>Spearman rank correlation over the simulated runs of each dispersed value with the "
+         "run having an event of the class%s, and with the number it had; the %d strongest. "
+         "Positive: a larger value, more events.</p><table><tr><th>dispersed value</th>" % (
+             " (the followers' only)" if counts == "followers" else "", TOP_DRIVERS)]
+    h += ["<th>%s: &rho; with an event</th><th>&rho; with the count</th>" % html.escape(c.name)
+          for c in campaigns]
+    h.append("</tr>")
+    for key in keys:
+        h.append("<tr><td>%s</td>%s</tr>" % (html.escape(key), "".join(
+            "<td>%s</td><td>%s</td>" % tuple("–" if math.isnan(x) else "%+.2f" % x
+                                             for x in r.get(key, (math.nan, math.nan)))
+            for r in rho)))
+    h.append("</table>")
+    return "".join(h)
+
+
+def worst_event_table(campaigns, cls, kind, counts, worst_events):
+    h = ["<table><tr><th>campaign</th><th>run</th><th>event</th><th>leader frame "
+         "(forward, right, below), m</th><th>at its start</th><th>replay</th></tr>"]
+    plots = []
+    for k, c in enumerate(campaigns):
+        if (k, cls) not in worst_events:
+            continue
+        e, verdict, png = worst_events[(k, cls)]
+        flags = [f for f in FLAGS if e[f]] + ["link age %s s" % fmt(e["link_age_s"])]
+        h.append("<tr><td>%s</td><td>%d</td><td>%s</td><td>%s, %s, %s</td><td>%s</td>"
+                 "<td class='%s'>%s</td></tr>" % (
+                     html.escape(c.name), e["run_id"], html.escape(describe(kind, counts, e)),
+                     fmt(e["forward_m"]), fmt(e["right_m"]), fmt(e["below_m"]),
+                     html.escape(", ".join(flags)), "pass" if verdict == "bit-identical"
+                     else "fail" if verdict.startswith("DIFFERS") else "", html.escape(verdict)))
+        if png:
+            plots.append("<p>%s run %d</p><img src='%s'>" % (html.escape(c.name), e["run_id"], png))
+    h.append("</table>")
+    return "".join(h + plots)
+
+
+def why_section(campaigns, classes, worst_events):
+    h = ["<h2>Why: the events by pair, phase and circumstance</h2>"]
+    if not classes:
+        return h[0] + "<p>No events in any run: nothing to explain.</p>"
+    h.append("<p>Runs with at least one event of each selection (exact 95 % Clopper-Pearson "
+             "intervals, from <code>wingman stats</code>); a selection absent from a campaign "
+             "had no such event there (0 of its simulated runs). Circumstances are those at "
+             "the event's start; those that never held are left out.</p>")
+    for cls, kind, counts in classes:
+        h.append("<h3>%s</h3>" % cls + breakdown_table(campaigns, cls, counts))
+        h.append("<h4>Where</h4><img src='%s'>" % where_png(cls))
+        h.append("<h4>Drivers</h4>" + drivers_table(campaigns, kind, counts))
+        h.append("<h4>The worst event, replayed</h4>" +
+                 worst_event_table(campaigns, cls, kind, counts, worst_events))
+    return "".join(h)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("store")
     ap.add_argument("outdir")
     ap.add_argument("--compare", help="a second campaign store drawn beside the first")
     ap.add_argument("--worst", type=int, default=2, help="worst runs replayed per clearance")
+    ap.add_argument("--why-replays", type=int, default=4,
+                    help="at most this many more replays: each event class's worst event")
     ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
     a = ap.parse_args()
     os.makedirs(a.outdir, exist_ok=True)
@@ -367,12 +652,18 @@ def main():
     worst = []
     for k, c in enumerate(campaigns):
         worst.append((c, replay(c, k, worst_runs(c, a.worst), a.outdir, a.wingman)))
+    classes = classes_with_events(campaigns)
+    for cls, kind, counts in classes:
+        where_plot(campaigns, cls, kind, counts, os.path.join(a.outdir, where_png(cls)))
+    worst_events, why_done = why_replays(campaigns, classes, worst, a.why_replays, a.outdir,
+                                         a.wingman)
 
     title = "Campaign report: " + " vs ".join(c.name for c in campaigns)
     h = ["<!doctype html><html><head><meta charset='utf-8'><title>%s</title><style>"
          "body{font-family:sans-serif;max-width:1300px;margin:auto}"
          "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
-         ".pass{background:#dfd}.fail{background:#fdd}img{max-width:100%%}</style></head><body>"
+         ".pass{background:#dfd}.fail{background:#fdd}.leader{background:#eef}img{max-width:100%%}"
+         "</style></head><body>"
          % html.escape(title), "<h1>%s</h1>" % html.escape(title)]
     h.append("<table><tr><th></th>%s</tr>" % "".join("<th>%s</th>" % html.escape(c.name) for c in campaigns))
     for key in ("campaign_file", "runs", "seed", "config_hash", "git_revision", "host", "created_utc",
@@ -384,7 +675,7 @@ def main():
         for c in campaigns))
     h.append("</table>")
     h.append("<h2>Requirements</h2>" + requirement_table(campaigns))
-    h.append("<h2>Events</h2><img src='events.png'>")
+    h.append("<h2>Events</h2><img src='events.png'><p>Why they happen: the last section.</p>")
     h.append("<h2>Metrics</h2>" + metric_table(campaigns) +
              ("<img src='distributions.png'>" if have_distributions else "<p>No run ended ok.</p>"))
     h.append("<h2>What drives the clearances</h2>")
@@ -410,13 +701,15 @@ def main():
         for why, r, verdict, png in done:
             if png:
                 h.append("<p>run %d (%s)</p><img src='%s'>" % (r["run_id"], why, png))
+    h.append(why_section(campaigns, classes, worst_events))
     h.append("<p>Generated by reports/campaign_report.py from %s.</p></body></html>"
              % html.escape(", ".join(c.path for c in campaigns)))
     with open(os.path.join(a.outdir, "report.html"), "w") as f:
         f.write("\n".join(h))
-    fails = sum(1 for _, d in worst for x in d if x[2] != "bit-identical")
+    replayed = [x for _, d in worst for x in d] + why_done
+    fails = sum(1 for x in replayed if x[2] != "bit-identical")
     print("report: %s (%d runs replayed, %d differ)" % (
-        os.path.join(a.outdir, "report.html"), sum(len(d) for _, d in worst), fails))
+        os.path.join(a.outdir, "report.html"), len(replayed), fails))
     return 1 if fails else 0
 
 

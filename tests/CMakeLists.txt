@@ -12,6 +12,7 @@ add_executable(wingman_tests
   unit/linalg_test.cpp
   integration/apf_scenarios_test.cpp
   integration/cli_test.cpp
+  integration/events_test.cpp
   integration/montecarlo_test.cpp
   integration/pid_formation_test.cpp
   integration/reference_test.cpp

@@ -1,8 +1,10 @@
-# Overnight-class campaign on the paper's Sect. VII.C scenario: 10,000 runs with dispersed
-# initial conditions, no-fly-zone geometry, manoeuvre and shape-change timing, gains, link
-# effects and wind. About 2 minutes on a 2-core machine.
+# Overnight-class campaign on the paper's Sect. VII.C scenario, the leader flown by a pilot on
+# a route planned 600 m outside the known no-fly zone (configs/paper/apf-2d-nofly-route.yaml):
+# 10,000 runs with dispersed starts, zone geometry (where the zone really is against the plan),
+# what a pilot varies (the initial heading, the speed, how hard each turn is flown and when it
+# is started), shape-change timing, gains, link effects and wind. About 2 minutes on 2 cores.
 name: apf-2d-nofly-10k
-scenario: ../paper/apf-2d-nofly.yaml
+scenario: ../paper/apf-2d-nofly-route.yaml
 runs: 10000
 seed: 4000
 sampling: latin_hypercube
@@ -23,11 +25,13 @@ dispersions:
   - {path: "world.no_fly_zones[0].east_m", dist: normal, mean: -2000, sd: 50}
   - {path: "world.no_fly_zones[0].radius_m", dist: truncated_normal, mean: 1400, sd: 30,
      min: 1350, max: 1450}
-  # Manoeuvre and shape-change timing
+  # The pilot: how hard the turns are flown (bank) and when they are started (early > 0)
+  - {path: "leader_guidance.bank_deg", dist: uniform, min: 12, max: 18}
+  - {path: "leader_guidance.turn_lead_s", dist: normal, mean: 0, sd: 3}
+  # Shape-change timing
   - {path: "schedule[0].time_s", dist: uniform, min: 3, max: 10}
-  - {path: "schedule[1].time_s", dist: normal, mean: 40, sd: 3}
-  - {path: "schedule[2].time_s", dist: truncated_normal, mean: 120, sd: 5, min: 105, max: 135}
-  - {path: "schedule[2].shape", dist: choice, values: [box, diamond, vic]}
+  - {path: "schedule[1].time_s", dist: truncated_normal, mean: 120, sd: 5, min: 105, max: 135}
+  - {path: "schedule[1].shape", dist: choice, values: [box, diamond, vic]}
   # Gains
   - {path: "apf.k_a", dist: log_uniform, min: 0.7, max: 1.4}
 disturbances:
@@ -36,9 +40,12 @@ disturbances:
   dropout_probability: 0.05
   wind_mean_ned_mps: [0, -3, 0]
   turbulence_sd_mps: 0.5
+# What a formation-guidance engineer signs off: the followers' events, the leader's apart.
 requirements:
   - {metric: collision, stat: probability_upper95, max: 0.001}
-  - {metric: nfz_incursion, stat: probability_upper95, max: 0.10}
+  - {metric: nfz_incursion, who: followers, while: leader_outside, stat: probability_upper95,
+     max: 0.01}
+  - {metric: nfz_incursion, who: leader, stat: probability_upper95, max: 0.01}
   - {metric: min_separation_m, stat: p1, min: 5}
   - {metric: time_to_formation_max_s, stat: p95, max: 120}
   - {metric: failed, stat: probability_upper95, max: 0.01}

@@ -38,7 +38,8 @@ disturbances:
   position_noise_m: 1.0
   dropout_probability: 0.05
 requirements:
-  - {metric: collision, stat: probability_upper95, max: 0.05}
+  - {metric: collision, stat: probability_upper95, max: 0.001}
+  - {metric: obstacle_contact, stat: probability_upper95, max: 0.001}
   - {metric: min_separation_m, stat: p1, min: 5}
   - {metric: time_to_formation_max_s, stat: p95, max: 60}
   - {metric: failed, stat: probability_upper95, max: 0.01}

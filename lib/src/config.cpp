@@ -485,11 +485,29 @@ World ReadWorld(std::optional<Map> m) {
     if (!v) return;
     if (!v.IsSequence()) m->Fail(v, m->Key(key), "expected a list, got " + Describe(v));
     for (std::size_t i = 0; i < v.size(); ++i) {
-      read(Map(m->file(), v[i], m->Key(key) + "[" + std::to_string(i) + "]"));
+      read(Map(m->file(), v[i], m->Key(key) + "[" + std::to_string(i) + "]"),
+           key + "[" + std::to_string(i) + "]");
     }
   };
-  list("obstacles", [&](Map o) {
+  std::set<std::string> names;
+  auto read_name = [&](Map& o, const std::string& fallback) {
+    std::string name = o.OptString("name").value_or(fallback);
+    if (name.empty() || name.size() > 64 ||
+        name.find_first_not_of(
+            "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-[].") !=
+            std::string::npos) {
+      o.Fail(o.node()["name"], o.Key("name"),
+             "expected 1 to 64 letters, digits or _-[]., got '" + name + "'");
+    }
+    if (!names.insert(name).second) {
+      o.Fail(o.node()["name"] ? o.node()["name"] : o.node(), o.Key("name"),
+             "'" + name + "' names another obstacle or zone already; names must be unique");
+    }
+    return name;
+  };
+  list("obstacles", [&](Map o, const std::string& fallback) {
     Obstacle ob;
+    ob.name = read_name(o, fallback);
     ob.centre_ned_m = {o.Required("north_m", kAny), o.Required("east_m", kAny),
                        -o.Required("altitude_m", {-500, 20000})};
     ob.radius_m = o.Required("radius_m", kPositive);
@@ -500,8 +518,9 @@ World ReadWorld(std::optional<Map> m) {
     o.Finish();
     w.obstacles.push_back(ob);
   });
-  list("no_fly_zones", [&](Map z) {
+  list("no_fly_zones", [&](Map z, const std::string& fallback) {
     NoFlyZone nz;
+    nz.name = read_name(z, fallback);
     nz.centre_ne_m = {z.Required("north_m", kAny), z.Required("east_m", kAny)};
     nz.radius_m = z.Required("radius_m", kPositive);
     nz.repulsive_radius_m = ReadRepulsiveRadius(z, nz.radius_m, 2.0 * nz.radius_m);
@@ -623,6 +642,8 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
         mm->Number("formation_hold_s", s.metrics.formation_hold_s, kNonNegative);
     s.metrics.collision_distance_m =
         mm->Number("collision_distance_m", s.metrics.collision_distance_m, kNonNegative);
+    s.metrics.separation_distance_m =
+        mm->Number("separation_distance_m", s.metrics.separation_distance_m, kNonNegative);
     mm->Finish();
   }
   const std::string fm = m.Choice("follower_mode", "formation", {"formation", "autonomous"});
@@ -659,11 +680,66 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
       s.follower_init.push_back({SlotNed(l, slot), s.leader.heading_rad, s.leader.speed_mps});
     }
   }
+  if (auto g = m.Sub("leader_guidance")) {
+    LeaderGuidance& lg = s.leader_guidance;
+    const std::string mode = g->Choice("mode", "heading", {"heading", "track", "route"});
+    lg.mode = mode == "route"   ? LeaderGuidanceMode::kRoute
+              : mode == "track" ? LeaderGuidanceMode::kTrack
+                                : LeaderGuidanceMode::kHeading;
+    const bool route = lg.mode == LeaderGuidanceMode::kRoute;
+    auto only_route = [&](const std::string& k) {
+      if (!route && g->Has(k)) {
+        g->Fail(g->node()[k], g->Key(k), "used by mode route only (mode is " + mode + ")");
+      }
+    };
+    for (const char* k : {"waypoints", "turn_lead_s", "capture_distance_m", "max_intercept_deg"}) {
+      only_route(k);
+    }
+    if (lg.mode == LeaderGuidanceMode::kHeading && g->Has("bank_deg")) {
+      g->Fail(g->node()["bank_deg"], g->Key("bank_deg"), "used by modes track and route only");
+    }
+    lg.bank_rad = g->Angle("bank_deg", 0.0, {0, 60, true, false});
+    lg.turn_lead_s = g->Number("turn_lead_s", lg.turn_lead_s, {-60, 60});
+    lg.capture_distance_m = g->Number("capture_distance_m", lg.capture_distance_m, kPositive);
+    lg.max_intercept_rad = g->Angle("max_intercept_deg", lg.max_intercept_rad, {0, 90, true});
+    const YAML::Node wp = g->Raw("waypoints");
+    if (route) {
+      if (!wp || !wp.IsSequence() || wp.size() == 0 || wp.size() > 1000) {
+        g->Fail(wp ? wp : g->node(), g->Key("waypoints"),
+                std::string(wp ? "" : "missing; ") +
+                    "expected a list of 1 to 1000 [north_m, east_m] points" +
+                    (wp ? ", got " + Describe(wp) : ""));
+      }
+      Vec2 from = s.leader.pos_ned_m.head<2>();
+      for (std::size_t i = 0; i < wp.size(); ++i) {
+        const std::string key = g->Key("waypoints") + "[" + std::to_string(i) + "]";
+        const std::vector<double> v = g->Vector(wp[i], key, 2, {-1e7, 1e7});
+        const Vec2 p(v[0], v[1]);
+        if ((p - from).norm() < 1.0) {
+          g->Fail(wp[i], key,
+                  "a leg must be at least 1 m long; this point is " + Num((p - from).norm()) +
+                      " m from the " + (i ? "previous waypoint" : "leader's initial position"));
+        }
+        lg.waypoints_ne_m.push_back(p);
+        from = p;
+      }
+    }
+    g->Finish();
+  }
   if (const YAML::Node sc = m.Raw("schedule")) {
     if (!sc.IsSequence()) m.Fail(sc, "schedule", "expected a list of entries, got " + Describe(sc));
     for (std::size_t i = 0; i < sc.size(); ++i) {
       const std::string key = "schedule[" + std::to_string(i) + "]";
       s.schedule.push_back(ReadEntry(Map(file, sc[i], key), s));
+      const ManoeuvreCommand* mc =
+          s.schedule.back().manoeuvre ? &*s.schedule.back().manoeuvre : nullptr;
+      if (mc && s.leader_guidance.mode == LeaderGuidanceMode::kRoute &&
+          (mc->mode == FlightMode::kHeadingConstantAltitude ||
+           mc->mode == FlightMode::kHeadingVariableAltitude)) {
+        throw ConfigError(file, LineOf(sc[i]), key + ".heading_deg",
+                          "the leader flies a route (leader_guidance.mode: route): a scheduled "
+                          "heading would fight it; give the turn as a waypoint");
+      }
       if (apf && s.schedule.back().shape) {
         CheckSlotsInGrid(s.apf, *s.schedule.back().shape, sc[i], file, key + ".shape");
       }

@@ -1,5 +1,6 @@
 #include "wingman/sim.h"
 
+#include "wingman/leader.h"
 #include "wingman/random.h"
 
 #include <chrono>
@@ -31,6 +32,42 @@ const char* RunStatusName(RunStatus s) {
   return "unknown";
 }
 
+const char* EventKindName(EventKind k) {
+  switch (k) {
+    case EventKind::kCollision:
+      return "collision";
+    case EventKind::kSeparation:
+      return "separation";
+    case EventKind::kNoFlyEntry:
+      return "nfz_entry";
+    case EventKind::kObstacleContact:
+      return "obstacle_contact";
+    case EventKind::kStall:
+      return "stall";
+    case EventKind::kEnvelopeExit:
+      return "envelope_exit";
+    case EventKind::kNonFinite:
+      return "non_finite";
+  }
+  return "unknown";
+}
+
+const char* PhaseName(Phase p) {
+  switch (p) {
+    case Phase::kAvoidance:
+      return "avoidance";
+    case Phase::kShapeChange:
+      return "shape_change";
+    case Phase::kJoinUp:
+      return "join_up";
+    case Phase::kLeaderTurn:
+      return "leader_turn";
+    case Phase::kSteady:
+      return "steady";
+  }
+  return "unknown";
+}
+
 PreparedPlant Prepare(const ScenarioSpec& s) {
   return {DesignInnerLoops(s.airframe, s.weights), Discretise(s.airframe, s.dt_s)};
 }
@@ -52,6 +89,15 @@ struct Craft {
   long error_samples{0};
   Vec3 gust_ned_mps{Vec3::Zero()};
   double stalled_s{0};
+  double data_time_s{0};  ///< when the data of the follower's command were sampled
+  bool dropped{false};    ///< its latest link message was lost
+  double last_saturated_s{-std::numeric_limits<double>::infinity()};
+};
+
+/// An event while it lasts.
+struct OpenEvent {
+  bool on{false};
+  Event e;
 };
 
 std::string Label(int i) { return AircraftLabel(i); }
@@ -166,6 +212,20 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
   m.formations.push_back({shape.name, 0.0, std::nullopt});
   std::optional<double> in_slot_since;
 
+  // The leader's pilot (track and route modes); heading mode leaves the targets to the schedule.
+  const LeaderGuidance& guidance = s.leader_guidance;
+  const bool guided = guidance.mode != LeaderGuidanceMode::kHeading;
+  LeaderPilotMemory pilot;
+  pilot.course_rad = s.leader.heading_rad;
+  AutopilotGains leader_autopilot = s.autopilot;
+  if (guided && guidance.bank_rad > 0) {
+    leader_autopilot.heading.out_min = -guidance.bank_rad;
+    leader_autopilot.heading.out_max = guidance.bank_rad;
+  }
+  const double pilot_bank_rad = leader_autopilot.heading.out_max;
+  const Vec2 route_start_ne_m = s.leader.pos_ned_m.head<2>();
+  const Vec2 known_wind_ne_mps = s.disturbances.wind_mean_ned_mps.head<2>();
+
   std::size_t next_entry = 0;
   std::optional<ScheduleEntry> pending;
   bool source_done = !commands;
@@ -177,6 +237,10 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
           crafts[i].targets = ApplyCommand(p, crafts[i].loop.x, crafts[i].targets, *e.manoeuvre);
         }
       }
+      const bool heading_mode = e.manoeuvre->mode == FlightMode::kHeadingConstantAltitude ||
+                                e.manoeuvre->mode == FlightMode::kHeadingVariableAltitude;
+      // Track mode: the ordered heading is a ground track (unwrapped, with the turn's direction).
+      if (heading_mode) pilot.course_rad = crafts[0].targets.heading_rad;
     }
     if (e.follower_mode) {
       for (int i = 1; i < n; ++i) {
@@ -219,6 +283,31 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
   m.no_fly_clearance.resize(s.world.no_fly_zones.size());
   std::vector<char> touched(s.world.obstacles.size() * n, 0);
 
+  // Events while they last: per pair (collision, separation) and per aircraft and object.
+  const int n_obstacles = static_cast<int>(s.world.obstacles.size());
+  const int n_objects = n_obstacles + static_cast<int>(s.world.no_fly_zones.size());
+  std::vector<OpenEvent> open_collision(m.pairs.size()), open_separation(m.pairs.size());
+  std::vector<OpenEvent> open_object(static_cast<std::size_t>(n) * n_objects);
+  for (int i = 0; i < n; ++i) {
+    for (int o = 0; o < n_objects; ++o) {
+      AircraftClearance ac;
+      ac.aircraft = i;
+      ac.zone = o >= n_obstacles;
+      ac.object = ac.zone ? o - n_obstacles : o;
+      m.clearances.push_back(ac);
+    }
+  }
+  const double apf_period_s = apf_every > 0 ? apf_every * dt : 0.0;
+  double last_recorded_s = 0;
+  auto close_event = [&](OpenEvent* o, double t_end) {
+    o->e.duration_s = t_end - o->e.start_s;
+    if (o->e.kind == EventKind::kNoFlyEntry || o->e.kind == EventKind::kObstacleContact) {
+      o->e.worst = -o->e.worst;  // tracked as the least clearance, reported as the depth
+    }
+    m.events.push_back(o->e);
+    o->on = false;
+  };
+
   std::vector<TraceSample> samples(trace ? n : 0);
   double sat_steps_any = 0;
   long recorded = 0;  // instants whose metrics were recorded
@@ -248,6 +337,108 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     const Kinematics& lk = kins[0];
     const LeaderData leader{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(),
                             lk.vel_ned_mps};
+    const Eigen::Matrix3d leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
+    if (guided) {
+      const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(),
+                            crafts[0].loop.x.lat[4], lk.speed_mps};
+      crafts[0].targets.heading_rad = LeaderHeadingTarget(
+          guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot);
+    }
+
+    // An event's place, phase and circumstances, from the state at t (docs/MONTECARLO.md).
+    auto place = [&](Event* ev, const Vec3& where) {
+      ev->where_ned_m = where;
+      ev->where_leader_m = leader_rotation.transpose() * (where - lk.pos_ned_m);
+    };
+    auto start_event = [&](EventKind k, int a, int b, int object, double t0) {
+      Event ev;
+      ev.kind = k;
+      ev.a = a;
+      ev.b = b;
+      ev.object = object;
+      ev.start_s = t0;
+      int followers_of[2];
+      int nf = 0;
+      if (a > 0) followers_of[nf++] = a;
+      if (b > 0) followers_of[nf++] = b;
+      if (s.law == FormationLaw::kApf) {
+        double deepest = 0.0;
+        for (int j = 0; j < nf; ++j) {
+          const Craft& c = crafts[followers_of[j]];
+          if (c.mode != FollowerMode::kFormation) continue;
+          const Vec3& pos = c.loop.x.pos_ned_m;
+          for (int o = 0; o < n_objects; ++o) {
+            // Within the repulsive radius: the repulsion acts on the follower.
+            double within;
+            if (o < n_obstacles) {
+              const Obstacle& ob = s.world.obstacles[o];
+              within = Clearance(ob, t, pos) - (ob.repulsive_radius_m - ob.radius_m);
+            } else {
+              const NoFlyZone& z = s.world.no_fly_zones[o - n_obstacles];
+              within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
+            }
+            if (within < deepest) {
+              deepest = within;
+              ev.phase = Phase::kAvoidance;
+              ev.phase_object = o;
+            }
+          }
+        }
+      }
+      if (ev.phase != Phase::kAvoidance) {
+        const FormationReach& reach = m.formations.back();
+        if (!reach.reached_after_s) {
+          ev.phase = m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
+        } else if (std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
+                   std::abs(lk.phi_rad) > Deg(5)) {
+          ev.phase = Phase::kLeaderTurn;
+        } else {
+          ev.phase = Phase::kSteady;
+        }
+      }
+      auto inside = [&](const Vec3& pos) {
+        if (k == EventKind::kNoFlyEntry) return Clearance(s.world.no_fly_zones[object], pos) < 0;
+        for (const NoFlyZone& z : s.world.no_fly_zones) {
+          if (Clearance(z, pos) < 0) return true;
+        }
+        return false;
+      };
+      EventCircumstances& at = ev.at_start;
+      at.leader_inside = inside(crafts[0].loop.x.pos_ned_m);
+      for (int j = 0; j < nf; ++j) {
+        const int f = followers_of[j];
+        const Craft& c = crafts[f];
+        if (c.mode != FollowerMode::kFormation) continue;
+        at.slot_inside = at.slot_inside || inside(SlotAt(lk, leader_rotation, shape.slots[f - 1]));
+        if (apf_period_s > 0) {
+          const double age = t - c.data_time_s;
+          at.link_age_s = std::max(at.link_age_s, age);
+          at.link_stale = at.link_stale || age >= apf_period_s - 1e-9;
+          at.link_dropped = at.link_dropped || c.dropped;
+        }
+      }
+      for (int x : {a, b}) {
+        if (x >= 0 && t - crafts[x].last_saturated_s <= 1.0 + 1e-9) at.saturated = true;
+      }
+      return ev;
+    };
+    auto track = [&](OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a,
+                     int b, int object) {
+      if (active) {
+        if (!o->on) {
+          o->on = true;
+          o->e = start_event(k, a, b, object, t);
+          o->e.worst = std::numeric_limits<double>::infinity();
+        }
+        if (value < o->e.worst) {
+          o->e.worst = value;
+          o->e.worst_time_s = t;
+          place(&o->e, where);
+        }
+      } else if (o->on) {
+        close_event(o, t);
+      }
+    };
 
     if (opt.probe && t >= opt.probe->time_s - 1e-9) {
       const FieldProbe& pr = *opt.probe;
@@ -271,12 +462,16 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       link.push_back(std::move(shared));
       while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
       const std::vector<Kinematics>& seen = link.front();
+      const double seen_time_s = t - static_cast<double>(link.size() - 1) * apf_every * dt;
       for (int i = 1; i < n; ++i) {
         Craft& c = crafts[i];
         if (c.mode != FollowerMode::kFormation) continue;
         if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
+          c.dropped = true;
           continue;  // this tick's message is lost: the last command stays
         }
+        c.dropped = false;
+        c.data_time_s = seen_time_s;
         // The whole field is built and solved from one instant's shared data (the follower's
         // own report included), so that with latency the answer is old but consistent.
         const Field field = BuildFollowerField(s, seen, i, t, shape);
@@ -295,6 +490,12 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
         if (s.stall.enabled && c.stalled_s >= s.stall.time_s - 1e-9 &&
             result.status == RunStatus::kOk) {
           result.status = RunStatus::kStalled;
+          Event ev = start_event(EventKind::kStall, i, -1, -1, t - c.stalled_s);
+          ev.duration_s = c.stalled_s;
+          ev.worst = e;
+          ev.worst_time_s = t;
+          place(&ev, c.kin.pos_ned_m);
+          m.events.push_back(ev);
           std::ostringstream why;
           why << std::setprecision(4) << Label(i) << " stalled in a local minimum " << e
               << " m from its slot for " << c.stalled_s << " s at t=" << t << " s";
@@ -329,41 +530,71 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
 
     // Metrics at t that involve more than one aircraft or the world, from the positions at t
     // (before any aircraft advances).
-    for (PairSeparation& pr : m.pairs) {
-      const double d = (crafts[pr.a].loop.x.pos_ned_m - crafts[pr.b].loop.x.pos_ned_m).norm();
+    for (std::size_t q = 0; q < m.pairs.size(); ++q) {
+      PairSeparation& pr = m.pairs[q];
+      const Vec3& pa = crafts[pr.a].loop.x.pos_ned_m;
+      const Vec3& pb = crafts[pr.b].loop.x.pos_ned_m;
+      const double d = (pa - pb).norm();
       if (d < pr.min_m) {
         pr.min_m = d;
         pr.time_s = t;
       }
-    }
-    // Obstacles and no-fly zones are the followers' business: the manned leader flies its
-    // schedule and avoids nothing, so world clearances are over the followers.
-    bool any_inside = false;
-    for (int i = 1; i < n; ++i) {
-      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
-      for (std::size_t o = 0; o < s.world.obstacles.size(); ++o) {
-        const double c = Clearance(s.world.obstacles[o], t, pos);
-        if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
-        if (c < 0.0) touched[o * n + i] = 1;
-      }
-      for (std::size_t z = 0; z < s.world.no_fly_zones.size(); ++z) {
-        const double c = Clearance(s.world.no_fly_zones[z], pos);
-        if (c < m.no_fly_clearance[z].min_m) m.no_fly_clearance[z] = {i, c, t};
-        if (c < 0.0) {
-          any_inside = true;
-          if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
+      const bool within = d < s.metrics.separation_distance_m;
+      if (within || open_separation[q].on) {
+        const Vec3 mid = 0.5 * (pa + pb);
+        track(&open_separation[q], within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
+        const bool hit = d < s.metrics.collision_distance_m;
+        if (hit || open_collision[q].on) {
+          track(&open_collision[q], hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
         }
       }
     }
-    if (any_inside && step < steps) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
+    // Every aircraft's clearances, the leader's included (its own events). The run's
+    // obstacle and no-fly metrics are the followers' business: the manned leader flies its
+    // schedule and avoids nothing.
+    bool any_inside = false;
+    const bool interval = step < steps;  // the clearances hold over [t, t + dt)
+    for (int i = 0; i < n; ++i) {
+      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
+      AircraftClearance* ac = m.clearances.data() + static_cast<std::size_t>(i) * n_objects;
+      OpenEvent* oe = open_object.data() + static_cast<std::size_t>(i) * n_objects;
+      for (int o = 0; o < n_objects; ++o) {
+        const bool zone = o >= n_obstacles;
+        const double c = zone ? Clearance(s.world.no_fly_zones[o - n_obstacles], pos)
+                              : Clearance(s.world.obstacles[o], t, pos);
+        if (c < ac[o].min_m) {
+          ac[o].min_m = c;
+          ac[o].time_s = t;
+        }
+        if (c < 0.0 && interval) ac[o].inside_s += dt;
+        if (c < 0.0 || oe[o].on) {
+          track(&oe[o], c < 0.0, c, pos,
+                zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1,
+                zone ? o - n_obstacles : o);
+        }
+        if (i == 0) continue;
+        if (!zone) {
+          if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
+          if (c < 0.0) touched[o * n + i] = 1;
+        } else {
+          const int z = o - n_obstacles;
+          if (c < m.no_fly_clearance[z].min_m) m.no_fly_clearance[z] = {i, c, t};
+          if (c < 0.0) {
+            any_inside = true;
+            if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
+          }
+        }
+      }
+    }
+    if (any_inside && interval) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
     ++recorded;
+    last_recorded_s = t;
 
     // Every aircraft: its controls from the state at t, its per-step metrics at t and, unless
     // this is the last instant, its advance to t + dt. Nothing here reads another aircraft's
     // state (the leader's comes from `kins`), so the update stays synchronous.
     const bool tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
     const bool advance = step < steps;
-    const Eigen::Matrix3d leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
     bool all_in_slot = s.followers > 0;
     bool any_sat = false;
     int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
@@ -401,9 +632,12 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
         samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
                       f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
       }
-      const AircraftStepMetrics sm =
-          StepAircraft(s, plant, in_formation ? formation_autopilot : s.autopilot, c.targets,
-                       c.bank_offset_rad, dist.wind_mean_ned_mps + c.gust_ned_mps, advance, &a);
+      const AircraftStepMetrics sm = StepAircraft(
+          s, plant,
+          in_formation ? formation_autopilot
+          : i == 0     ? leader_autopilot
+                       : s.autopilot,
+          c.targets, c.bank_offset_rad, dist.wind_mean_ned_mps + c.gust_ned_mps, advance, &a);
       if (tracing) {
         samples[i].ap = a.ap;
         samples[i].actuators = a.u;
@@ -421,6 +655,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       if (sm.saturated) {
         ++c.saturated_steps;
         any_sat = true;
+        c.last_saturated_s = t;
       }
       if (!sm.inside && left_envelope < 0) left_envelope = i;
     }
@@ -464,6 +699,13 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
             << ToDeg(env.pitch_deviation_rad) << " at t=" << t + dt << " s";
       }
       result.message = why.str();
+      Event ev = start_event(
+          result.status == RunStatus::kNonFinite ? EventKind::kNonFinite : EventKind::kEnvelopeExit,
+          i, -1, -1, t + dt);
+      ev.worst = std::numeric_limits<double>::quiet_NaN();
+      ev.worst_time_s = t + dt;
+      place(&ev, crafts[i].kin.pos_ned_m);
+      m.events.push_back(ev);
     }
     if (result.status != RunStatus::kOk) {
       ++step;
@@ -471,6 +713,11 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     }
   }
 
+  for (auto* open : {&open_collision, &open_separation, &open_object}) {
+    for (OpenEvent& o : *open) {
+      if (o.on) close_event(&o, last_recorded_s);
+    }
+  }
   result.steps = std::min(step, steps);
   result.end_time_s = result.steps * dt;
   const double counted = static_cast<double>(std::max(recorded, 1L));

@@ -244,6 +244,128 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
 
 YAML::Node NumberNode(double v) { return YAML::Node(v); }
 
+/// A selector must be able to match something in this campaign: what it names exists in the
+/// scenario (aircraft, pairs, obstacles, zones) and the phase or circumstance can happen.
+void CheckSelector(const EventClass& ec, const EventSelector& sel, const CampaignSpec& c,
+                   const ScenarioSpec& s, const std::string& file, int line,
+                   const std::string& key) {
+  auto fail = [&](const std::string& k, const std::string& msg) {
+    throw ConfigError(file, line, key + "." + k,
+                      msg +
+                          " (a selector that matches nothing is an "
+                          "error, not a pass)");
+  };
+  auto aircraft = [&](const std::string& label) {
+    if (label == "leader") return 0;
+    if (label.size() > 1 && label[0] == 'F' &&
+        label.find_first_not_of("0123456789", 1) == std::string::npos && label.size() < 6) {
+      const int k = std::stoi(label.substr(1));
+      if (k >= 1 && k <= s.followers) return k;
+    }
+    return -1;
+  };
+  const std::string aircraft_list = "leader, F1 ... F" + std::to_string(s.followers);
+  if (!sel.who.empty() && sel.who != "leader" && sel.who != "followers" && sel.who != "any" &&
+      aircraft(sel.who) < 0) {
+    fail("who",
+         "expected leader, followers, any or one of " + aircraft_list + ", got '" + sel.who + "'");
+  }
+  if (sel.who == "leader" && std::string(ec.metric) == "stalled") {
+    fail("who", "the leader never stalls: stall detection watches the followers' slots");
+  }
+  if (!sel.pair.empty()) {
+    if (!ec.pair) fail("pair", std::string(ec.metric) + " is an aircraft's event, not a pair's");
+    if (sel.pair != "leader-follower" && sel.pair != "follower-follower" && sel.pair != "any") {
+      const auto dash = sel.pair.find('-');
+      const int a = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(0, dash));
+      const int b = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(dash + 1));
+      if (a < 0 || b < 0 || a == b) {
+        fail("pair", "expected leader-follower, follower-follower, any or two of " + aircraft_list +
+                         " joined by '-', got '" + sel.pair + "'");
+      }
+    }
+    if (sel.pair == "follower-follower" && s.followers < 2) {
+      fail("pair", "the scenario has fewer than two followers");
+    }
+  }
+  // Object names: the scenario's, and those the obstacle generator may add.
+  std::set<std::string> obstacles, zones;
+  for (const Obstacle& o : s.world.obstacles) obstacles.insert(o.name);
+  for (const NoFlyZone& z : s.world.no_fly_zones) zones.insert(z.name);
+  if (c.obstacles) {
+    for (int k = 0; k < c.obstacles->count_max; ++k) {
+      obstacles.insert("obstacles[" + std::to_string(s.world.obstacles.size() + k) + "]");
+    }
+  }
+  const std::string metric = ec.metric;
+  if (metric == "nfz_incursion" && zones.empty()) fail("metric", "the scenario has no no-fly zone");
+  if (metric == "obstacle_contact" && obstacles.empty()) {
+    fail("metric", "the scenario has no obstacle and the campaign generates none");
+  }
+  if (!sel.object.empty()) {
+    const bool zone_class = metric == "nfz_incursion";
+    if (!zone_class && metric != "obstacle_contact") {
+      fail("object", "only nfz_incursion and obstacle_contact events have an object");
+    }
+    const std::set<std::string>& names = zone_class ? zones : obstacles;
+    if (!names.count(sel.object)) {
+      std::string known;
+      for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+      fail("object", "no " + std::string(zone_class ? "no-fly zone" : "obstacle") + " is named '" +
+                         sel.object + "' (known: " + known + ")");
+    }
+  }
+  if (!sel.phase.empty()) {
+    const std::string ph = sel.phase.substr(0, sel.phase.find(':'));
+    static const std::set<std::string> phases = {"join_up", "steady", "leader_turn", "shape_change",
+                                                 "avoidance"};
+    if (!phases.count(ph) || (ph != "avoidance" && ph != sel.phase)) {
+      fail("phase",
+           "expected join_up, steady, leader_turn, shape_change, avoidance or "
+           "avoidance:NAME, got '" +
+               sel.phase + "'");
+    }
+    if (ph == "avoidance") {
+      if (s.law != FormationLaw::kApf) {
+        fail("phase", "the PID law avoids nothing: there is no avoidance phase");
+      }
+      if (obstacles.empty() && zones.empty()) fail("phase", "nothing to avoid in this scenario");
+      if (sel.phase.size() > ph.size()) {
+        const std::string name = sel.phase.substr(ph.size() + 1);
+        if (!obstacles.count(name) && !zones.count(name)) {
+          fail("phase", "no obstacle or zone is named '" + name + "'");
+        }
+      }
+    }
+    if (ph == "shape_change") {
+      bool any = c.shapes && c.shapes->count_max > 0;
+      for (const ScheduleEntry& e : s.schedule) any = any || e.shape.has_value();
+      if (!any) fail("phase", "no shape change is scheduled or generated");
+    }
+  }
+  for (const std::string& w : sel.while_) {
+    static const std::set<std::string> known = {
+        "leader_inside", "leader_outside", "slot_inside",   "slot_outside", "link_stale",
+        "link_fresh",    "link_dropped",   "link_received", "saturated",    "unsaturated"};
+    if (!known.count(w)) {
+      fail("while",
+           "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
+           "link_stale, link_fresh, link_dropped, link_received, saturated, "
+           "unsaturated, got '" +
+               w + "'");
+    }
+    if ((w.rfind("leader_", 0) == 0 || w.rfind("slot_", 0) == 0) && zones.empty()) {
+      fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
+    }
+    if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf) {
+      fail("while", "'" + w + "' is about the APF link; this scenario flies the PID law");
+    }
+    if (w == "link_dropped" && !(s.disturbances.dropout_probability > 0)) {
+      fail("while", "no message is ever dropped: disturbances.dropout_probability is 0");
+    }
+  }
+}
+
 }  // namespace
 
 CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
@@ -338,6 +460,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
       c.overrides.push_back({key, v, file + ":" + std::to_string(LineOf(kv.second))});
     }
   }
+  std::vector<int> selector_lines;
   if (const YAML::Node rq = m.Raw("requirements")) {
     if (!rq.IsSequence()) m.Fail(rq, "requirements", "expected a list, got " + Describe(rq));
     for (std::size_t i = 0; i < rq.size(); ++i) {
@@ -351,13 +474,37 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
       q.min = r.OptNumber("min", kAny);
       q.max = r.OptNumber("max", kAny);
       if (!q.min && !q.max) r.Fail(rq[i], r.Key("max"), "missing; give min, max or both");
+      EventSelector& sel = q.select;
+      sel.who = r.OptString("who").value_or("");
+      sel.pair = r.OptString("pair").value_or("");
+      sel.phase = r.OptString("phase").value_or("");
+      sel.object = r.OptString("object").value_or("");
+      if (const YAML::Node w = r.Raw("while")) {
+        if (w.IsScalar()) {
+          sel.while_.push_back(w.Scalar());
+        } else if (w.IsSequence()) {
+          for (const auto& x : w) {
+            if (!x.IsScalar()) r.Fail(x, r.Key("while"), "expected circumstance names");
+            sel.while_.push_back(x.Scalar());
+          }
+        } else {
+          r.Fail(w, r.Key("while"), "expected a circumstance or a list of them");
+        }
+      }
+      if (!sel.empty() && !FindEventClass(q.metric)) {
+        r.Fail(rq[i], r.Key("metric"),
+               "'" + q.metric +
+                   "' is not an event class; who, pair, phase, object and while select events "
+                   "of collision, separation_below_threshold, nfz_incursion, obstacle_contact, "
+                   "stalled, envelope_exit or non_finite");
+      }
       r.Finish();
+      selector_lines.push_back(LineOf(rq[i]));
       c.requirements.push_back(q);
     }
   }
   if (auto st = m.Sub("statistics")) {
-    c.separation_threshold_m =
-        st->Number("separation_threshold_m", c.separation_threshold_m, kPositive);
+    c.separation_threshold_m = st->OptNumber("separation_threshold_m", kPositive);
     st->Finish();
   }
   if (auto b = m.Sub("budget")) {
@@ -384,13 +531,41 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   // Every dispersion path must fit the scenario: sample run 0 now, so that a mistake is a
   // located error at load time rather than thousands of failed runs.
   const LatinHypercube lhs = MakeLatinHypercube(c);
+  SampledRun run0;
   try {
-    (void)SampleRun(c, lhs, 0);
+    run0 = SampleRun(c, lhs, 0);
   } catch (const ConfigError& e) {
     throw ConfigError(file, 0, e.key(),
                       "the scenario sampled for run 0 is invalid: " + std::string(e.what()));
   }
+  for (std::size_t i = 0; i < c.requirements.size(); ++i) {
+    const Requirement& q = c.requirements[i];
+    if (const EventClass* ec = FindEventClass(q.metric)) {
+      CheckSelector(*ec, q.select, c, run0.scenario, file, selector_lines[i],
+                    "requirements[" + std::to_string(i) + "]");
+    }
+  }
   return c;
+}
+
+const EventClass* FindEventClass(const std::string& metric) {
+  for (const EventClass& ec : kEventClasses) {
+    if (metric == ec.metric) return &ec;
+  }
+  return nullptr;
+}
+
+std::string EventSelector::Text() const {
+  std::string t;
+  auto add = [&](const char* k, const std::string& v) {
+    if (!v.empty()) t += (t.empty() ? "" : " ") + std::string(k) + "=" + v;
+  };
+  add("who", who);
+  add("pair", pair);
+  add("phase", phase);
+  add("object", object);
+  for (const std::string& w : while_) add("while", w);
+  return t;
 }
 
 CampaignSpec LoadCampaign(const std::string& path) {
@@ -624,6 +799,9 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
   SampledRun out;
   out.scenario = ParseScenarioNode(tree, where);
+  if (c.separation_threshold_m) {
+    out.scenario.metrics.separation_distance_m = *c.separation_threshold_m;
+  }
   out.scenario.random_seed = c.seed;
   out.scenario.random_run = static_cast<std::uint64_t>(run);
   out.dispersed_json = drawn.dump();

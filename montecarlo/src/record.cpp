@@ -11,7 +11,11 @@ namespace {
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 }
 
-RunRecord MakeRecord(long run_id, const RunResult& r, double wall_s,
+std::string WhoLabel(int a, int b) {
+  return b < 0 ? AircraftLabel(a) : AircraftLabel(a) + "-" + AircraftLabel(b);
+}
+
+RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, double wall_s,
                      const std::string& dispersed_json) {
   RunRecord rec;
   rec.run_id = run_id;
@@ -59,6 +63,43 @@ RunRecord MakeRecord(long run_id, const RunResult& r, double wall_s,
                  r.status == RunStatus::kStalled ? 1.0 : 0.0,
                  r.status == RunStatus::kEnvelope ? 1.0 : 0.0,
                  r.status == RunStatus::kNonFinite ? 1.0 : 0.0};
+  const int n_obstacles = static_cast<int>(s.world.obstacles.size());
+  auto object_name = [&](bool zone, int i) -> std::string {
+    if (i < 0) return "";
+    return zone ? s.world.no_fly_zones[i].name : s.world.obstacles[i].name;
+  };
+  for (const Event& e : m.events) {
+    EventRow row;
+    row.kind = EventKindName(e.kind);
+    row.a = e.a;
+    row.b = e.b;
+    row.object = object_name(e.kind == EventKind::kNoFlyEntry, e.object);
+    row.start_s = e.start_s;
+    row.duration_s = e.duration_s;
+    row.worst = e.worst;
+    row.worst_time_s = e.worst_time_s;
+    for (int k = 0; k < 3; ++k) {
+      row.where_ned_m[k] = e.where_ned_m[k];
+      row.where_leader_m[k] = e.where_leader_m[k];
+    }
+    row.phase = PhaseName(e.phase);
+    if (e.phase_object >= 0) {
+      const bool zone = e.phase_object >= n_obstacles;
+      row.phase_object = object_name(zone, zone ? e.phase_object - n_obstacles : e.phase_object);
+    }
+    row.leader_inside = e.at_start.leader_inside;
+    row.slot_inside = e.at_start.slot_inside;
+    row.link_stale = e.at_start.link_stale;
+    row.link_dropped = e.at_start.link_dropped;
+    row.saturated = e.at_start.saturated;
+    row.link_age_s = e.at_start.link_age_s;
+    rec.events.push_back(row);
+  }
+  for (const PairSeparation& p : m.pairs) rec.pairs.push_back({p.a, p.b, p.min_m, p.time_s});
+  for (const AircraftClearance& c : m.clearances) {
+    rec.clearances.push_back(
+        {c.aircraft, c.zone, object_name(c.zone, c.object), c.min_m, c.time_s, c.inside_s});
+  }
   return rec;
 }
 
@@ -90,6 +131,27 @@ bool SameBits(const RunRecord& a, const RunRecord& b, std::string* diff) {
                     std::to_string(b.metrics[i]));
     }
   }
+  // The rows compare through their exact serialisation (doubles bit for bit).
+  auto rows = [](const RunRecord& r, int table) {
+    RunRecord only;
+    if (table == 0) only.events = r.events;
+    if (table == 1) only.pairs = r.pairs;
+    if (table == 2) only.clearances = r.clearances;
+    return Serialize(only);
+  };
+  const char* tables[] = {"events", "pairs", "clearances"};
+  for (int t = 0; t < 3; ++t) {
+    if (rows(a, t) != rows(b, t)) {
+      const std::size_t na = t == 0   ? a.events.size()
+                             : t == 1 ? a.pairs.size()
+                                      : a.clearances.size();
+      const std::size_t nb = t == 0   ? b.events.size()
+                             : t == 1 ? b.pairs.size()
+                                      : b.clearances.size();
+      return report(std::string(tables[t]) + ": " + std::to_string(na) + " vs " +
+                    std::to_string(nb) + " rows, or their values differ");
+    }
+  }
   return true;
 }
 
@@ -111,6 +173,18 @@ bool GetString(const std::string& in, std::size_t* at, std::string* s) {
 }
 }  // namespace
 
+template <typename T>
+void Put(std::string* out, const T& v) {
+  out->append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+template <typename T>
+bool Get(const std::string& in, std::size_t* at, T* v) {
+  if (*at + sizeof(T) > in.size()) return false;
+  std::memcpy(v, in.data() + *at, sizeof(T));
+  *at += sizeof(T);
+  return true;
+}
+
 std::string Serialize(const RunRecord& r) {
   std::string out;
   const std::int64_t id = r.run_id;
@@ -120,6 +194,37 @@ std::string Serialize(const RunRecord& r) {
   PutString(&out, r.dispersed_json);
   out.append(reinterpret_cast<const char*>(&r.wall_s), sizeof r.wall_s);
   out.append(reinterpret_cast<const char*>(r.metrics.data()), sizeof(double) * r.metrics.size());
+  Put(&out, static_cast<std::uint64_t>(r.events.size()));
+  for (const EventRow& e : r.events) {
+    PutString(&out, e.kind);
+    Put(&out, e.a);
+    Put(&out, e.b);
+    PutString(&out, e.object);
+    for (double v : {e.start_s, e.duration_s, e.worst, e.worst_time_s, e.link_age_s}) Put(&out, v);
+    Put(&out, e.where_ned_m);
+    Put(&out, e.where_leader_m);
+    PutString(&out, e.phase);
+    PutString(&out, e.phase_object);
+    const std::uint8_t flags = e.leader_inside | e.slot_inside << 1 | e.link_stale << 2 |
+                               e.link_dropped << 3 | e.saturated << 4;
+    Put(&out, flags);
+  }
+  Put(&out, static_cast<std::uint64_t>(r.pairs.size()));
+  for (const PairRow& p : r.pairs) {
+    Put(&out, p.a);
+    Put(&out, p.b);
+    Put(&out, p.min_m);
+    Put(&out, p.time_s);
+  }
+  Put(&out, static_cast<std::uint64_t>(r.clearances.size()));
+  for (const ClearanceRow& c : r.clearances) {
+    Put(&out, c.aircraft);
+    Put(&out, static_cast<std::uint8_t>(c.zone));
+    PutString(&out, c.object);
+    Put(&out, c.min_m);
+    Put(&out, c.time_s);
+    Put(&out, c.inside_s);
+  }
   return out;
 }
 
@@ -134,12 +239,46 @@ bool Deserialize(const std::string& in, RunRecord* r) {
       !GetString(in, &at, &r->dispersed_json)) {
     return false;
   }
-  const std::size_t rest = sizeof(double) * (1 + r->metrics.size());
-  if (at + rest != in.size()) return false;
-  std::memcpy(&r->wall_s, in.data() + at, sizeof(double));
-  std::memcpy(r->metrics.data(), in.data() + at + sizeof(double),
-              sizeof(double) * r->metrics.size());
-  return true;
+  if (!Get(in, &at, &r->wall_s) || !Get(in, &at, &r->metrics)) return false;
+  // Counts are bounded by what the buffer can hold, so a corrupt count cannot allocate.
+  std::uint64_t n = 0;
+  if (!Get(in, &at, &n) || n > in.size()) return false;
+  r->events.assign(n, EventRow{});
+  for (EventRow& e : r->events) {
+    std::uint8_t flags = 0;
+    if (!GetString(in, &at, &e.kind) || !Get(in, &at, &e.a) || !Get(in, &at, &e.b) ||
+        !GetString(in, &at, &e.object) || !Get(in, &at, &e.start_s) ||
+        !Get(in, &at, &e.duration_s) || !Get(in, &at, &e.worst) || !Get(in, &at, &e.worst_time_s) ||
+        !Get(in, &at, &e.link_age_s) || !Get(in, &at, &e.where_ned_m) ||
+        !Get(in, &at, &e.where_leader_m) || !GetString(in, &at, &e.phase) ||
+        !GetString(in, &at, &e.phase_object) || !Get(in, &at, &flags)) {
+      return false;
+    }
+    e.leader_inside = flags & 1;
+    e.slot_inside = flags & 2;
+    e.link_stale = flags & 4;
+    e.link_dropped = flags & 8;
+    e.saturated = flags & 16;
+  }
+  if (!Get(in, &at, &n) || n > in.size()) return false;
+  r->pairs.assign(n, PairRow{});
+  for (PairRow& p : r->pairs) {
+    if (!Get(in, &at, &p.a) || !Get(in, &at, &p.b) || !Get(in, &at, &p.min_m) ||
+        !Get(in, &at, &p.time_s)) {
+      return false;
+    }
+  }
+  if (!Get(in, &at, &n) || n > in.size()) return false;
+  r->clearances.assign(n, ClearanceRow{});
+  for (ClearanceRow& c : r->clearances) {
+    std::uint8_t zone = 0;
+    if (!Get(in, &at, &c.aircraft) || !Get(in, &at, &zone) || !GetString(in, &at, &c.object) ||
+        !Get(in, &at, &c.min_m) || !Get(in, &at, &c.time_s) || !Get(in, &at, &c.inside_s)) {
+      return false;
+    }
+    c.zone = zone != 0;
+  }
+  return at == in.size();
 }
 
 }  // namespace wingman::mc

@@ -193,7 +193,7 @@ RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
       opt.trace_every = 10;
     }
     const RunResult r = Simulate(s.scenario, plant, opt, sink, source);
-    return MakeRecord(run, r, wall(), dispersed);
+    return MakeRecord(run, s.scenario, r, wall(), dispersed);
   } catch (const ConfigError& e) {
     return FailedRecord(run, "error", std::string("invalid sampled scenario: ") + e.what(), wall(),
                         dispersed);

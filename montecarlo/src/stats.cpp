@@ -5,6 +5,7 @@
 #include <boost/math/distributions/students_t.hpp>
 #include <boost/math/special_functions/beta.hpp>
 #include <cmath>
+#include <set>
 #include <sstream>
 
 namespace wingman::mc {
@@ -58,7 +59,60 @@ std::size_t Column(const std::string& name) {
 
 }  // namespace
 
-CampaignStats ComputeStats(const std::vector<RunRecord>& rows, double separation_threshold_m) {
+EventSelector Effective(const EventClass& c, EventSelector s) {
+  if (s.who.empty()) s.who = c.default_who;
+  return s;
+}
+
+bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e) {
+  if (e.kind != c.kind) return false;
+  if (!s.who.empty() && s.who != "any") {
+    if (s.who == "leader") {
+      if (e.a != 0) return false;
+    } else if (s.who == "followers") {
+      if (!c.pair && e.a == 0) return false;
+    } else if (AircraftLabel(e.a) != s.who && (e.b < 0 || AircraftLabel(e.b) != s.who)) {
+      return false;
+    }
+  }
+  if (!s.pair.empty() && s.pair != "any") {
+    if (e.b < 0) return false;
+    if (s.pair == "leader-follower") {
+      if (e.a != 0) return false;
+    } else if (s.pair == "follower-follower") {
+      if (e.a == 0) return false;
+    } else if (WhoLabel(e.a, e.b) != s.pair && WhoLabel(e.b, e.a) != s.pair) {
+      return false;
+    }
+  }
+  if (!s.phase.empty()) {
+    const auto colon = s.phase.find(':');
+    if (colon == std::string::npos) {
+      if (e.phase != s.phase) return false;
+    } else if (e.phase != s.phase.substr(0, colon) || e.phase_object != s.phase.substr(colon + 1)) {
+      return false;
+    }
+  }
+  if (!s.object.empty() && e.object != s.object) return false;
+  for (const std::string& w : s.while_) {
+    const bool ok = w == "leader_inside"    ? e.leader_inside
+                    : w == "leader_outside" ? !e.leader_inside
+                    : w == "slot_inside"    ? e.slot_inside
+                    : w == "slot_outside"   ? !e.slot_inside
+                    : w == "link_stale"     ? e.link_stale
+                    : w == "link_fresh"     ? !e.link_stale
+                    : w == "link_dropped"   ? e.link_dropped
+                    : w == "link_received"  ? !e.link_dropped
+                    : w == "saturated"      ? e.saturated
+                    : w == "unsaturated"    ? !e.saturated
+                                            : false;
+    if (!ok) return false;
+  }
+  return true;
+}
+
+CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
+                           const std::vector<Requirement>& requirements) {
   CampaignStats s;
   s.runs = static_cast<long>(rows.size());
   for (const RunRecord& r : rows) ++s.statuses[r.status];
@@ -89,36 +143,103 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows, double separation
     }
     s.metrics.push_back(m);
   }
-  auto event = [&](const std::string& name, auto applies, auto happened) {
+  auto simulated = [&](const RunRecord& r) { return std::isfinite(r.metrics[Column("steps")]); };
+  auto select = [&](const EventClass& ec, const EventSelector& sel) {
     EventStat e;
-    e.name = name;
+    e.name = ec.metric;
+    e.selector = sel.Text();
     for (const RunRecord& r : rows) {
-      if (!applies(r)) continue;
+      if (!simulated(r)) continue;
       ++e.n;
-      if (happened(r)) ++e.events;
+      long here = 0;
+      for (const EventRow& ev : r.events) here += Matches(ec, sel, ev);
+      e.count += here;
+      e.events += here > 0;
+    }
+    e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
+    ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
+    return e;
+  };
+  for (const EventClass& ec : kEventClasses) {
+    s.events.push_back(select(ec, Effective(ec, {})));
+    if (!ec.pair && std::string(ec.default_who) == "followers" &&
+        ec.metric != std::string("stalled")) {
+      EventSelector leader;
+      leader.who = "leader";
+      s.events.push_back(select(ec, leader));  // the leader's own, apart
+    }
+  }
+  {
+    EventStat e;
+    e.name = "failed";
+    for (const RunRecord& r : rows) {
+      ++e.n;
+      if (r.status != "ok") ++e.events, ++e.count;
     }
     e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
     ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
     s.events.push_back(e);
-  };
-  const std::size_t coll = Column("collisions"), ocoll = Column("obstacle_collisions"),
-                    inside = Column("no_fly_time_inside_s"), sep = Column("min_separation_m");
-  auto simulated = [&](const RunRecord& r) { return std::isfinite(r.metrics[Column("steps")]); };
-  event("collision", simulated, [&](const RunRecord& r) {
-    return r.metrics[coll] > 0 || (std::isfinite(r.metrics[ocoll]) && r.metrics[ocoll] > 0);
-  });
-  event("nfz_incursion", simulated, [&](const RunRecord& r) {
-    return std::isfinite(r.metrics[inside]) && r.metrics[inside] > 0;
-  });
-  event("separation_below_threshold", simulated, [&](const RunRecord& r) {
-    return std::isfinite(r.metrics[sep]) && r.metrics[sep] < separation_threshold_m;
-  });
-  event(
-      "stalled", [](const RunRecord&) { return true; },
-      [](const RunRecord& r) { return r.status == "stalled"; });
-  event(
-      "failed", [](const RunRecord&) { return true; },
-      [](const RunRecord& r) { return r.status != "ok"; });
+  }
+  // Breakdowns: every value seen of every dimension, each a selection of its own.
+  for (const EventClass& ec : kEventClasses) {
+    std::set<std::string> who, pair_names, phases;
+    bool any = false;
+    for (const RunRecord& r : rows) {
+      for (const EventRow& ev : r.events) {
+        if (ev.kind != ec.kind) continue;
+        any = true;
+        if (ec.pair) {
+          pair_names.insert(WhoLabel(ev.a, ev.b));
+        } else {
+          who.insert(AircraftLabel(ev.a));
+        }
+        phases.insert(ev.phase_object.empty() ? ev.phase : ev.phase + ":" + ev.phase_object);
+      }
+    }
+    if (!any) continue;
+    auto dimension = [&](const std::string& by, const std::vector<EventSelector>& sels) {
+      EventBreakdown b;
+      b.name = ec.metric;
+      b.by = by;
+      // Along phase and circumstance, the class's own (followers') events: the leader's are
+      // in its own row of the `who` dimension and its own headline figure.
+      for (const EventSelector& sel : sels) {
+        b.rows.push_back(select(ec, by == "who" ? sel : Effective(ec, sel)));
+      }
+      s.breakdown.push_back(b);
+    };
+    std::vector<EventSelector> sels;
+    auto add = [&](std::string EventSelector::*field, const std::string& value) {
+      EventSelector sel;
+      sel.*field = value;
+      sels.push_back(sel);
+    };
+    if (ec.pair) {
+      for (const char* pc : {"leader-follower", "follower-follower"}) add(&EventSelector::pair, pc);
+      for (const std::string& p : pair_names) add(&EventSelector::pair, p);
+      dimension("pair", sels);
+    } else {
+      for (const std::string& w : who) add(&EventSelector::who, w);
+      dimension("who", sels);
+    }
+    sels.clear();
+    for (const std::string& p : phases) add(&EventSelector::phase, p);
+    dimension("phase", sels);
+    sels.clear();
+    for (const char* w :
+         {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
+          "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated"}) {
+      EventSelector sel;
+      sel.while_ = {w};
+      sels.push_back(sel);
+    }
+    dimension("while", sels);
+  }
+  for (const Requirement& q : requirements) {
+    if (const EventClass* ec = FindEventClass(q.metric)) {
+      s.selected.push_back(select(*ec, Effective(*ec, q.select)));
+    }
+  }
   return s;
 }
 
@@ -129,12 +250,17 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
     GateResult g;
     g.requirement = q;
     std::ostringstream label;
-    for (const EventStat& e : s.events) {
-      if (e.name != q.metric) continue;
+    const EventClass* ec = FindEventClass(q.metric);
+    const std::string want = ec ? Effective(*ec, q.select).Text() : "";
+    std::vector<EventStat> pool = s.selected;  // the requirements' own, then the standard ones
+    pool.insert(pool.end(), s.events.begin(), s.events.end());
+    for (const EventStat& e : pool) {
+      if (e.name != q.metric || e.selector != want) continue;
       if (q.stat == "probability") g.value = e.probability, g.known = true;
       if (q.stat == "probability_lower95") g.value = e.lower95, g.known = true;
       if (q.stat == "probability_upper95") g.value = e.upper95, g.known = true;
-      label << "P(" << e.name << ") " << q.stat << " (" << e.events << " of " << e.n << ")";
+      label << "P(" << e.Label() << ") " << q.stat << " (" << e.events << " of " << e.n << ")";
+      break;
     }
     for (const MetricStat& m : s.metrics) {
       if (m.name != q.metric || m.n == 0) continue;

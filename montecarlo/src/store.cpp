@@ -64,6 +64,73 @@ RunRecord FromRow(sqlite3_stmt* st) {
   return r;
 }
 
+// The child tables: one row per event, per pair and per (aircraft, object) of a run.
+constexpr const char* kEventColumns =
+    "run_id, seq, kind, who, a, b, object, start_s, duration_s, worst, worst_time_s, north_m, "
+    "east_m, down_m, forward_m, right_m, below_m, phase, phase_object, leader_inside, "
+    "slot_inside, link_stale, link_dropped, saturated, link_age_s";
+constexpr const char* kPairColumns = "run_id, seq, a, b, who, min_m, time_s";
+constexpr const char* kClearanceColumns =
+    "run_id, seq, aircraft, who, object_kind, object, min_m, time_s, inside_s";
+
+void BindReal(sqlite3_stmt* st, int col, double v) {
+  if (std::isnan(v)) {
+    sqlite3_bind_null(st, col);
+  } else {
+    sqlite3_bind_double(st, col, v);
+  }
+}
+void BindText(sqlite3_stmt* st, int col, const std::string& v) {
+  sqlite3_bind_text(st, col, v.c_str(), -1, SQLITE_TRANSIENT);
+}
+
+std::string Placeholders(const char* columns) {
+  std::string q = "?";
+  for (const char* c = columns; *c; ++c) {
+    if (*c == ',') q += ", ?";
+  }
+  return q;
+}
+
+EventRow EventFromRow(sqlite3_stmt* st) {
+  // Columns as kEventColumns, from `kind` (index 2) on.
+  EventRow e;
+  e.kind = Text(st, 2);
+  e.a = sqlite3_column_int(st, 4);
+  e.b = sqlite3_column_type(st, 5) == SQLITE_NULL ? -1 : sqlite3_column_int(st, 5);
+  e.object = Text(st, 6);
+  e.start_s = Real(st, 7);
+  e.duration_s = Real(st, 8);
+  e.worst = Real(st, 9);
+  e.worst_time_s = Real(st, 10);
+  for (int k = 0; k < 3; ++k) {
+    e.where_ned_m[k] = Real(st, 11 + k);
+    e.where_leader_m[k] = Real(st, 14 + k);
+  }
+  e.phase = Text(st, 17);
+  e.phase_object = Text(st, 18);
+  e.leader_inside = sqlite3_column_int(st, 19) != 0;
+  e.slot_inside = sqlite3_column_int(st, 20) != 0;
+  e.link_stale = sqlite3_column_int(st, 21) != 0;
+  e.link_dropped = sqlite3_column_int(st, 22) != 0;
+  e.saturated = sqlite3_column_int(st, 23) != 0;
+  e.link_age_s = Real(st, 24);
+  return e;
+}
+
+PairRow PairFromRow(sqlite3_stmt* st) {
+  return {sqlite3_column_int(st, 2), sqlite3_column_int(st, 3), Real(st, 5), Real(st, 6)};
+}
+
+ClearanceRow ClearanceFromRow(sqlite3_stmt* st) {
+  return {sqlite3_column_int(st, 2),
+          Text(st, 4) == "zone",
+          Text(st, 5),
+          Real(st, 6),
+          Real(st, 7),
+          Real(st, 8)};
+}
+
 sqlite3* OpenDb(const std::string& path, int flags) {
   sqlite3* db = nullptr;
   if (sqlite3_open_v2(path.c_str(), &db, flags, nullptr) != SQLITE_OK) {
@@ -117,7 +184,22 @@ Store Store::Create(const std::string& path, const std::map<std::string, std::st
   s.Exec("BEGIN");
   s.Exec("CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL)");
   s.Exec(runs);
+  s.Exec(
+      "CREATE TABLE events(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, "
+      "who TEXT NOT NULL, a INTEGER NOT NULL, b INTEGER, object TEXT, start_s REAL, duration_s "
+      "REAL, worst REAL, worst_time_s REAL, north_m REAL, east_m REAL, down_m REAL, forward_m "
+      "REAL, right_m REAL, below_m REAL, phase TEXT NOT NULL, phase_object TEXT, leader_inside "
+      "INTEGER, slot_inside INTEGER, link_stale INTEGER, link_dropped INTEGER, saturated "
+      "INTEGER, link_age_s REAL, PRIMARY KEY(run_id, seq))");
+  s.Exec(
+      "CREATE TABLE pairs(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, a INTEGER NOT NULL, b "
+      "INTEGER NOT NULL, who TEXT NOT NULL, min_m REAL, time_s REAL, PRIMARY KEY(run_id, seq))");
+  s.Exec(
+      "CREATE TABLE clearances(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, aircraft INTEGER "
+      "NOT NULL, who TEXT NOT NULL, object_kind TEXT NOT NULL, object TEXT NOT NULL, min_m REAL, "
+      "time_s REAL, inside_s REAL, PRIMARY KEY(run_id, seq))");
   for (const auto& [k, v] : meta) s.SetMeta(k, v);
+  s.SetMeta("schema_version", kStoreSchemaVersion);
   s.Exec("COMMIT");
   return s;
 }
@@ -133,6 +215,18 @@ Store Store::Open(const std::string& path, bool read_only) {
     }
   } catch (const StoreError&) {
     throw StoreError(path + ": not a wingman campaign store");
+  }
+  const auto meta = s.Meta();
+  const std::string version = meta.count("schema_version") ? meta.at("schema_version") : "1";
+  if (version != kStoreSchemaVersion) {
+    throw StoreError(
+        path + ": written by " +
+        (meta.count("wingman_version") ? "wingman " + meta.at("wingman_version")
+                                       : "another wingman") +
+        " with store schema " + version + "; this wingman reads schema " + kStoreSchemaVersion +
+        " (every run's events, pairs and clearances). Events cannot be recovered from run totals, "
+        "so the store is not migrated: fly the campaign again into a new file (wingman mc "
+        "CAMPAIGN --out NEW.db), or read this one with the wingman that wrote it");
   }
   if (!read_only) s.Exec("PRAGMA synchronous=NORMAL");
   return s;
@@ -182,7 +276,90 @@ void Store::Write(const std::vector<RunRecord>& rows) {
   Exec("BEGIN IMMEDIATE");
   try {
     Statement st(db_, sql);
+    Statement clear_events(db_, "DELETE FROM events WHERE run_id = ?");
+    Statement clear_pairs(db_, "DELETE FROM pairs WHERE run_id = ?");
+    Statement clear_clearances(db_, "DELETE FROM clearances WHERE run_id = ?");
+    Statement ev(db_, std::string("INSERT INTO events(") + kEventColumns + ") VALUES(" +
+                          Placeholders(kEventColumns) + ")");
+    Statement pr(db_, std::string("INSERT INTO pairs(") + kPairColumns + ") VALUES(" +
+                          Placeholders(kPairColumns) + ")");
+    Statement cl(db_, std::string("INSERT INTO clearances(") + kClearanceColumns + ") VALUES(" +
+                          Placeholders(kClearanceColumns) + ")");
     for (const RunRecord& r : rows) {
+      for (Statement* clear : {&clear_events, &clear_pairs, &clear_clearances}) {
+        sqlite3_reset(clear->get());
+        sqlite3_bind_int64(clear->get(), 1, r.run_id);
+        clear->Step();
+      }
+      for (std::size_t i = 0; i < r.events.size(); ++i) {
+        const EventRow& e = r.events[i];
+        sqlite3_stmt* q = ev.get();
+        sqlite3_reset(q);
+        sqlite3_bind_int64(q, 1, r.run_id);
+        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
+        BindText(q, 3, e.kind);
+        BindText(q, 4, WhoLabel(e.a, e.b));
+        sqlite3_bind_int(q, 5, e.a);
+        if (e.b < 0) {
+          sqlite3_bind_null(q, 6);
+        } else {
+          sqlite3_bind_int(q, 6, e.b);
+        }
+        if (e.object.empty()) {
+          sqlite3_bind_null(q, 7);
+        } else {
+          BindText(q, 7, e.object);
+        }
+        BindReal(q, 8, e.start_s);
+        BindReal(q, 9, e.duration_s);
+        BindReal(q, 10, e.worst);
+        BindReal(q, 11, e.worst_time_s);
+        for (int k = 0; k < 3; ++k) {
+          BindReal(q, 12 + k, e.where_ned_m[k]);
+          BindReal(q, 15 + k, e.where_leader_m[k]);
+        }
+        BindText(q, 18, e.phase);
+        if (e.phase_object.empty()) {
+          sqlite3_bind_null(q, 19);
+        } else {
+          BindText(q, 19, e.phase_object);
+        }
+        sqlite3_bind_int(q, 20, e.leader_inside);
+        sqlite3_bind_int(q, 21, e.slot_inside);
+        sqlite3_bind_int(q, 22, e.link_stale);
+        sqlite3_bind_int(q, 23, e.link_dropped);
+        sqlite3_bind_int(q, 24, e.saturated);
+        BindReal(q, 25, e.link_age_s);
+        ev.Step();
+      }
+      for (std::size_t i = 0; i < r.pairs.size(); ++i) {
+        const PairRow& p = r.pairs[i];
+        sqlite3_stmt* q = pr.get();
+        sqlite3_reset(q);
+        sqlite3_bind_int64(q, 1, r.run_id);
+        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
+        sqlite3_bind_int(q, 3, p.a);
+        sqlite3_bind_int(q, 4, p.b);
+        BindText(q, 5, WhoLabel(p.a, p.b));
+        BindReal(q, 6, p.min_m);
+        BindReal(q, 7, p.time_s);
+        pr.Step();
+      }
+      for (std::size_t i = 0; i < r.clearances.size(); ++i) {
+        const ClearanceRow& c = r.clearances[i];
+        sqlite3_stmt* q = cl.get();
+        sqlite3_reset(q);
+        sqlite3_bind_int64(q, 1, r.run_id);
+        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
+        sqlite3_bind_int(q, 3, c.aircraft);
+        BindText(q, 4, AircraftLabel(c.aircraft));
+        BindText(q, 5, c.zone ? "zone" : "obstacle");
+        BindText(q, 6, c.object);
+        BindReal(q, 7, c.min_m);
+        BindReal(q, 8, c.time_s);
+        BindReal(q, 9, c.inside_s);
+        cl.Step();
+      }
       sqlite3_reset(st.get());
       sqlite3_bind_int64(st.get(), 1, r.run_id);
       sqlite3_bind_text(st.get(), 2, r.status.c_str(), -1, SQLITE_TRANSIENT);
@@ -207,8 +384,28 @@ void Store::Write(const std::vector<RunRecord>& rows) {
 }
 
 void Store::ForEach(const std::function<void(const RunRecord&)>& f) const {
+  // A merge of four scans in run-id order: one run's rows in memory at a time.
   Statement st(db_, SelectRuns() + " ORDER BY run_id");
-  while (st.Step()) f(FromRow(st.get()));
+  Statement ev(db_, std::string("SELECT ") + kEventColumns + " FROM events ORDER BY run_id, seq");
+  Statement pr(db_, std::string("SELECT ") + kPairColumns + " FROM pairs ORDER BY run_id, seq");
+  Statement cl(
+      db_, std::string("SELECT ") + kClearanceColumns + " FROM clearances ORDER BY run_id, seq");
+  bool ev_row = ev.Step(), pr_row = pr.Step(), cl_row = cl.Step();
+  auto id = [](Statement& s) { return static_cast<long>(sqlite3_column_int64(s.get(), 0)); };
+  while (st.Step()) {
+    RunRecord r = FromRow(st.get());
+    while (ev_row && id(ev) < r.run_id) ev_row = ev.Step();  // rows of no run: skipped
+    for (; ev_row && id(ev) == r.run_id; ev_row = ev.Step())
+      r.events.push_back(EventFromRow(ev.get()));
+    while (pr_row && id(pr) < r.run_id) pr_row = pr.Step();
+    for (; pr_row && id(pr) == r.run_id; pr_row = pr.Step())
+      r.pairs.push_back(PairFromRow(pr.get()));
+    while (cl_row && id(cl) < r.run_id) cl_row = cl.Step();
+    for (; cl_row && id(cl) == r.run_id; cl_row = cl.Step()) {
+      r.clearances.push_back(ClearanceFromRow(cl.get()));
+    }
+    f(r);
+  }
 }
 
 std::vector<RunRecord> Store::ReadAll() const {
@@ -222,6 +419,18 @@ bool Store::Read(long run_id, RunRecord* out) const {
   sqlite3_bind_int64(st.get(), 1, run_id);
   if (!st.Step()) return false;
   *out = FromRow(st.get());
+  Statement ev(
+      db_, std::string("SELECT ") + kEventColumns + " FROM events WHERE run_id = ? ORDER BY seq");
+  sqlite3_bind_int64(ev.get(), 1, run_id);
+  while (ev.Step()) out->events.push_back(EventFromRow(ev.get()));
+  Statement pr(db_,
+               std::string("SELECT ") + kPairColumns + " FROM pairs WHERE run_id = ? ORDER BY seq");
+  sqlite3_bind_int64(pr.get(), 1, run_id);
+  while (pr.Step()) out->pairs.push_back(PairFromRow(pr.get()));
+  Statement cl(db_, std::string("SELECT ") + kClearanceColumns +
+                        " FROM clearances WHERE run_id = ? ORDER BY seq");
+  sqlite3_bind_int64(cl.get(), 1, run_id);
+  while (cl.Step()) out->clearances.push_back(ClearanceFromRow(cl.get()));
   return true;
 }
 

@@ -20,3 +20,4 @@ disturbances:
 requirements:
   - {metric: collision, stat: probability_upper95, max: 0.5}
   - {metric: min_separation_m, stat: p5, min: 5}
+statistics: {separation_threshold_m: 30}

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sqlite3.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -117,6 +118,87 @@ TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
   expect("sampling: sobol\n", "sampling", "random, latin_hypercube");
   expect("requirements:\n  - {metric: collision, stat: probability}\n", "requirements[0].max",
          "give min, max or both");
+  // Selectors that match nothing are errors, not passes.
+  auto req = [](const std::string& r) {
+    return "requirements:\n  - {" + r + ", stat: probability_upper95, max: 0.01}\n";
+  };
+  expect(req("metric: collision, pair: F1-F9"), "requirements[0].pair", "F1 ... F3");
+  expect(req("metric: collision, who: F5"), "requirements[0].who", "F1 ... F3");
+  expect(req("metric: stalled, who: leader"), "requirements[0].who", "never stalls");
+  expect(req("metric: nfz_incursion, who: followers"), "requirements[0].metric", "no no-fly zone");
+  expect(req("metric: obstacle_contact"), "requirements[0].metric", "no obstacle");
+  expect(req("metric: collision, phase: avoidance"), "requirements[0].phase", "nothing to avoid");
+  expect(req("metric: collision, phase: landing"), "requirements[0].phase", "join_up");
+  expect(req("metric: collision, while: leader_inside"), "requirements[0].while", "no-fly zones");
+  expect(req("metric: collision, object: x"), "requirements[0].object", "only nfz_incursion");
+  expect(req("metric: min_separation_m, who: leader"), "requirements[0].metric",
+         "not an event class");
+}
+
+TEST(Stats, SelectorsCountTheFollowersAndTheLeaderApart) {
+  // Run 0: the leader inside a zone, F1 following it in; run 1: F2 inside alone; run 2: none.
+  auto event = [](int a, bool leader_inside) {
+    EventRow e;
+    e.kind = "nfz_entry";
+    e.a = a;
+    e.object = "z";
+    e.phase = "steady";
+    e.leader_inside = leader_inside;
+    return e;
+  };
+  std::vector<RunRecord> rows(3);
+  for (int i = 0; i < 3; ++i) {
+    rows[i].run_id = i;
+    rows[i].status = "ok";
+    rows[i].metrics.fill(0.0);
+  }
+  rows[0].events = {event(0, true), event(1, true)};
+  rows[1].events = {event(2, false)};
+  Requirement outside{"nfz_incursion", "probability", std::nullopt, 0.0, {}, "x"};
+  outside.select.while_ = {"leader_outside"};
+  const CampaignStats s = ComputeStats(rows, {outside});
+  auto p = [&](const std::string& label) {
+    for (const EventStat& e : s.events) {
+      if (e.Label() == label) return e.events;
+    }
+    ADD_FAILURE() << "no " << label;
+    return -1L;
+  };
+  EXPECT_EQ(p("nfz_incursion | who=followers"), 2);  // runs 0 and 1
+  EXPECT_EQ(p("nfz_incursion | who=leader"), 1);     // run 0, apart
+  const auto g = EvaluateRequirements(s, {outside});
+  ASSERT_EQ(g.size(), 1u);
+  EXPECT_TRUE(g[0].known);
+  EXPECT_EQ(g[0].value, 1.0 / 3.0);  // run 1 only: in run 0 the leader was inside
+  EXPECT_FALSE(g[0].pass);
+  bool by_who = false;
+  for (const EventBreakdown& b : s.breakdown) {
+    if (b.name != "nfz_incursion" || b.by != "who") continue;
+    by_who = true;
+    ASSERT_EQ(b.rows.size(), 3u);  // F1, F2, leader
+    EXPECT_EQ(b.rows[2].selector, "who=leader");
+    EXPECT_EQ(b.rows[2].events, 1);
+  }
+  EXPECT_TRUE(by_who);
+}
+
+TEST(Store, AStoreOfAnOlderSchemaIsRefusedWithWhatToDo) {
+  const std::string p = Temp("old.db");
+  { Store s = Store::Create(p, {{"format", "wingman-campaign 1"}, {"wingman_version", "0.0.9"}}); }
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(p.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(
+      sqlite3_exec(db, "DELETE FROM meta WHERE key = 'schema_version'", nullptr, nullptr, nullptr),
+      SQLITE_OK);
+  sqlite3_close(db);
+  try {
+    (void)Store::Open(p, true);
+    FAIL() << "an old store was opened";
+  } catch (const StoreError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("wingman 0.0.9 with store schema 1"), std::string::npos) << m;
+    EXPECT_NE(m.find("wingman mc CAMPAIGN --out NEW.db"), std::string::npos) << m;
+  }
 }
 
 TEST(Runner, OneAndTwoThreadsGiveTheSameBits) {
@@ -130,8 +212,14 @@ TEST(Runner, OneAndTwoThreadsGiveTheSameBits) {
   ASSERT_EQ(static_cast<long>(a.size()), c.runs);
   ExpectSameRows(a, b);
   int ok = 0;
-  for (const RunRecord& r : a) ok += r.status == "ok";
+  std::size_t events = 0;
+  for (const RunRecord& r : a) {
+    ok += r.status == "ok";
+    events += r.events.size();
+    EXPECT_FALSE(r.pairs.empty());
+  }
   EXPECT_GT(ok, 20);
+  EXPECT_GT(events, 0u);  // the rows compared above carry events
   // Running the same command again resumes: nothing left to do.
   const RunnerSummary again = RunCampaign(c, Options(two, 2));
   EXPECT_EQ(again.executed, 0);
@@ -427,10 +515,18 @@ TEST(Stats, QuantilesAndGate) {
     RunResult r;
     r.metrics.pairs = {{0, 1, static_cast<double>(i), 0}};
     r.metrics.min_separation = r.metrics.pairs[0];
+    if (i < 15) {  // the simulator's separation events below the default 15 m
+      Event e;
+      e.kind = EventKind::kSeparation;
+      e.a = 0;
+      e.b = 1;
+      e.worst = i;
+      r.metrics.events.push_back(e);
+    }
     r.steps = 10;
-    rows.push_back(MakeRecord(i, r, 0.0, "{}"));
+    rows.push_back(MakeRecord(i, ScenarioSpec{}, r, 0.0, "{}"));
   }
-  const CampaignStats s = ComputeStats(rows, 15.0);
+  const CampaignStats s = ComputeStats(rows);
   const MetricStat* sep = nullptr;
   for (const MetricStat& m : s.metrics) {
     if (m.name == std::string("min_separation_m")) sep = &m;
@@ -443,9 +539,9 @@ TEST(Stats, QuantilesAndGate) {
   EXPECT_GE(sep->quantiles[0].upper95, sep->quantiles[0].value);
   EXPECT_NEAR(sep->quantiles[0].value, 9.99, 1e-9);
   std::vector<Requirement> reqs = {
-      {"min_separation_m", "p1", 5.0, std::nullopt, "x"},
-      {"separation_below_threshold", "probability", std::nullopt, 0.01, "y"},
-      {"no_such_metric", "p1", 0.0, std::nullopt, "z"}};
+      {"min_separation_m", "p1", 5.0, std::nullopt, {}, "x"},
+      {"separation_below_threshold", "probability", std::nullopt, 0.01, {}, "y"},
+      {"no_such_metric", "p1", 0.0, std::nullopt, {}, "z"}};
   const auto g = EvaluateRequirements(s, reqs);
   EXPECT_TRUE(g[0].pass);
   EXPECT_FALSE(g[1].pass);  // 15 of 1000 below 15 m

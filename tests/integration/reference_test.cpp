@@ -35,7 +35,7 @@ std::string Current() {
   std::string out;
   for (const char* f : {"pid-formation.yaml", "apf-2d-nofly.yaml", "apf-3d-moving-obstacle.yaml"}) {
     const ScenarioSpec s = LoadScenarioFile(src + "/configs/paper/" + f);
-    out += Line(f, MakeRecord(0, Simulate(s, Prepare(s)), 0.0, "{}"));
+    out += Line(f, MakeRecord(0, s, Simulate(s, Prepare(s)), 0.0, "{}"));
   }
   const CampaignSpec c = LoadCampaign(src + "/tests/data/mc-campaign.yaml");
   const RunContext ctx = MakeRunContext(c);

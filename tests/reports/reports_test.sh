@@ -16,7 +16,7 @@ fail() { echo "FAIL: $*"; exit 1; }
 grep -q "0 differ" "$tmp/report.out" || fail "a replayed run differs: $(cat "$tmp/report.out")"
 html=$tmp/report/report.html
 for want in "mc-test vs mc-test-tuned" "min_separation_m p5" "bit-identical" "events.png" \
-            "distributions.png" "rank correlations" "c1-run-"; do
+            "distributions.png" "rank correlations" "c1-run-" "<h2>Why: the events"; do
   grep -q -- "$want" "$html" || fail "report lacks '$want'"
 done
 for png in events distributions sensitivity-0 sensitivity-1; do
@@ -25,6 +25,20 @@ done
 ls "$tmp/report"/c0-run-*.png >/dev/null || fail "no worst-run plot"
 /usr/bin/python3 "$src/reports/plot_tuning.py" "$tmp/tune/tuning.json" "$tmp/tuning.png"
 test -s "$tmp/tuning.png" || fail "no tuning plot"
+# The why section of a campaign with events (separations below a 45 m threshold) beside one
+# without: its breakdown, where the events are, their drivers and the worst event replayed.
+sed -e "s#^scenario: .*#scenario: $src/tests/data/mc-scenario.yaml#" -e 's/^runs: 24/runs: 8/' \
+  -e 's/^name: mc-test/name: mc-test-events/' \
+  -e 's/^statistics: .*/statistics: {separation_threshold_m: 45}/' "$src/tests/data/mc-campaign.yaml" > "$tmp/events.yaml"
+"$wm" mc "$tmp/events.yaml" --out "$tmp/e.db" --quiet >/dev/null
+/usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/e.db" "$tmp/ereport" --compare "$tmp/a.db" \
+  --worst 0 --wingman "$wm" > "$tmp/ereport.out"
+grep -Eq "\(([1-9]) runs replayed, 0 differ\)" "$tmp/ereport.out" || fail "the worst event's replay: $(cat "$tmp/ereport.out")"
+for want in "<h3>separation_below_threshold</h3>" "pair=follower-follower" "<h4>Where</h4>" \
+            "<h4>Drivers</h4>" "bit-identical" "c0-run-"; do
+  grep -q -- "$want" "$tmp/ereport/report.html" || fail "the events report lacks '$want'"
+done
+test -s "$tmp/ereport/why-where-separation_below_threshold.png" || fail "no why-where plot"
 # A campaign whose runs all fail, and one whose runs fail at once: the report still renders.
 sed -e "s#^scenario: .*#scenario: $src/tests/data/mc-scenario.yaml#" -e 's/^runs: 24/runs: 4/' \
   "$src/tests/data/mc-campaign.yaml" > "$tmp/failing.yaml"
@@ -33,4 +47,5 @@ echo "test_faults: {throw: [0, 1, 2, 3]}" >> "$tmp/failing.yaml"
 /usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/f.db" "$tmp/freport" \
   --worst 1 --wingman "$wm" > "$tmp/freport.out" || fail "the report of a failing campaign: $(cat "$tmp/freport.out")"
 grep -q "No run ended ok" "$tmp/freport/report.html" || fail "the failing campaign's report says nothing of it"
+grep -q "No events in any run" "$tmp/freport/report.html" || fail "the failing campaign's why section"
 echo "reports: ok"

@@ -99,7 +99,7 @@ Assessment Assess(const TuningJob& job, const Evaluator& ev, const std::vector<d
   if (count == 0) return a;
   BatchResult b = std::move(ev.Evaluate({values}, first, count).front());
   a.objective = b.objective;
-  a.stats = mc::ComputeStats(b.records, job.campaign.separation_threshold_m);
+  a.stats = mc::ComputeStats(b.records, job.campaign.requirements);
   a.gate = mc::EvaluateRequirements(a.stats, job.campaign.requirements);
   return a;
 }

@@ -59,6 +59,25 @@ struct MetricsOptions {
   double formation_tolerance_m{10.0};  ///< a follower is "in slot" within this distance
   double formation_hold_s{5.0};        ///< ... and a formation is reached once all stay for this
   double collision_distance_m{5.0};
+  double separation_distance_m{15.0};  ///< a pair closer than this is a separation event
+};
+
+/// How the manned leader's pilot steers (docs/MODEL.md, "The leader's pilot").
+enum class LeaderGuidanceMode {
+  kHeading,  ///< today's heading hold: scheduled headings are headings
+  kTrack,    ///< scheduled headings are ground tracks, held with a wind correction angle
+  kRoute,    ///< waypoints flown as legs (course hold, cross-track capture, turn anticipation)
+};
+
+/// The leader's flight director. The pilot knows the mean wind (`disturbances.
+/// wind_mean_ned_mps`, as a forecast or the FMS gives it), not the gusts.
+struct LeaderGuidance {
+  LeaderGuidanceMode mode{LeaderGuidanceMode::kHeading};
+  std::vector<Vec2> waypoints_ne_m;  ///< route: the legs start at the leader's initial position
+  double bank_rad{0};     ///< track/route: the bank of the pilot's turns (0: the autopilot's)
+  double turn_lead_s{0};  ///< route: each turn starts this much earlier (negative: later)
+  double capture_distance_m{1500};  ///< route: cross-track error turned into an intercept angle
+  double max_intercept_rad{Deg(30)};
 };
 
 /// Simulation stops with a status when any aircraft leaves this envelope.
@@ -108,6 +127,7 @@ struct ScenarioSpec {
   double spacing_m{50.0};
   FormationShape initial_shape;
   AircraftInit leader;
+  LeaderGuidance leader_guidance;
   std::vector<AircraftInit> follower_init;  ///< one per follower
   FollowerMode follower_mode{FollowerMode::kFormation};
   std::vector<ScheduleEntry> schedule;  ///< sorted by time (stable)

@@ -75,6 +75,67 @@ struct ObjectClearance {
   double time_s{0};
 };
 
+/// What happened: one episode of one class, from its first step to its last.
+enum class EventKind {
+  kCollision,        ///< a pair closer than `metrics.collision_distance_m`
+  kSeparation,       ///< a pair closer than `metrics.separation_distance_m`
+  kNoFlyEntry,       ///< an aircraft inside a no-fly zone
+  kObstacleContact,  ///< an aircraft inside an obstacle's sphere
+  kStall,            ///< a follower stalled in a local minimum (ends the run)
+  kEnvelopeExit,     ///< an aircraft left the envelope (ends the run)
+  kNonFinite,        ///< an aircraft's state became non-finite (ends the run)
+};
+inline constexpr int kEventKindCount = 7;
+/// collision, separation, nfz_entry, obstacle_contact, stall, envelope_exit, non_finite.
+[[nodiscard]] const char* EventKindName(EventKind k);
+
+/// The phase of the flight an event started in, first match in this order (docs/MONTECARLO.md).
+enum class Phase {
+  kAvoidance,    ///< a follower of the event within the repulsive radius of an obstacle or zone
+  kShapeChange,  ///< a shape was ordered after t = 0 and its formation is not reached yet
+  kJoinUp,       ///< the initial formation is not reached yet
+  kLeaderTurn,   ///< the leader's heading is more than 2 deg from its target or banked > 5 deg
+  kSteady,       ///< none of these
+};
+inline constexpr int kPhaseCount = 5;
+/// avoidance, shape_change, join_up, leader_turn, steady.
+[[nodiscard]] const char* PhaseName(Phase p);
+
+/// The circumstances of an event at its first step, derived from the state and the link.
+struct EventCircumstances {
+  bool leader_inside{false};  ///< the leader inside the event's zone (any zone for other kinds)
+  bool slot_inside{false};    ///< a follower's slot of the event inside it (same rule)
+  bool link_stale{false};     ///< a follower's command was built from data a tick old or older
+  bool link_dropped{false};   ///< a follower holds its command: its latest message was lost
+  bool saturated{false};      ///< an aircraft of the event had an actuator clipped in the last 1 s
+  double link_age_s{0};       ///< the age of that data (the largest of the event's followers)
+};
+
+struct Event {
+  EventKind kind{EventKind::kCollision};
+  int a{0};        ///< the aircraft (0 leader, k follower Fk); a pair's first
+  int b{-1};       ///< a pair's second, else -1
+  int object{-1};  ///< the obstacle or no-fly zone index, else -1
+  double start_s{0}, duration_s{0};
+  double worst{0};  ///< least distance (pairs, m), deepest penetration (m), or the slot distance
+  double worst_time_s{0};
+  Vec3 where_ned_m{Vec3::Zero()};     ///< at the worst instant: the aircraft (a pair's midpoint)
+  Vec3 where_leader_m{Vec3::Zero()};  ///< the same in the leader frame (forward, right, down)
+  Phase phase{Phase::kSteady};
+  int phase_object{-1};  ///< avoidance: which; obstacles first, then zones (index + obstacles)
+  EventCircumstances at_start;
+};
+
+/// One aircraft's clearance to one obstacle or zone over the run (the leader included).
+struct AircraftClearance {
+  int aircraft{0};
+  bool zone{false};  ///< a no-fly zone, else an obstacle
+  int object{0};
+  double min_m{std::numeric_limits<double>::infinity()};  ///< to the surface; < 0 inside
+  double time_s{0};
+  double inside_s{0};
+};
+
 struct Metrics {
   std::vector<PairSeparation> pairs;  ///< every pair, (0,1), (0,2), ..., (N-1,N)
   PairSeparation min_separation;      ///< the closest pair
@@ -95,6 +156,8 @@ struct Metrics {
   int obstacle_collisions{0};      ///< (aircraft, obstacle) pairs that touched the sphere
   double no_fly_time_inside_s{0};  ///< time with any aircraft inside any no-fly zone
   ObjectClearance no_fly_deepest;  ///< the deepest incursion (min_m = -depth), if any
+  std::vector<Event> events;       ///< in the order they ended (those open at the end last)
+  std::vector<AircraftClearance> clearances;  ///< aircraft-major, obstacles then zones
 };
 
 /// "leader" for aircraft 0, "F<k>" for follower k.

@@ -3,6 +3,7 @@
 /// (vertical cylinders). Immutable; positions at time t are pure functions of t.
 
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "wingman/types.h"
@@ -15,6 +16,7 @@ struct Obstacle {
   Vec3 velocity_ned_mps{Vec3::Zero()};
   double radius_m{10};            ///< physical radius R_obs
   double repulsive_radius_m{20};  ///< r0 = R_obs + toll (eqs 14-15)
+  std::string name;               ///< as events and selectors name it (default `obstacles[i]`)
 };
 
 /// A no-fly zone: a vertical cylinder, distance measured horizontally, active between the
@@ -25,6 +27,7 @@ struct NoFlyZone {
   double repulsive_radius_m{200};
   double floor_m{-std::numeric_limits<double>::infinity()};
   double ceiling_m{std::numeric_limits<double>::infinity()};
+  std::string name;  ///< as events and selectors name it (default `no_fly_zones[i]`)
 };
 
 struct World {

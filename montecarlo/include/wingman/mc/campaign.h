@@ -52,11 +52,50 @@ struct ManoeuvreGenerator {
   Range time_s, heading_change_deg{-90, 90}, vertical_speed_mps{0, 0};
 };
 
+/// Which events of a class a requirement or a breakdown counts (docs/MONTECARLO.md). Empty
+/// fields select everything; `who` defaults to the followers for the classes an aircraft has
+/// on its own (no-fly entries, obstacle contacts, stalls): the leader's own track is reported
+/// apart, never against the followers.
+struct EventSelector {
+  std::string who;     ///< leader, followers, any, F<k> (for pair classes: a member)
+  std::string pair;    ///< leader-follower, follower-follower, any, or a pair (F1-F3, leader-F2)
+  std::string phase;   ///< join_up, steady, leader_turn, shape_change, avoidance[:NAME]
+  std::string object;  ///< an obstacle's or zone's name
+  std::vector<std::string> while_;  ///< circumstances at the start, all must hold
+  [[nodiscard]] bool empty() const {
+    return who.empty() && pair.empty() && phase.empty() && object.empty() && while_.empty();
+  }
+  /// "who=followers while=leader_outside", "" when empty.
+  [[nodiscard]] std::string Text() const;
+};
+
+/// The event classes of the statistics (metric names of requirements) and the simulator's
+/// event kind each counts: collision, separation_below_threshold, nfz_incursion,
+/// obstacle_contact, stalled, envelope_exit, non_finite.
+struct EventClass {
+  const char* metric;
+  const char* kind;
+  bool pair;  ///< a pair's event (else one aircraft's)
+  const char* default_who;
+};
+inline constexpr EventClass kEventClasses[] = {
+    {"collision", "collision", true, ""},
+    {"separation_below_threshold", "separation", true, ""},
+    {"nfz_incursion", "nfz_entry", false, "followers"},
+    {"obstacle_contact", "obstacle_contact", false, "followers"},
+    {"stalled", "stall", false, "followers"},
+    {"envelope_exit", "envelope_exit", false, ""},
+    {"non_finite", "non_finite", false, ""},
+};
+/// The class of a metric name, or nullptr.
+[[nodiscard]] const EventClass* FindEventClass(const std::string& metric);
+
 /// A threshold on a campaign statistic; drives `--gate`.
 struct Requirement {
-  std::string metric;  ///< a metric column or an event (collision, nfz_incursion, ...)
+  std::string metric;  ///< a metric column, an event class (collision, nfz_incursion, ...), failed
   std::string stat;    ///< mean, p1 ... p99, p1_lower95 ..., probability, probability_upper95 ...
   std::optional<double> min, max;
+  EventSelector select;  ///< event classes only
   std::string origin;
 };
 
@@ -91,7 +130,9 @@ struct CampaignSpec {
   std::string disturbances_yaml;    ///< merged into each run's scenario as `disturbances`
   std::vector<Override> overrides;  ///< `overrides:`, set in every run after the draws
   std::vector<Requirement> requirements;
-  double separation_threshold_m{15};
+  /// `statistics.separation_threshold_m`: written into every run's scenario as
+  /// `metrics.separation_distance_m` (the separation events); unset, the scenario's applies.
+  std::optional<double> separation_threshold_m;
   double wall_budget_s{60};
   long max_steps{0};
   TestFaults faults;

@@ -24,13 +24,41 @@ inline constexpr std::array<const char*, 20> kMetricColumns = {"end_time_s",
                                                                "time_to_formation_max_s",
                                                                "time_to_formation_mean_s",
                                                                "obstacle_min_clearance_m",
-                                                               "obstacle_collisions",
+                                                               "obstacle_contacts",
                                                                "no_fly_min_clearance_m",
                                                                "no_fly_time_inside_s",
                                                                "no_fly_max_depth_m",
                                                                "stalled",
                                                                "envelope_exits",
                                                                "non_finite"};
+
+/// One stored event (the `events` table; fields as `Event`, names as text).
+struct EventRow {
+  std::string kind;    ///< EventKindName
+  int a{0}, b{-1};     ///< aircraft (0 leader); b the pair's second, else -1
+  std::string object;  ///< the obstacle's or zone's name, else empty
+  double start_s{0}, duration_s{0}, worst{0}, worst_time_s{0};
+  std::array<double, 3> where_ned_m{}, where_leader_m{};
+  std::string phase;         ///< PhaseName
+  std::string phase_object;  ///< avoidance: the obstacle's or zone's name
+  bool leader_inside{false}, slot_inside{false}, link_stale{false}, link_dropped{false},
+      saturated{false};
+  double link_age_s{0};
+};
+
+/// The least separation of one pair over the run (the `pairs` table).
+struct PairRow {
+  int a{0}, b{0};
+  double min_m{0}, time_s{0};
+};
+
+/// One aircraft's clearance to one obstacle or zone (the `clearances` table).
+struct ClearanceRow {
+  int aircraft{0};
+  bool zone{false};
+  std::string object;
+  double min_m{0}, time_s{0}, inside_s{0};
+};
 
 struct RunRecord {
   long run_id{0};
@@ -39,11 +67,18 @@ struct RunRecord {
   double wall_s{0};
   std::string dispersed_json{"{}"};
   std::array<double, kMetricColumns.size()> metrics{};
+  std::vector<EventRow> events;  ///< in the order the simulator closed them
+  std::vector<PairRow> pairs;
+  std::vector<ClearanceRow> clearances;
 };
 
-/// Flattens a simulation result into the metric columns.
-[[nodiscard]] RunRecord MakeRecord(long run_id, const RunResult& r, double wall_s,
-                                   const std::string& dispersed_json);
+/// "leader", "F2", or a pair "leader-F2", "F1-F3".
+[[nodiscard]] std::string WhoLabel(int a, int b);
+
+/// Flattens a simulation result into the metric columns and the event, pair and clearance
+/// rows (names from `s`, the run's scenario).
+[[nodiscard]] RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r,
+                                   double wall_s, const std::string& dispersed_json);
 /// A run that produced no simulation result (exception, crash).
 [[nodiscard]] RunRecord FailedRecord(long run_id, const std::string& status,
                                      const std::string& message, double wall_s,

@@ -25,24 +25,46 @@ struct MetricStat {
   std::vector<QuantileStat> quantiles;      ///< 1, 5, 50, 95, 99 %
 };
 
+/// How many runs had at least one event of a class that the selector takes.
 struct EventStat {
-  std::string name;
-  long events{0}, n{0};
+  std::string name;      ///< the class (collision, nfz_incursion, ...) or failed
+  std::string selector;  ///< EventSelector::Text() of the effective selector
+  long events{0}, n{0};  ///< runs with such an event, runs it could happen in
+  long count{0};         ///< the events themselves (a run can have several)
   double probability{0}, lower95{0}, upper95{0};  ///< Clopper-Pearson, exact
+  [[nodiscard]] std::string Label() const {
+    return selector.empty() ? name : name + " | " + selector;
+  }
+};
+
+/// One class broken down along one dimension (who, pair, phase, while), a row per value.
+struct EventBreakdown {
+  std::string name;
+  std::string by;
+  std::vector<EventStat> rows;
 };
 
 struct CampaignStats {
   long runs{0};
   std::map<std::string, long> statuses;
   std::vector<MetricStat> metrics;
-  std::vector<EventStat> events;
+  std::vector<EventStat> events;  ///< each class as the followers' figure, the leader's apart
+  std::vector<EventBreakdown> breakdown;  ///< classes with events, by every dimension
+  std::vector<EventStat> selected;        ///< what the requirements select
 };
+
+/// The selector as it applies: `who` defaults to the class's (the followers for no-fly
+/// entries, obstacle contacts and stalls).
+[[nodiscard]] EventSelector Effective(const EventClass& c, EventSelector s);
+/// True when the event is of the class and the selector takes it.
+[[nodiscard]] bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e);
 
 /// Exact two-sided 95 % Clopper-Pearson interval of k events in n trials (k = 0 included).
 void ClopperPearson(long k, long n, double* lower, double* upper);
 
+/// `requirements` name the selections to compute besides the standard ones.
 [[nodiscard]] CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
-                                         double separation_threshold_m);
+                                         const std::vector<Requirement>& requirements = {});
 
 struct GateResult {
   Requirement requirement;

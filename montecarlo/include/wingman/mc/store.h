@@ -20,6 +20,10 @@ struct sqlite3;
 
 namespace wingman::mc {
 
+/// The store layout this code writes and reads (meta `schema_version`): 2 adds the events,
+/// pairs and clearances tables. Other versions are refused with what to do.
+inline constexpr const char* kStoreSchemaVersion = "2";
+
 class StoreError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

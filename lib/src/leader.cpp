@@ -1,0 +1,57 @@
+#include "wingman/leader.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace wingman {
+
+double WindCorrectedHeading(double course_rad, const Vec2& wind_ne_mps, double airspeed_mps) {
+  const Vec2 right(-std::sin(course_rad), std::cos(course_rad));
+  const double across = wind_ne_mps.dot(right);
+  if (airspeed_mps <= std::abs(across)) return course_rad;  // no heading makes the track good
+  return course_rad - std::asin(across / airspeed_mps);
+}
+
+double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
+                   const LeaderView& v, LeaderPilotMemory* mem) {
+  const int count = static_cast<int>(g.waypoints_ne_m.size());
+  auto leg_from = [&](int k) { return k == 0 ? start_ne_m : g.waypoints_ne_m[k - 1]; };
+  auto course_of = [&](int k) {
+    const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
+    return std::atan2(d.y(), d.x());
+  };
+  const double ground_speed = v.ground_velocity_ne_mps.norm();
+  // Fly-by waypoints: the pilot rolls into the turn where its arc meets the next leg.
+  while (mem->leg + 1 < count) {
+    const int k = mem->leg;
+    const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
+    const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(d.normalized());
+    const double turn = std::abs(WrapPi(course_of(k + 1) - course_of(k)));
+    const double radius = ground_speed * ground_speed / (kG0 * std::tan(bank_rad));
+    const double lead = radius * std::tan(0.5 * turn) + g.turn_lead_s * ground_speed;
+    if (remaining > lead) break;
+    ++mem->leg;
+  }
+  const int k = mem->leg;
+  const double chi = course_of(k);
+  const Vec2 right(-std::sin(chi), std::cos(chi));
+  const double cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
+  const double intercept = std::clamp(std::atan(cross_track / g.capture_distance_m),
+                                      -g.max_intercept_rad, g.max_intercept_rad);
+  return chi - intercept;
+}
+
+double LeaderHeadingTarget(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
+                           const Vec2& wind_ne_mps, const LeaderView& v, LeaderPilotMemory* mem) {
+  const double course = g.mode == LeaderGuidanceMode::kRoute
+                            ? RouteCourse(g, start_ne_m, bank_rad, v, mem)
+                            : mem->course_rad;
+  const double psi = WindCorrectedHeading(course, wind_ne_mps, v.airspeed_mps);
+  if (g.mode == LeaderGuidanceMode::kTrack) {
+    // The ordered track is unwrapped (it carries the turn's direction): keep its winding.
+    return psi;
+  }
+  return v.psi_rad + WrapPi(psi - v.psi_rad);
+}
+
+}  // namespace wingman
