@@ -92,6 +92,7 @@ struct Craft {
   double data_time_s{0};  ///< when the data of the follower's command were sampled
   bool dropped{false};    ///< its latest link message was lost
   double last_saturated_s{-std::numeric_limits<double>::infinity()};
+  Kinematics leader_packet;  ///< PID law on a link: the leader's state as last received
 };
 
 /// An event while it lasts.
@@ -271,7 +272,14 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
   RandomStream noise(s.random_seed, s.random_run, kStreamPositionNoise);
   RandomStream dropout(s.random_seed, s.random_run, kStreamDropout);
   RandomStream wind(s.random_seed, s.random_run, kStreamWind);
-  const long latency_ticks = apf_every > 0 ? std::lround(dist.latency_s / (apf_every * dt)) : 0;
+  // The link that carries the shared data: the APF's ticks, or, when a link effect is set, the
+  // same link (rate, noise, latency, dropouts) carrying the leader's state to the PID law.
+  const bool pid_link =
+      s.law == FormationLaw::kPid &&
+      (dist.position_noise_m > 0 || dist.latency_s > 0 || dist.dropout_probability > 0);
+  const long link_every =
+      pid_link ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : apf_every;
+  const long latency_ticks = link_every > 0 ? std::lround(dist.latency_s / (link_every * dt)) : 0;
   std::deque<std::vector<Kinematics>> link;
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
@@ -297,7 +305,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       m.clearances.push_back(ac);
     }
   }
-  const double apf_period_s = apf_every > 0 ? apf_every * dt : 0.0;
+  const double link_period_s = link_every > 0 ? link_every * dt : 0.0;
   double last_recorded_s = 0;
   auto close_event = [&](OpenEvent* o, double t_end) {
     o->e.duration_s = t_end - o->e.start_s;
@@ -410,10 +418,10 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
         const Craft& c = crafts[f];
         if (c.mode != FollowerMode::kFormation) continue;
         at.slot_inside = at.slot_inside || inside(SlotAt(lk, leader_rotation, shape.slots[f - 1]));
-        if (apf_period_s > 0) {
+        if (link_period_s > 0) {
           const double age = t - c.data_time_s;
           at.link_age_s = std::max(at.link_age_s, age);
-          at.link_stale = at.link_stale || age >= apf_period_s - 1e-9;
+          at.link_stale = at.link_stale || age >= link_period_s - 1e-9;
           at.link_dropped = at.link_dropped || c.dropped;
         }
       }
@@ -449,21 +457,35 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       break;
     }
 
-    // APF tick (Sect. VII.A): the leader builds every follower's field, the follower solves it.
-    if (apf_every > 0 && step % apf_every == 0) {
+    // Link tick; for the APF (Sect. VII.A) the leader builds every follower's field from the
+    // shared data and the follower solves it.
+    if (link_every > 0 && step % link_every == 0) {
       // The shared data: this tick's positions with link noise, delivered `latency` ticks late.
       std::vector<Kinematics> shared = kins;
       if (dist.position_noise_m > 0) {
+        const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
         for (Kinematics& k : shared) {
           k.pos_ned_m += dist.position_noise_m *
-                         Vec3(noise.Normal(), noise.Normal(), s.apf.planar ? 0.0 : noise.Normal());
+                         Vec3(noise.Normal(), noise.Normal(), planar ? 0.0 : noise.Normal());
         }
       }
       link.push_back(std::move(shared));
       while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
       const std::vector<Kinematics>& seen = link.front();
-      const double seen_time_s = t - static_cast<double>(link.size() - 1) * apf_every * dt;
-      for (int i = 1; i < n; ++i) {
+      const double seen_time_s = t - static_cast<double>(link.size() - 1) * link_every * dt;
+      for (int i = 1; pid_link && i < n; ++i) {
+        Craft& c = crafts[i];
+        if (step == 0) c.leader_packet = seen[0];  // what it starts with, in any case
+        if (c.mode != FollowerMode::kFormation) continue;
+        if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
+          c.dropped = true;
+          continue;  // lost: the follower keeps extrapolating the last packet
+        }
+        c.dropped = false;
+        c.data_time_s = seen_time_s;
+        c.leader_packet = seen[0];
+      }
+      for (int i = 1; !pid_link && i < n; ++i) {
         Craft& c = crafts[i];
         if (c.mode != FollowerMode::kFormation) continue;
         if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
@@ -607,9 +629,18 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       if (in_formation) {
         const Vec3& slot = shape.slots[i - 1];
         if (s.law == FormationLaw::kPid) {
-          const FormationErrors e = PidFormationErrors(leader, slot, a.x.pos_ned_m, a.x.lat[4]);
+          LeaderData seen_leader = leader;
+          if (pid_link) {
+            // The last packet, dead-reckoned by its age at its own velocity: the least a
+            // position law needs to fly on a link of one packet per second.
+            const Kinematics& k = c.leader_packet;
+            seen_leader = {k.pos_ned_m + (t - c.data_time_s) * k.vel_ned_mps, k.psi_rad,
+                           k.speed_mps, -k.vel_ned_mps.z(), k.vel_ned_mps};
+          }
+          const FormationErrors e =
+              PidFormationErrors(seen_leader, slot, a.x.pos_ned_m, a.x.lat[4]);
           const FormationPidStep fs =
-              UpdatePidFormation(s.formation_pid, c.formation, e, leader, a.x.lat[4], dt);
+              UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
           c.formation = fs.memory;
           c.targets = fs.targets;
         } else {

@@ -357,8 +357,12 @@ void CheckSelector(const EventClass& ec, const EventSelector& sel, const Campaig
     if ((w.rfind("leader_", 0) == 0 || w.rfind("slot_", 0) == 0) && zones.empty()) {
       fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
     }
-    if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf) {
-      fail("while", "'" + w + "' is about the APF link; this scenario flies the PID law");
+    const Disturbances& d = s.disturbances;
+    const bool pid_link = d.position_noise_m > 0 || d.latency_s > 0 || d.dropout_probability > 0;
+    if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf && !pid_link) {
+      fail("while", "'" + w +
+                        "' is about the link; this PID scenario has an ideal one (no "
+                        "noise, latency or dropouts)");
     }
     if (w == "link_dropped" && !(s.disturbances.dropout_probability > 0)) {
       fail("while", "no message is ever dropped: disturbances.dropout_probability is 0");

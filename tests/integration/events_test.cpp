@@ -222,6 +222,27 @@ schedule: [{time_s: 2, heading_deg: 90}]
   ASSERT_NE(Find(bad, EventKind::kNonFinite, 0), nullptr);
 }
 
+TEST(PidLink, LinkEffectsActOnThePidLawAsOnTheApfLaw) {
+  // One follower, the leader turns at 10 s. With every message lost the follower flies on the
+  // leader's state at t = 0; with 1 s of latency it dead-reckons a one-second-old packet.
+  const std::string base = R"(duration_s: 60
+followers: 1
+initial_shape: {name: custom, slots: [[0, 60, 0]]}
+schedule: [{time_s: 10, heading_deg: 90}]
+)";
+  auto rms = [&](const std::string& extra) {
+    const RunResult r = Fly(base + extra);
+    EXPECT_EQ(r.status, RunStatus::kOk) << r.message;
+    return r.metrics.rms_formation_error_m;
+  };
+  const double ideal = rms("");
+  const double late = rms("disturbances: {latency_s: 1}\n");
+  const double lost = rms("disturbances: {dropout_probability: 1}\n");
+  EXPECT_GT(late, ideal);            // the link costs something ...
+  EXPECT_LT(late, 3 * ideal + 5.0);  // ... but dead reckoning keeps the formation
+  EXPECT_GT(lost, 10 * late);        // a follower that hears nothing is left behind
+}
+
 TEST(LeaderPilot, TheWindCorrectionMakesTheTrackGood) {
   // 10 m/s from the west across a northbound track at 80 m/s: crab left... into the wind.
   const Vec2 wind(0.0, 10.0);  // blowing toward the east
