@@ -80,7 +80,13 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
     last = b.name;
     for (const mc::EventStat& e : b.rows) {
       if (b.by == "while" && e.events == 0) continue;  // circumstances that never held
-      line("  by " + b.by + ": " + e.selector, e);
+      // "who=followers while=link_stale" along `while` reads "link_stale (followers)".
+      std::string label = e.selector;
+      const std::string own = "who=followers ";
+      const bool followers = label.rfind(own, 0) == 0;
+      if (followers) label = label.substr(own.size());
+      label = label.substr(label.find('=') + 1) + (followers ? " (followers)" : "");
+      line("  by " + b.by + ": " + label, e);
     }
   }
 }

@@ -13,6 +13,10 @@ dispersions:
   - {path: "schedule[0].vertical_speed_mps", dist: uniform, min: 0, max: 3}
   - {path: "schedule[1].time_s", dist: uniform, min: 90, max: 120}
 disturbances:
+  # The 2D APF campaign's link, so that the two laws are compared like with like.
+  position_noise_m: 1.0
+  latency_s: 1.0
+  dropout_probability: 0.05
   wind_mean_ned_mps: [0, -3, 0]
   turbulence_sd_mps: 0.5
 requirements:

@@ -209,6 +209,10 @@ PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const Run
   PendingRuns p;
   const auto meta = CampaignMeta(c, opt.shard_k, opt.shard_n);
   struct stat st;
+  if (::stat(opt.out_path.c_str(), &st) == 0 && Store::HoldsNothing(opt.out_path)) {
+    // Nothing to lose: finish what a killed creation began.
+    for (const char* suffix : {"", "-wal", "-shm"}) std::remove((opt.out_path + suffix).c_str());
+  }
   const bool exists = ::stat(opt.out_path.c_str(), &st) == 0;
   p.store = std::make_unique<Store>(exists ? Store::Open(opt.out_path, false)
                                            : Store::Create(opt.out_path, meta));

@@ -3,8 +3,12 @@
 #include <sqlite3.h>
 #include <sys/stat.h>
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace wingman::mc {
@@ -173,9 +177,52 @@ Store Store::Create(const std::string& path, const std::map<std::string, std::st
   if (::stat(path.c_str(), &st) == 0) {
     throw StoreError(path + " exists already; wingman never overwrites a store");
   }
-  Store s(OpenDb(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE), path);
-  s.Exec("PRAGMA journal_mode=WAL");
+  // Built whole under a temporary name and linked into place (link() never replaces a file):
+  // a kill at any moment leaves either no store or a complete empty one, never a file
+  // without tables at `path`.
+  const std::string tmp = path + ".creating-" + std::to_string(::getpid());
+  ::unlink(tmp.c_str());
+  {
+    Store s(OpenDb(tmp, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE), tmp);
+    try {
+      CreateSchema(s, meta);
+    } catch (...) {
+      ::unlink(tmp.c_str());
+      throw;
+    }
+  }
+  if (::link(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    throw StoreError(err == EEXIST ? path + " exists already; wingman never overwrites a store"
+                                   : path + ": cannot create the store: " + std::strerror(err));
+  }
+  ::unlink(tmp.c_str());
+  Store s(OpenDb(path, SQLITE_OPEN_READWRITE), path);
   s.Exec("PRAGMA synchronous=NORMAL");
+  return s;
+}
+
+bool Store::HoldsNothing(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return false;
+  if (st.st_size == 0) return true;
+  sqlite3* db = nullptr;
+  bool empty = false;
+  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_stmt* q = nullptr;
+    if (sqlite3_prepare_v2(db, "SELECT count(*) FROM sqlite_master", -1, &q, nullptr) ==
+            SQLITE_OK &&
+        sqlite3_step(q) == SQLITE_ROW) {
+      empty = sqlite3_column_int64(q, 0) == 0;
+    }
+    sqlite3_finalize(q);
+  }
+  sqlite3_close(db);
+  return empty;
+}
+
+void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& meta) {
   std::string runs =
       "CREATE TABLE runs(run_id INTEGER PRIMARY KEY, status TEXT NOT NULL, message TEXT NOT "
       "NULL, wall_s REAL, dispersed TEXT NOT NULL";
@@ -201,13 +248,32 @@ Store Store::Create(const std::string& path, const std::map<std::string, std::st
   for (const auto& [k, v] : meta) s.SetMeta(k, v);
   s.SetMeta("schema_version", kStoreSchemaVersion);
   s.Exec("COMMIT");
-  return s;
+  s.Exec("PRAGMA journal_mode=WAL");  // kept in the file: every later connection uses it
 }
 
 Store Store::Open(const std::string& path, bool read_only) {
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) throw StoreError(path + ": no such store");
   Store s(OpenDb(path, read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE), path);
+  {
+    // SQLite's own check of the file's structure: a damaged store is neither resumed nor read.
+    std::string problem;
+    try {
+      Statement q(s.db_, "PRAGMA quick_check(1)");
+      if (q.Step()) problem = Text(q.get(), 0);
+    } catch (const StoreError& e) {
+      problem = e.what();
+    }
+    if (problem != "ok") {
+      throw StoreError(
+          path + ": SQLite finds the store damaged (quick_check: " + problem +
+          "); it is neither resumed nor read. Recover the readable rows into a new file with "
+          "'sqlite3 " +
+          path +
+          " .recover | sqlite3 RECOVERED.db', then 'wingman mc CAMPAIGN "
+          "--out RECOVERED.db' runs the missing ones again");
+    }
+  }
   try {
     const auto meta = s.Meta();
     if (!meta.count("format") || meta.at("format").rfind("wingman-campaign", 0) != 0) {

@@ -182,6 +182,44 @@ TEST(Stats, SelectorsCountTheFollowersAndTheLeaderApart) {
   EXPECT_TRUE(by_who);
 }
 
+TEST(Store, AFileWithoutTablesAtTheOutputIsFinishedByTheRun) {
+  // What a kill in the first milliseconds of an older wingman left: an SQLite file, no tables.
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const std::string p = Temp("tableless.db");
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(p.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "PRAGMA journal_mode=WAL", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  ASSERT_TRUE(Store::HoldsNothing(p));
+  const RunnerSummary r = RunCampaign(c, Options(p, 2));
+  EXPECT_EQ(r.executed, c.runs);
+  EXPECT_EQ(static_cast<long>(Rows(p).size()), c.runs);
+  EXPECT_FALSE(Store::HoldsNothing(p));
+  // A store with rows is never taken for an empty one.
+  EXPECT_FALSE(std::filesystem::exists(p + ".creating-" + std::to_string(::getpid())));
+}
+
+TEST(Store, ADamagedStoreIsRefusedWithHowToRecover) {
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const std::string p = Temp("damaged.db");
+  (void)RunCampaign(c, Options(p, 2));
+  {
+    // Overwrite 16 bytes of the second page's header (a b-tree page of the store).
+    std::fstream f(p, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(4096);
+    f.write("\x0d\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff", 16);
+  }
+  try {
+    (void)Store::Open(p, true);
+    FAIL() << "a damaged store was opened";
+  } catch (const StoreError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("damaged (quick_check"), std::string::npos) << m;
+    EXPECT_NE(m.find(".recover"), std::string::npos) << m;
+  }
+  EXPECT_THROW((void)RunCampaign(c, Options(p, 2)), StoreError);  // not "resumed"
+}
+
 TEST(Store, AStoreOfAnOlderSchemaIsRefusedWithWhatToDo) {
   const std::string p = Temp("old.db");
   { Store s = Store::Create(p, {{"format", "wingman-campaign 1"}, {"wingman_version", "0.0.9"}}); }

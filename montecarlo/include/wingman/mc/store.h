@@ -34,8 +34,12 @@ class Store {
  public:
   /// Creates `path` (it must not exist) with the given metadata.
   static Store Create(const std::string& path, const std::map<std::string, std::string>& meta);
-  /// Opens an existing store.
+  /// Opens an existing store after SQLite's quick_check; throws StoreError for a damaged
+  /// file, another store schema, or a file that is not a campaign store.
   static Store Open(const std::string& path, bool read_only);
+  /// True for a regular file that holds nothing: empty, or an SQLite file without tables
+  /// (what a kill during the creation of a store by an older wingman left behind).
+  static bool HoldsNothing(const std::string& path);
   Store(Store&& o) noexcept;
   Store& operator=(Store&&) = delete;
   Store(const Store&) = delete;
@@ -60,6 +64,7 @@ class Store {
 
  private:
   Store(sqlite3* db, std::string path) : db_(db), path_(std::move(path)) {}
+  static void CreateSchema(Store& s, const std::map<std::string, std::string>& meta);
   void Exec(const std::string& sql) const;
   sqlite3* db_{nullptr};
   std::string path_;
