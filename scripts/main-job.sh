@@ -5,7 +5,8 @@
 # the APF's twelve gains and radii on 64 of its runs (validated on 512 others), flies the
 # whole campaign again with the tuned gains, and writes a report comparing the two
 # (out/report/report.html). Then it flies the paper's three scenarios once each (Sect. V PID;
-# Sect. VII.C 2D APF with a no-fly zone; Sect. VIII.B 3D APF with a moving obstacle), writes
+# Sect. VII.C 2D APF with a no-fly zone, also on the campaign's planned route; Sect. VIII.B
+# 3D APF with a moving obstacle), writes
 # their traces and plots them, and plots the 2D field at one instant. Output goes to out/ (or
 # the directory in $1). WINGMAN_TUNE_MAX_EVALS caps the tuner's evaluations (CI uses it).
 set -euo pipefail
@@ -56,6 +57,10 @@ $wm sim configs/paper/apf-2d-nofly.yaml --trace "$out/apf-2d-nofly.csv"
 plot "$out/apf-2d-nofly.csv" "$out/apf-2d-nofly.png" --snapshots 0,20,40,80,120,200 \
   --scenario configs/paper/apf-2d-nofly.yaml \
   --title "Sect. VII.C: 2D APF (wall -> vic, turn west past the no-fly zone -> box)"
+$wm sim configs/paper/apf-2d-nofly-route.yaml --trace "$out/apf-2d-nofly-route.csv"
+plot "$out/apf-2d-nofly-route.csv" "$out/apf-2d-nofly-route.png" --snapshots 0,20,50,100,130,200 \
+  --scenario configs/paper/apf-2d-nofly-route.yaml \
+  --title "Sect. VII.C flown on a route planned 600 m outside the zone (the campaign's nominal run)"
 $wm field configs/paper/apf-2d-nofly.yaml --time 70 --follower 1 --out "$out/apf-2d-field-F1-70s.csv" \
   | sed -n 1p
 /usr/bin/python3 reports/plot_field.py "$out/apf-2d-field-F1-70s.csv" "$out/apf-2d-field-F1-70s.png" \
