@@ -107,7 +107,8 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
          {"link_stale", e.at_start.link_stale},
          {"link_dropped", e.at_start.link_dropped},
          {"saturated", e.at_start.saturated},
-         {"link_age_s", e.at_start.link_age_s}});
+         {"link_age_s", e.at_start.link_age_s},
+         {"leader_turning", e.at_start.leader_turning}});
   }
   for (const AircraftClearance& c : m.clearances) {
     all_clearances.push_back({{"aircraft", Label(c.aircraft)},

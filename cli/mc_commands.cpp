@@ -237,14 +237,15 @@ int RunExport() {
                     {"link_stale", e.link_stale},
                     {"link_dropped", e.link_dropped},
                     {"saturated", e.saturated},
-                    {"link_age_s", JsonNumber(e.link_age_s)}});
+                    {"link_age_s", JsonNumber(e.link_age_s)},
+                    {"leader_turning", e.leader_turning}});
     }
     return ev;
   };
   if (a.csv && a.table == "events") {
     *out << "run_id,seq,kind,who,a,b,object,start_s,duration_s,worst,worst_time_s,north_m,east_m,"
             "down_m,forward_m,right_m,below_m,phase,phase_object,leader_inside,slot_inside,"
-            "link_stale,link_dropped,saturated,link_age_s\n"
+            "link_stale,link_dropped,saturated,link_age_s,leader_turning\n"
          << std::setprecision(17);
     store.ForEach([&](const mc::RunRecord& r) {
       for (std::size_t i = 0; i < r.events.size(); ++i) {
@@ -261,7 +262,7 @@ int RunExport() {
         *out << ',' << e.phase << ',' << e.phase_object << ',' << e.leader_inside << ','
              << e.slot_inside << ',' << e.link_stale << ',' << e.link_dropped << ',' << e.saturated
              << ',';
-        real(*out, e.link_age_s) << '\n';
+        real(*out, e.link_age_s) << ',' << e.leader_turning << '\n';
       }
     });
   } else if (a.csv && a.table == "pairs") {

@@ -393,12 +393,15 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
           }
         }
       }
+      const bool turning =
+          std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
+          std::abs(lk.phi_rad) > Deg(5);
+      ev.at_start.leader_turning = turning;
       if (ev.phase != Phase::kAvoidance) {
         const FormationReach& reach = m.formations.back();
         if (!reach.reached_after_s) {
           ev.phase = m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
-        } else if (std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
-                   std::abs(lk.phi_rad) > Deg(5)) {
+        } else if (turning) {
           ev.phase = Phase::kLeaderTurn;
         } else {
           ev.phase = Phase::kSteady;

@@ -345,16 +345,18 @@ void CheckSelector(const EventClass& ec, const EventSelector& sel, const Campaig
   }
   for (const std::string& w : sel.while_) {
     static const std::set<std::string> known = {
-        "leader_inside", "leader_outside", "slot_inside",   "slot_outside", "link_stale",
-        "link_fresh",    "link_dropped",   "link_received", "saturated",    "unsaturated"};
+        "leader_inside", "leader_outside", "slot_inside",    "slot_outside",
+        "link_stale",    "link_fresh",     "link_dropped",   "link_received",
+        "saturated",     "unsaturated",    "leader_turning", "leader_straight"};
     if (!known.count(w)) {
       fail("while",
            "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
            "link_stale, link_fresh, link_dropped, link_received, saturated, "
-           "unsaturated, got '" +
+           "unsaturated, leader_turning, leader_straight, got '" +
                w + "'");
     }
-    if ((w.rfind("leader_", 0) == 0 || w.rfind("slot_", 0) == 0) && zones.empty()) {
+    const bool zonal = w == "leader_inside" || w == "leader_outside" || w.rfind("slot_", 0) == 0;
+    if (zonal && zones.empty()) {
       fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
     }
     const Disturbances& d = s.disturbances;

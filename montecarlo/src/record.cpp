@@ -92,6 +92,7 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
     row.link_stale = e.at_start.link_stale;
     row.link_dropped = e.at_start.link_dropped;
     row.saturated = e.at_start.saturated;
+    row.leader_turning = e.at_start.leader_turning;
     row.link_age_s = e.at_start.link_age_s;
     rec.events.push_back(row);
   }
@@ -206,7 +207,7 @@ std::string Serialize(const RunRecord& r) {
     PutString(&out, e.phase);
     PutString(&out, e.phase_object);
     const std::uint8_t flags = e.leader_inside | e.slot_inside << 1 | e.link_stale << 2 |
-                               e.link_dropped << 3 | e.saturated << 4;
+                               e.link_dropped << 3 | e.saturated << 4 | e.leader_turning << 5;
     Put(&out, flags);
   }
   Put(&out, static_cast<std::uint64_t>(r.pairs.size()));
@@ -259,6 +260,7 @@ bool Deserialize(const std::string& in, RunRecord* r) {
     e.link_stale = flags & 4;
     e.link_dropped = flags & 8;
     e.saturated = flags & 16;
+    e.leader_turning = flags & 32;
   }
   if (!Get(in, &at, &n) || n > in.size()) return false;
   r->pairs.assign(n, PairRow{});

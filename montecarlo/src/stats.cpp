@@ -95,17 +95,19 @@ bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e) {
   }
   if (!s.object.empty() && e.object != s.object) return false;
   for (const std::string& w : s.while_) {
-    const bool ok = w == "leader_inside"    ? e.leader_inside
-                    : w == "leader_outside" ? !e.leader_inside
-                    : w == "slot_inside"    ? e.slot_inside
-                    : w == "slot_outside"   ? !e.slot_inside
-                    : w == "link_stale"     ? e.link_stale
-                    : w == "link_fresh"     ? !e.link_stale
-                    : w == "link_dropped"   ? e.link_dropped
-                    : w == "link_received"  ? !e.link_dropped
-                    : w == "saturated"      ? e.saturated
-                    : w == "unsaturated"    ? !e.saturated
-                                            : false;
+    const bool ok = w == "leader_inside"     ? e.leader_inside
+                    : w == "leader_outside"  ? !e.leader_inside
+                    : w == "slot_inside"     ? e.slot_inside
+                    : w == "slot_outside"    ? !e.slot_inside
+                    : w == "link_stale"      ? e.link_stale
+                    : w == "link_fresh"      ? !e.link_stale
+                    : w == "link_dropped"    ? e.link_dropped
+                    : w == "link_received"   ? !e.link_dropped
+                    : w == "saturated"       ? e.saturated
+                    : w == "unsaturated"     ? !e.saturated
+                    : w == "leader_turning"  ? e.leader_turning
+                    : w == "leader_straight" ? !e.leader_turning
+                                             : false;
     if (!ok) return false;
   }
   return true;
@@ -226,9 +228,9 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
     for (const std::string& p : phases) add(&EventSelector::phase, p);
     dimension("phase", sels);
     sels.clear();
-    for (const char* w :
-         {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
-          "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated"}) {
+    for (const char* w : {"leader_inside", "leader_outside", "slot_inside", "slot_outside",
+                          "link_stale", "link_fresh", "link_dropped", "link_received", "saturated",
+                          "unsaturated", "leader_turning", "leader_straight"}) {
       EventSelector sel;
       sel.while_ = {w};
       sels.push_back(sel);

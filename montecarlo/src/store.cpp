@@ -72,7 +72,7 @@ RunRecord FromRow(sqlite3_stmt* st) {
 constexpr const char* kEventColumns =
     "run_id, seq, kind, who, a, b, object, start_s, duration_s, worst, worst_time_s, north_m, "
     "east_m, down_m, forward_m, right_m, below_m, phase, phase_object, leader_inside, "
-    "slot_inside, link_stale, link_dropped, saturated, link_age_s";
+    "slot_inside, link_stale, link_dropped, saturated, link_age_s, leader_turning";
 constexpr const char* kPairColumns = "run_id, seq, a, b, who, min_m, time_s";
 constexpr const char* kClearanceColumns =
     "run_id, seq, aircraft, who, object_kind, object, min_m, time_s, inside_s";
@@ -119,6 +119,7 @@ EventRow EventFromRow(sqlite3_stmt* st) {
   e.link_dropped = sqlite3_column_int(st, 22) != 0;
   e.saturated = sqlite3_column_int(st, 23) != 0;
   e.link_age_s = Real(st, 24);
+  e.leader_turning = sqlite3_column_int(st, 25) != 0;
   return e;
 }
 
@@ -237,7 +238,7 @@ void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& met
       "REAL, worst REAL, worst_time_s REAL, north_m REAL, east_m REAL, down_m REAL, forward_m "
       "REAL, right_m REAL, below_m REAL, phase TEXT NOT NULL, phase_object TEXT, leader_inside "
       "INTEGER, slot_inside INTEGER, link_stale INTEGER, link_dropped INTEGER, saturated "
-      "INTEGER, link_age_s REAL, PRIMARY KEY(run_id, seq))");
+      "INTEGER, link_age_s REAL, leader_turning INTEGER, PRIMARY KEY(run_id, seq))");
   s.Exec(
       "CREATE TABLE pairs(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, a INTEGER NOT NULL, b "
       "INTEGER NOT NULL, who TEXT NOT NULL, min_m REAL, time_s REAL, PRIMARY KEY(run_id, seq))");
@@ -396,6 +397,7 @@ void Store::Write(const std::vector<RunRecord>& rows) {
         sqlite3_bind_int(q, 23, e.link_dropped);
         sqlite3_bind_int(q, 24, e.saturated);
         BindReal(q, 25, e.link_age_s);
+        sqlite3_bind_int(q, 26, e.leader_turning);
         ev.Step();
       }
       for (std::size_t i = 0; i < r.pairs.size(); ++i) {

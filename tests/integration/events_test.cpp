@@ -42,6 +42,7 @@ TEST(Events, TheLeadersOwnIncursionIsTheLeadersWithTheLeaderInside) {
   EXPECT_TRUE(e->at_start.leader_inside);
   EXPECT_FALSE(e->at_start.slot_inside);  // no follower in this event
   EXPECT_EQ(e->phase, Phase::kSteady);    // straight and level, formation reached at 5 s
+  EXPECT_FALSE(e->at_start.leader_turning);
   // Through the centre at trim speed: 600 m of chord, the worst depth is the radius.
   EXPECT_NEAR(e->duration_s, 600.0 / 82.3111, 0.1);
   EXPECT_NEAR(e->worst, 300.0, 1.0);
@@ -89,6 +90,7 @@ schedule:
   const Event* e = Find(r, EventKind::kNoFlyEntry, 0);
   ASSERT_NE(e, nullptr);
   EXPECT_EQ(e->phase, Phase::kLeaderTurn);
+  EXPECT_TRUE(e->at_start.leader_turning);
 }
 
 TEST(Events, FollowersSwappingSlotsCollideInPhaseShapeChange) {

@@ -103,12 +103,13 @@ inline constexpr int kPhaseCount = 5;
 
 /// The circumstances of an event at its first step, derived from the state and the link.
 struct EventCircumstances {
-  bool leader_inside{false};  ///< the leader inside the event's zone (any zone for other kinds)
-  bool slot_inside{false};    ///< a follower's slot of the event inside it (same rule)
-  bool link_stale{false};     ///< a follower's command was built from data a tick old or older
-  bool link_dropped{false};   ///< a follower holds its command: its latest message was lost
-  bool saturated{false};      ///< an aircraft of the event had an actuator clipped in the last 1 s
-  double link_age_s{0};       ///< the age of that data (the largest of the event's followers)
+  bool leader_inside{false};   ///< the leader inside the event's zone (any zone for other kinds)
+  bool slot_inside{false};     ///< a follower's slot of the event inside it (same rule)
+  bool link_stale{false};      ///< a follower's command was built from data a tick old or older
+  bool link_dropped{false};    ///< a follower holds its command: its latest message was lost
+  bool saturated{false};       ///< an aircraft of the event had an actuator clipped in the last 1 s
+  bool leader_turning{false};  ///< the leader turning (the leader_turn test), whatever the phase
+  double link_age_s{0};        ///< the age of that data (the largest of the event's followers)
 };
 
 struct Event {

@@ -42,7 +42,7 @@ struct EventRow {
   std::string phase;         ///< PhaseName
   std::string phase_object;  ///< avoidance: the obstacle's or zone's name
   bool leader_inside{false}, slot_inside{false}, link_stale{false}, link_dropped{false},
-      saturated{false};
+      saturated{false}, leader_turning{false};
   double link_age_s{0};
 };
 
