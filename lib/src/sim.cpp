@@ -292,19 +292,28 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
   std::vector<char> touched(s.world.obstacles.size() * n, 0);
 
   // Events while they last: per pair (collision, separation) and per aircraft and object.
-  const int n_obstacles = static_cast<int>(s.world.obstacles.size());
-  const int n_objects = n_obstacles + static_cast<int>(s.world.no_fly_zones.size());
+  // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
+  // that an obstacle joining the world mid-run appends its rows.
+  const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
+  int n_objects = 0;
   std::vector<OpenEvent> open_collision(m.pairs.size()), open_separation(m.pairs.size());
-  std::vector<OpenEvent> open_object(static_cast<std::size_t>(n) * n_objects);
-  for (int i = 0; i < n; ++i) {
-    for (int o = 0; o < n_objects; ++o) {
-      AircraftClearance ac;
-      ac.aircraft = i;
-      ac.zone = o >= n_obstacles;
-      ac.object = ac.zone ? o - n_obstacles : o;
-      m.clearances.push_back(ac);
+  std::vector<OpenEvent> open_object;
+  std::vector<AircraftClearance> clearance;  // [q * n + i]
+  auto grow_objects = [&] {
+    const int now = n_zones + static_cast<int>(s.world.obstacles.size());
+    for (int q = n_objects; q < now; ++q) {
+      for (int i = 0; i < n; ++i) {
+        AircraftClearance ac;
+        ac.aircraft = i;
+        ac.zone = q < n_zones;
+        ac.object = ac.zone ? q : q - n_zones;
+        clearance.push_back(ac);
+        open_object.emplace_back();
+      }
     }
-  }
+    n_objects = now;
+  };
+  grow_objects();
   const double link_period_s = link_every > 0 ? link_every * dt : 0.0;
   double last_recorded_s = 0;
   auto close_event = [&](OpenEvent* o, double t_end) {
@@ -375,20 +384,21 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
           const Craft& c = crafts[followers_of[j]];
           if (c.mode != FollowerMode::kFormation) continue;
           const Vec3& pos = c.loop.x.pos_ned_m;
-          for (int o = 0; o < n_objects; ++o) {
+          for (int q = 0; q < n_objects; ++q) {
             // Within the repulsive radius: the repulsion acts on the follower.
             double within;
-            if (o < n_obstacles) {
-              const Obstacle& ob = s.world.obstacles[o];
+            if (q >= n_zones) {
+              const Obstacle& ob = s.world.obstacles[q - n_zones];
               within = Clearance(ob, t, pos) - (ob.repulsive_radius_m - ob.radius_m);
             } else {
-              const NoFlyZone& z = s.world.no_fly_zones[o - n_obstacles];
+              const NoFlyZone& z = s.world.no_fly_zones[q];
               within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
             }
             if (within < deepest) {
               deepest = within;
               ev.phase = Phase::kAvoidance;
-              ev.phase_object = o;
+              ev.phase_zone = q < n_zones;
+              ev.phase_object = ev.phase_zone ? q : q - n_zones;
             }
           }
         }
@@ -579,31 +589,31 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     // schedule and avoids nothing.
     bool any_inside = false;
     const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-    for (int i = 0; i < n; ++i) {
-      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
-      AircraftClearance* ac = m.clearances.data() + static_cast<std::size_t>(i) * n_objects;
-      OpenEvent* oe = open_object.data() + static_cast<std::size_t>(i) * n_objects;
-      for (int o = 0; o < n_objects; ++o) {
-        const bool zone = o >= n_obstacles;
-        const double c = zone ? Clearance(s.world.no_fly_zones[o - n_obstacles], pos)
+    if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) grow_objects();
+    for (int q = 0; q < n_objects; ++q) {
+      const bool zone = q < n_zones;
+      const int o = zone ? q : q - n_zones;  // index among its kind
+      for (int i = 0; i < n; ++i) {
+        const Vec3& pos = crafts[i].loop.x.pos_ned_m;
+        AircraftClearance& ac = clearance[static_cast<std::size_t>(q) * n + i];
+        OpenEvent& oe = open_object[static_cast<std::size_t>(q) * n + i];
+        const double c = zone ? Clearance(s.world.no_fly_zones[o], pos)
                               : Clearance(s.world.obstacles[o], t, pos);
-        if (c < ac[o].min_m) {
-          ac[o].min_m = c;
-          ac[o].time_s = t;
+        if (c < ac.min_m) {
+          ac.min_m = c;
+          ac.time_s = t;
         }
-        if (c < 0.0 && interval) ac[o].inside_s += dt;
-        if (c < 0.0 || oe[o].on) {
-          track(&oe[o], c < 0.0, c, pos,
-                zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1,
-                zone ? o - n_obstacles : o);
+        if (c < 0.0 && interval) ac.inside_s += dt;
+        if (c < 0.0 || oe.on) {
+          track(&oe, c < 0.0, c, pos, zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact,
+                i, -1, o);
         }
         if (i == 0) continue;
         if (!zone) {
           if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
           if (c < 0.0) touched[o * n + i] = 1;
         } else {
-          const int z = o - n_obstacles;
-          if (c < m.no_fly_clearance[z].min_m) m.no_fly_clearance[z] = {i, c, t};
+          if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
           if (c < 0.0) {
             any_inside = true;
             if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
@@ -751,6 +761,11 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     for (OpenEvent& o : *open) {
       if (o.on) close_event(&o, last_recorded_s);
     }
+  }
+  // Clearances aircraft-major, obstacles then zones.
+  for (int i = 0; i < n; ++i) {
+    for (int q = n_zones; q < n_objects; ++q) m.clearances.push_back(clearance[q * n + i]);
+    for (int q = 0; q < n_zones; ++q) m.clearances.push_back(clearance[q * n + i]);
   }
   result.steps = std::min(step, steps);
   result.end_time_s = result.steps * dt;

@@ -63,10 +63,16 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
                  r.status == RunStatus::kStalled ? 1.0 : 0.0,
                  r.status == RunStatus::kEnvelope ? 1.0 : 0.0,
                  r.status == RunStatus::kNonFinite ? 1.0 : 0.0};
-  const int n_obstacles = static_cast<int>(s.world.obstacles.size());
   auto object_name = [&](bool zone, int i) -> std::string {
     if (i < 0) return "";
-    return zone ? s.world.no_fly_zones[i].name : s.world.obstacles[i].name;
+    const std::size_t k = static_cast<std::size_t>(i);
+    // An obstacle that joined the world during the run (a command) is not in `s`.
+    const std::string name = zone                           ? s.world.no_fly_zones.at(k).name
+                             : k < s.world.obstacles.size() ? s.world.obstacles[k].name
+                                                            : "";
+    return name.empty()
+               ? std::string(zone ? "no_fly_zones[" : "obstacles[") + std::to_string(i) + "]"
+               : name;
   };
   for (const Event& e : m.events) {
     EventRow row;
@@ -83,10 +89,7 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
       row.where_leader_m[k] = e.where_leader_m[k];
     }
     row.phase = PhaseName(e.phase);
-    if (e.phase_object >= 0) {
-      const bool zone = e.phase_object >= n_obstacles;
-      row.phase_object = object_name(zone, zone ? e.phase_object - n_obstacles : e.phase_object);
-    }
+    row.phase_object = object_name(e.phase_zone, e.phase_object);
     row.leader_inside = e.at_start.leader_inside;
     row.slot_inside = e.at_start.slot_inside;
     row.link_stale = e.at_start.link_stale;

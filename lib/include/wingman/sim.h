@@ -123,7 +123,8 @@ struct Event {
   Vec3 where_ned_m{Vec3::Zero()};     ///< at the worst instant: the aircraft (a pair's midpoint)
   Vec3 where_leader_m{Vec3::Zero()};  ///< the same in the leader frame (forward, right, down)
   Phase phase{Phase::kSteady};
-  int phase_object{-1};  ///< avoidance: which; obstacles first, then zones (index + obstacles)
+  bool phase_zone{false};  ///< avoidance: of a no-fly zone, else of an obstacle
+  int phase_object{-1};    ///< avoidance: its index among the zones or the obstacles
   EventCircumstances at_start;
 };
 
