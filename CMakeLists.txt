@@ -37,6 +37,11 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
+# cpp-httplib (wingman live) as Debian builds it: a shared library whose header must see the
+# same configuration macros (OpenSSL, zlib, Brotli), which its pkg-config file carries.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+find_package(Threads REQUIRED)
 # The LQR design (SLICOT SB02MD) is the one user of LAPACK and BLAS. Debian switches
 # libblas.so.3 / liblapack.so.3 to whichever implementation has the highest priority (ATLAS
 # arrives with Ceres, OpenBLAS with other packages), and each rounds differently in the last

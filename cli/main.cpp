@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "json_out.h"
+#include "live.h"
 #include "mc_commands.h"
 #include "tune_command.h"
 #include "wingman/config.h"
@@ -47,15 +48,27 @@ int RunSim(const std::string& config, const std::string& trace_path, int trace_e
   }
   wingman::CommandSource source;
   int line_no = 0;
+  std::ifstream commands_file;
+  std::istream* commands_in = &std::cin;
+  const std::string commands_name = commands == "-" ? "stdin" : commands;
+  if (!commands.empty() && commands != "-") {
+    commands_file.open(commands);
+    if (!commands_file) {
+      std::cerr << commands << ": cannot open the commands file\n";
+      return kExitBadInput;
+    }
+    commands_in = &commands_file;
+  }
   if (!commands.empty()) {
-    // The joystick analogue: one command per line, a YAML flow mapping with a time_s.
+    // The joystick analogue: one command per line, a YAML flow mapping with a time_s. Read
+    // when the simulator needs the next one, so a pipe can feed it while the run goes on.
     source = [&]() -> std::optional<wingman::ScheduleEntry> {
       std::string line;
-      while (std::getline(std::cin, line)) {
+      while (std::getline(*commands_in, line)) {
         ++line_no;
         const auto first = line.find_first_not_of(" \t\r");
         if (first == std::string::npos || line[first] == '#') continue;
-        return wingman::ParseCommand(spec, line, "stdin", line_no);
+        return wingman::ParseCommand(spec, line, commands_name, line_no);
       }
       return std::nullopt;
     };
@@ -244,8 +257,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000000));
   sim->add_flag("--json", json, "Print the metrics as one JSON object");
   sim->add_option("--commands", commands,
-                  "Read run-time commands from this stream ('-' = standard input)")
-      ->check(CLI::IsMember({"-"}));
+                  "Read run-time commands from this file, one per line ('-' = standard input; "
+                  "a session file that wingman live recorded replays it)");
 
   CLI::App* air = app.add_subcommand(
       "airframe", "Print eigenvalues, modes, LQR gains and MIL-F-8785C Level 1 checks");
@@ -279,6 +292,8 @@ int main(int argc, char** argv) {
   wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
   wingman::cli::TuneArgs tune;
   wingman::cli::AddTuneCommand(app, &tune);
+  wingman::cli::LiveArgs live;
+  wingman::cli::AddLiveCommand(app, &live);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -288,6 +303,7 @@ int main(int argc, char** argv) {
   try {
     if (const int rc = mc.Run(); rc >= 0) return rc;
     if (*tune.cmd) return wingman::cli::RunTune(tune);
+    if (*live.cmd) return wingman::cli::RunLive(live);
     if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
     if (*fld) return RunField(config, field_time, field_follower, field_out, json);
     if (*air) return RunAirframe(config, json, cls, strict);

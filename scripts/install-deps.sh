@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libslicot-dev libnlopt-cxx-dev libceres-dev liblapack-dev libblas-dev gfortran
   libsqlite3-dev librandom123-dev libboost-math-dev libopenmpi-dev openmpi-bin
+  libcpp-httplib-dev
   clang-format python3 python3-matplotlib python3-yaml
 )
 

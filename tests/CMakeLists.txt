@@ -5,6 +5,7 @@ add_executable(wingman_tests
   unit/aircraft_step_test.cpp
   unit/airframe_test.cpp
   unit/apf_test.cpp
+  unit/command_source_test.cpp
   unit/config_test.cpp
   unit/control_test.cpp
   unit/formation_test.cpp
@@ -12,13 +13,15 @@ add_executable(wingman_tests
   unit/linalg_test.cpp
   integration/apf_scenarios_test.cpp
   integration/cli_test.cpp
+  integration/live_test.cpp
   integration/montecarlo_test.cpp
   integration/pid_formation_test.cpp
   integration/reference_test.cpp
   integration/tuner_test.cpp)
 target_include_directories(wingman_tests PRIVATE support)
 target_link_libraries(wingman_tests PRIVATE wingman::core wingman::montecarlo wingman::tuner GTest::gtest_main
-                      nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
+                      nlohmann_json::nlohmann_json PkgConfig::HTTPLIB wingman_warnings
+                      wingman_fp_policy)
 target_compile_definitions(wingman_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
 add_dependencies(wingman_tests wingman)

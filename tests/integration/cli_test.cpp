@@ -102,6 +102,27 @@ TEST(Cli, CommandsFromStandardInput) {
   EXPECT_NE(bad.err.find("stdin:2: time_s: expected a number"), std::string::npos) << bad.err;
 }
 
+TEST(Cli, CommandsFromAFile) {
+  const std::string f = Write("short.yaml", "duration_s: 40\nfollowers: 4\n");
+  const std::string lines = "# the joystick\n{time_s: 5, shape: vic}\ntime_s: 8, heading_deg: 30\n";
+  const std::string file = Write("session.commands", lines);
+  const Outcome from_file = Wingman("sim " + f + " --json --commands " + file);
+  ASSERT_EQ(from_file.status, 0) << from_file.err;
+  const Outcome from_stdin = Wingman("sim " + f + " --json --commands -", lines);
+  ASSERT_EQ(from_stdin.status, 0) << from_stdin.err;
+  EXPECT_EQ(from_file.out, from_stdin.out);
+  EXPECT_EQ(nlohmann::json::parse(from_file.out)["metrics"]["formations"][1]["shape"], "vic");
+  // Errors name the file and the line.
+  const std::string bad = Write("bad.commands", "time_s: 5, shape: vic\n\ntime_s: 9, turn: up\n");
+  const Outcome r = Wingman("sim " + f + " --commands " + bad);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(bad + ":3: turn: expected one of"), std::string::npos) << r.err;
+  const Outcome missing = Wingman("sim " + f + " --commands /nonexistent/x.commands");
+  EXPECT_EQ(missing.status, 2);
+  EXPECT_NE(missing.err.find("/nonexistent/x.commands: cannot open"), std::string::npos)
+      << missing.err;
+}
+
 TEST(Cli, AirframeReportsModesGainsAndLevelOne) {
   const Outcome r = Wingman("airframe --json --strict");
   ASSERT_EQ(r.status, 0) << r.err << r.out.substr(0, 400);

@@ -125,7 +125,11 @@ struct TraceSample {
 using TraceSink = std::function<void(double time_s, const std::vector<TraceSample>&)>;
 
 /// Supplies run-time commands in time order (the joystick analogue); returns nullopt at the end.
-/// Entries whose time is earlier than the simulated time are applied at once.
+/// Entries whose time is earlier than the simulated time are applied at once. The simulator
+/// asks at the start of a step whenever it holds no pending entry, and applies entries due at
+/// or before `t + 1e-9`. An entry with no manoeuvre, shape or follower mode changes nothing:
+/// a source with nothing to say yet (`wingman live`) returns one timed at the next step and
+/// is asked again then.
 using CommandSource = std::function<std::optional<ScheduleEntry>()>;
 
 /// Asks the simulator for one follower's potential field at a time (the `field` command):

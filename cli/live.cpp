@@ -1,0 +1,963 @@
+// wingman live: the scenario flown at the wall clock's pace with a page to watch and fly it.
+//
+// Threads: the simulator runs in the calling thread (Simulate with a trace sink called every
+// step and a command source); cpp-httplib serves the page, the event stream and the command
+// posts from its own threads. Everything they share is in `Shared`, behind one mutex: the
+// queue of accepted commands, the recorded session, the events, the latest frame (a JSON
+// string the simulator thread builds) and the pacing controls. The simulator's own state
+// (live metrics, the shape flown, the last samples) is touched by the simulator thread only.
+//
+// Determinism: a command posted to /command is handed to the simulator when it next asks,
+// at the start of a step, stamped with that step's time `k * dt_s` written in shortest
+// round-trip form; the simulator applies it at that step (its time is not later than the
+// step's). The recorded line is exactly what was parsed, so `wingman sim CONFIG --commands
+// FILE` of the recording applies the same entries at the same steps: the same bits.
+
+#include "live.h"
+
+#include <algorithm>
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <csignal>
+#include <deque>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <thread>
+
+#include "json_out.h"
+#include "live_page.h"
+#include "wingman/config.h"
+#include "wingman/sim.h"
+
+// After Eigen: glibc's <resolv.h>, which httplib includes, defines `_res` as a macro, and
+// Eigen's headers use `_res` as a parameter name.
+#include <httplib.h>
+
+namespace wingman::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+constexpr int kExitRunFailed = 1;
+constexpr int kExitBadInput = 2;
+constexpr auto kFramePeriod = std::chrono::milliseconds(33);   // about 30 frames per second
+constexpr auto kFieldPeriod = std::chrono::milliseconds(500);  // the heat map at 2 Hz
+constexpr int kHeatCells = 61;                                 // heat map cells per side
+
+// SIGINT/SIGTERM: the handler only counts (a lock-free atomic is async-signal-safe).
+std::atomic<int> g_interrupts{0};
+extern "C" void OnInterrupt(int) {
+  if (g_interrupts.fetch_add(1) >= 1) std::_Exit(130);  // a second Ctrl-C: quit now
+}
+
+std::string Shortest(double v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::string Trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+/// A command accepted by POST /command and not yet handed to the simulator.
+struct Queued {
+  std::string text;            ///< without braces; with time_s only when `at_s`
+  std::optional<double> at_s;  ///< the time the poster asked for (kept verbatim)
+};
+
+struct Event {
+  double t_s;
+  std::string kind, text;
+};
+
+/// What the simulator thread and the server threads share; every member behind `mu`.
+struct Shared {
+  std::mutex mu;
+  std::condition_variable sim_cv;    ///< wakes the simulator: controls, clients, interrupts
+  std::condition_variable frame_cv;  ///< wakes the stream writers: a new frame or log line
+  // Commands.
+  std::deque<Queued> now_queue;       ///< "as soon as possible", in arrival order
+  std::deque<Queued> timed;           ///< with their own time_s, sorted by it (stable)
+  long next_poll_step{0};             ///< the step at which the simulator asks next
+  std::vector<std::string> recorded;  ///< the session: every line applied, in order
+  std::vector<Event> events;
+  bool accepting{true};
+  // Pacing.
+  bool paused{false};
+  double time_scale{1.0};
+  std::optional<double> step_until_s;  ///< while paused: run (unpaced) to this time
+  long control_version{0};
+  int field_follower{1};
+  int clients{0};
+  // Output.
+  std::string frame;  ///< the latest frame (JSON)
+  long frame_seq{0};
+  std::string field;  ///< the latest heat map (JSON)
+  long field_seq{0};
+  bool closing{false};  ///< the stream writers finish their streams
+};
+
+json Ned(const Vec3& p) { return {{"north_m", p.x()}, {"east_m", p.y()}, {"altitude_m", -p.z()}}; }
+
+const char* RepulsorKindName(RepulsorKind k) {
+  switch (k) {
+    case RepulsorKind::kLeader:
+      return "leader";
+    case RepulsorKind::kFollower:
+      return "follower";
+    case RepulsorKind::kObstacle:
+      return "obstacle";
+    case RepulsorKind::kNoFlyZone:
+      return "no_fly";
+  }
+  return "unknown";
+}
+
+/// What an entry does, in words: "heading_constant_altitude -90 deg, shape vic".
+std::string Describe(const ScheduleEntry& e) {
+  std::string out;
+  auto add = [&](const std::string& x) { out += (out.empty() ? "" : ", ") + x; };
+  if (e.manoeuvre) {
+    const ManoeuvreCommand& c = *e.manoeuvre;
+    std::string m(FlightModeName(c.mode));
+    switch (c.mode) {
+      case FlightMode::kHeadingConstantAltitude:
+      case FlightMode::kHeadingVariableAltitude:
+        m += " " + Shortest(ToDeg(c.heading_rad)) + " deg";
+        break;
+      case FlightMode::kSpeedConstantAltitude:
+      case FlightMode::kSpeedVariableAltitude:
+        m += " " + Shortest(c.speed_mps) + " m/s";
+        break;
+      case FlightMode::kReachAltitude:
+        m += " " + Shortest(c.altitude_m) + " m";
+        break;
+      default:
+        break;
+    }
+    add(m);
+  }
+  if (e.shape) add("shape " + e.shape->name);
+  if (e.follower_mode) {
+    add(*e.follower_mode == FollowerMode::kFormation ? "followers in formation"
+                                                     : "followers autonomous");
+  }
+  return out;
+}
+
+/// The live metrics and events, from the samples of every step (simulator thread only).
+class Tracker {
+ public:
+  explicit Tracker(const ScenarioSpec& s) : s_(s), shape_(s.initial_shape), mode_(s.follower_mode) {
+    const int n = s.followers + 1;
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) pairs_.push_back({a, b, kInf, 0.0, kInf, false});
+    }
+    obstacles_.assign(s.world.obstacles.size(), Clear{});
+    zones_.assign(s.world.no_fly_zones.size(), Clear{});
+    inside_obstacle_.assign(s.world.obstacles.size() * n, 0);
+    inside_zone_.assign(s.world.no_fly_zones.size() * n, 0);
+    max_slot_error_m_.assign(n, 0.0);
+  }
+
+  /// An entry applied at time t (schedule or command), in the simulator's order.
+  void Applied(const ScheduleEntry& e, double t, std::vector<Event>* out, const std::string& what,
+               const std::string& text) {
+    if (e.follower_mode) mode_ = *e.follower_mode;
+    if (e.shape) {
+      shape_ = *e.shape;
+      shape_since_s_ = t;
+      reached_ = false;
+      in_slot_since_.reset();
+    }
+    out->push_back({t, what, text});
+  }
+
+  /// Schedule entries due at t, as the simulator applied them at the start of this step.
+  void Schedule(double t, std::vector<Event>* out) {
+    while (next_entry_ < s_.schedule.size() && s_.schedule[next_entry_].time_s <= t + 1e-9) {
+      const ScheduleEntry& e = s_.schedule[next_entry_++];
+      Applied(e, t, out, "schedule", Describe(e) + " (" + e.origin + ")");
+    }
+  }
+
+  void Step(double t, const std::vector<TraceSample>& x, std::vector<Event>* out) {
+    const int n = static_cast<int>(x.size());
+    for (Pair& p : pairs_) {
+      p.now_m = (x[p.a].pos_ned_m - x[p.b].pos_ned_m).norm();
+      if (p.now_m < p.min_m) {
+        p.min_m = p.now_m;
+        p.time_s = t;
+      }
+      const bool close = p.now_m < s_.metrics.collision_distance_m;
+      if (close && !p.close) {
+        out->push_back({t, "separation",
+                        AircraftLabel(p.a) + " and " + AircraftLabel(p.b) + " closer than " +
+                            Shortest(s_.metrics.collision_distance_m) + " m"});
+      }
+      p.close = close;
+    }
+    for (int i = 1; i < n; ++i) {
+      for (std::size_t o = 0; o < obstacles_.size(); ++o) {
+        const double c = Clearance(s_.world.obstacles[o], t, x[i].pos_ned_m);
+        Note(&obstacles_[o], c, i, t);
+        char& in = inside_obstacle_[o * n + i];
+        if (c < 0 && !in)
+          out->push_back(
+              {t, "obstacle", AircraftLabel(i) + " touched obstacle " + std::to_string(o + 1)});
+        in = c < 0;
+      }
+      for (std::size_t z = 0; z < zones_.size(); ++z) {
+        const double c = Clearance(s_.world.no_fly_zones[z], x[i].pos_ned_m);
+        Note(&zones_[z], c, i, t);
+        char& in = inside_zone_[z * n + i];
+        if (c < 0 && !in)
+          out->push_back(
+              {t, "no_fly", AircraftLabel(i) + " entered no-fly zone " + std::to_string(z + 1)});
+        if (c >= 0 && in)
+          out->push_back(
+              {t, "no_fly", AircraftLabel(i) + " left no-fly zone " + std::to_string(z + 1)});
+        in = c < 0;
+      }
+    }
+    // The formation is reached as the metrics say: every follower within tolerance of its
+    // slot, staying there for the hold time.
+    bool all_in_slot = n > 1;
+    for (int i = 1; i < n; ++i) {
+      const double e = x[i].slot_error_m;
+      if (std::isfinite(e)) max_slot_error_m_[i] = std::max(max_slot_error_m_[i], e);
+      all_in_slot = all_in_slot && std::isfinite(e) && e <= s_.metrics.formation_tolerance_m;
+    }
+    if (!reached_) {
+      if (all_in_slot) {
+        if (!in_slot_since_) in_slot_since_ = t;
+        if (t - *in_slot_since_ >= s_.metrics.formation_hold_s - 1e-9) {
+          reached_ = true;
+          out->push_back({t, "formation",
+                          shape_.name + " reached " + Shortest(*in_slot_since_ - shape_since_s_) +
+                              " s after it was commanded"});
+        }
+      } else {
+        in_slot_since_.reset();
+      }
+    }
+  }
+
+  json Metrics(const std::vector<TraceSample>& x) const {
+    json pairs = json::array();
+    for (const Pair& p : pairs_) {
+      pairs.push_back({{"a", AircraftLabel(p.a)},
+                       {"b", AircraftLabel(p.b)},
+                       {"now_m", JsonNumber(p.now_m)},
+                       {"min_m", JsonNumber(p.min_m)},
+                       {"min_time_s", p.time_s}});
+    }
+    json slots = json::array();
+    for (std::size_t i = 1; i < x.size(); ++i) {
+      slots.push_back({{"aircraft", AircraftLabel(static_cast<int>(i))},
+                       {"now_m", JsonNumber(x[i].slot_error_m)},
+                       {"max_m", max_slot_error_m_[i]}});
+    }
+    json clear = json::array();
+    auto add = [&](const char* kind, const std::vector<Clear>& v) {
+      for (std::size_t k = 0; k < v.size(); ++k) {
+        clear.push_back({{"kind", kind},
+                         {"index", k + 1},
+                         {"now_m", JsonNumber(v[k].now_m)},
+                         {"min_m", JsonNumber(v[k].min_m)},
+                         {"aircraft", v[k].aircraft > 0 ? AircraftLabel(v[k].aircraft) : ""},
+                         {"min_time_s", v[k].time_s}});
+      }
+    };
+    add("obstacle", obstacles_);
+    add("no_fly", zones_);
+    return {{"pairs", pairs}, {"slot_errors", slots}, {"clearances", clear}};
+  }
+
+  const FormationShape& shape() const { return shape_; }
+  FollowerMode mode() const { return mode_; }
+
+ private:
+  static constexpr double kInf = std::numeric_limits<double>::infinity();
+  struct Pair {
+    int a, b;
+    double min_m, time_s, now_m;
+    bool close;
+  };
+  struct Clear {
+    double now_m{kInf}, min_m{kInf};
+    int aircraft{0};
+    double time_s{0};
+  };
+  // `now_m` is the least over the followers at this instant (follower 1 comes first).
+  static void Note(Clear* c, double d, int i, double t) {
+    c->now_m = i == 1 ? d : std::min(c->now_m, d);
+    if (d < c->min_m) {
+      c->min_m = d;
+      c->aircraft = i;
+      c->time_s = t;
+    }
+  }
+
+  const ScenarioSpec& s_;
+  FormationShape shape_;
+  FollowerMode mode_;
+  double shape_since_s_{0};
+  bool reached_{false};
+  std::optional<double> in_slot_since_;
+  std::size_t next_entry_{0};
+  std::vector<Pair> pairs_;
+  std::vector<Clear> obstacles_, zones_;
+  std::vector<char> inside_obstacle_, inside_zone_;
+  std::vector<double> max_slot_error_m_;
+};
+
+Kinematics FromSample(const TraceSample& x) {
+  Kinematics k;
+  k.pos_ned_m = x.pos_ned_m;
+  k.speed_mps = x.speed_mps;
+  k.psi_rad = x.psi_rad;
+  k.theta_rad = x.theta_rad;
+  k.phi_rad = x.phi_rad;
+  return k;
+}
+
+/// The scenario's fixed part, sent once to every page as the stream's `hello` event.
+json Hello(const ScenarioSpec& s, const std::string& config) {
+  json zones = json::array(), obstacles = json::array(), shapes = json::array();
+  for (const NoFlyZone& z : s.world.no_fly_zones) {
+    zones.push_back({{"north_m", z.centre_ne_m.x()},
+                     {"east_m", z.centre_ne_m.y()},
+                     {"radius_m", z.radius_m},
+                     {"repulsive_radius_m", z.repulsive_radius_m},
+                     {"floor_m", JsonNumber(z.floor_m)},
+                     {"ceiling_m", JsonNumber(z.ceiling_m)}});
+  }
+  for (const Obstacle& o : s.world.obstacles) {
+    obstacles.push_back({{"radius_m", o.radius_m}, {"repulsive_radius_m", o.repulsive_radius_m}});
+  }
+  for (const std::string& n : ShapeNames()) shapes.push_back(n);
+  json aircraft = json::array();
+  for (int i = 0; i <= s.followers; ++i) aircraft.push_back(AircraftLabel(i));
+  const double v0 = s.airframe.trim.speed_mps, dv = s.autopilot.speed_limit_mps;
+  return {{"config", config},
+          {"name", s.name},
+          {"duration_s", s.duration_s},
+          {"dt_s", s.dt_s},
+          {"aircraft", aircraft},
+          {"law", s.law == FormationLaw::kApf ? "apf" : "pid"},
+          {"three_d", !(s.law == FormationLaw::kApf && s.apf.planar)},
+          {"shapes", shapes},
+          {"no_fly_zones", zones},
+          {"obstacles", obstacles},
+          {"grid_half_extent_m", s.apf.grid.half_extent_xy_m},
+          {"speed_range_mps", {std::max(1.0, v0 - dv), v0 + dv}},
+          {"vertical_speed_limit_mps", s.autopilot.altitude.out_max},
+          {"trim_speed_mps", v0}};
+}
+
+/// Accepts one posted command line: the `--commands` syntax, with `time_s` optional (absent:
+/// now). Returns the error message for a 400, or nothing when queued. Caller holds `sh.mu`.
+std::optional<std::string> Accept(const ScenarioSpec& spec, Shared& sh, const std::string& body) {
+  const std::string text = Trim(body);
+  if (text.empty())
+    return "command:1: expected one command line (the --commands syntax), got nothing";
+  if (text.find_first_of("\r\n") != std::string::npos) {
+    return "command: expected one command line, got several lines";
+  }
+  if (!sh.accepting) return "command: the run has ended; no more commands";
+  std::string inner = text;
+  if (inner.front() == '{' && inner.back() == '}') inner = Trim(inner.substr(1, inner.size() - 2));
+  try {
+    const ScheduleEntry e = ParseCommand(spec, text, "command", 1);
+    // A time of its own: kept verbatim, so it must not be due at a step already polled
+    // (the replay would apply it at another step).
+    const double polled = static_cast<double>(sh.next_poll_step - 1) * spec.dt_s;
+    if (sh.next_poll_step > 0 && e.time_s <= polled + 1e-9) {
+      return "command:1: time_s: expected a time after the session's clock (t = " +
+             Shortest(polled) + " s), got " + Shortest(e.time_s) +
+             "; leave time_s out to apply the command now";
+    }
+    auto at = std::upper_bound(sh.timed.begin(), sh.timed.end(), e.time_s,
+                               [](double t, const Queued& q) { return t < *q.at_s; });
+    sh.timed.insert(at, Queued{inner, e.time_s});
+    return std::nullopt;
+  } catch (const ConfigError& ce) {
+    if (ce.key() != "time_s" || ce.message().rfind("missing", 0) != 0)
+      return std::string(ce.what());
+  }
+  try {
+    (void)ParseCommand(spec, "time_s: 0, " + inner, "command", 1);  // the rest must be valid
+  } catch (const ConfigError& ce) {
+    return std::string(ce.what());
+  }
+  sh.now_queue.push_back(Queued{inner, std::nullopt});
+  return std::nullopt;
+}
+
+void InstallSignals() {
+  struct sigaction sa {};
+  sa.sa_handler = OnInterrupt;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+bool Interrupted() { return g_interrupts.load() > 0; }
+
+/// The session: the simulator side (source and sink) and the frames it publishes.
+class Session {
+ public:
+  Session(const ScenarioSpec& s, Shared& sh, const LiveArgs& a)
+      : s_(s), sh_(sh), args_(a), tracker_(s) {}
+
+  /// The command source: the next due command stamped with this step's time, or an empty
+  /// entry at the next step ("nothing yet, ask again then"); nullopt once interrupted.
+  std::optional<ScheduleEntry> Poll() {
+    std::unique_lock lk(sh_.mu);
+    if (Interrupted() || !sh_.accepting) {
+      sh_.accepting = false;
+      return std::nullopt;
+    }
+    const long k = sh_.next_poll_step;
+    const double t = static_cast<double>(k) * s_.dt_s;  // exactly Simulate's `step * dt`
+    std::optional<Queued> q;
+    if (!sh_.timed.empty() && *sh_.timed.front().at_s <= t + 1e-9) {
+      q = std::move(sh_.timed.front());
+      sh_.timed.pop_front();
+    } else if (!sh_.now_queue.empty()) {
+      q = std::move(sh_.now_queue.front());
+      sh_.now_queue.pop_front();
+    }
+    if (!q) {
+      sh_.next_poll_step = k + 1;
+      ScheduleEntry later;  // nothing in it: applied as a no-op at the next step
+      later.time_s = static_cast<double>(k + 1) * s_.dt_s;
+      return later;
+    }
+    const std::string line = q->at_s ? q->text : "time_s: " + Shortest(t) + ", " + q->text;
+    const int n = static_cast<int>(sh_.recorded.size()) + 1;
+    // Parsed from the recorded text itself, so the replay parses the very same entry.
+    ScheduleEntry e = ParseCommand(s_, line, "session", n);
+    sh_.recorded.push_back(line);
+    applied_.push_back(e);
+    applied_lines_.push_back(line);
+    sh_.frame_cv.notify_all();
+    return e;
+  }
+
+  void Sink(double t, const std::vector<TraceSample>& x) {
+    // What the simulator did at the start of this step: schedule first, then commands.
+    std::vector<Event> events;
+    tracker_.Schedule(t, &events);
+    for (std::size_t i = 0; i < applied_.size(); ++i) {
+      tracker_.Applied(applied_[i], t, &events, "command", applied_lines_[i]);
+    }
+    applied_.clear();
+    applied_lines_.clear();
+    tracker_.Step(t, x, &events);
+    last_ = x;
+    last_t_ = t;
+    const auto now = Clock::now();
+    const bool publish = first_ || now >= next_frame_ || !events.empty();
+    const bool field = first_ || now >= next_field_;
+    std::unique_lock lk(sh_.mu);
+    if (!events.empty()) {
+      sh_.events.insert(sh_.events.end(), events.begin(), events.end());
+      sh_.frame_cv.notify_all();
+    }
+    if (publish) Publish(lk, now, field, Status(lk));
+    first_ = false;
+    Pace(lk, t);
+  }
+
+  /// The last frame, after the run: the final metrics are Simulate's.
+  void Finish(const RunResult& r) {
+    std::unique_lock lk(sh_.mu);
+    sh_.accepting = false;
+    sh_.events.push_back({r.end_time_s, "end",
+                          std::string("run ended: ") + RunStatusName(r.status) +
+                              (r.message.empty() ? "" : " (" + r.message + ")")});
+    result_ = ToJson(s_, r);
+    Publish(lk, Clock::now(), true, Interrupted() ? "interrupted" : "ended");
+  }
+
+  double wall_start_s() const { return wall_start_s_; }
+
+ private:
+  std::string Status(std::unique_lock<std::mutex>&) const {
+    if (Interrupted()) return "finishing";
+    if (sh_.clients == 0 && !args_.no_wait && waiting_) return "waiting";
+    if (sh_.paused) return sh_.step_until_s ? "stepping" : "paused";
+    return "running";
+  }
+
+  void Publish(std::unique_lock<std::mutex>& lk, Clock::time_point now, bool field,
+               const std::string& status) {
+    const double scale = sh_.time_scale;
+    const int follower = sh_.field_follower;
+    const bool paused = sh_.paused;
+    lk.unlock();  // the frame is built from the simulator thread's own state
+    std::string frame =
+        Frame(status, scale, paused, follower).dump(-1, ' ', false, json::error_handler_t::replace);
+    std::string heat;
+    if (field) heat = Heat(follower).dump(-1, ' ', false, json::error_handler_t::replace);
+    lk.lock();
+    sh_.frame = std::move(frame);
+    ++sh_.frame_seq;
+    if (field && !heat.empty()) {
+      sh_.field = std::move(heat);
+      ++sh_.field_seq;
+      next_field_ = now + kFieldPeriod;
+    }
+    next_frame_ = now + kFramePeriod;
+    sh_.frame_cv.notify_all();
+  }
+
+  json Frame(const std::string& status, double scale, bool paused, int follower) const {
+    if (last_.empty()) return {{"t_s", 0}, {"status", status}, {"aircraft", json::array()}};
+    const Kinematics leader = FromSample(last_[0]);
+    json aircraft = json::array();
+    for (std::size_t i = 0; i < last_.size(); ++i) {
+      const TraceSample& a = last_[i];
+      json slot = nullptr;
+      if (i > 0 && std::isfinite(a.slot_error_m)) {
+        slot = Ned(SlotPositionNed(s_, leader, tracker_.shape().slots[i - 1]));
+      }
+      aircraft.push_back(
+          {{"label", AircraftLabel(static_cast<int>(i))},
+           {"north_m", a.pos_ned_m.x()},
+           {"east_m", a.pos_ned_m.y()},
+           {"altitude_m", -a.pos_ned_m.z()},
+           {"bank_deg", ToDeg(a.phi_rad)},
+           {"pitch_deg", ToDeg(a.theta_rad)},
+           {"heading_deg", ToDeg(a.psi_rad)},
+           {"speed_mps", a.speed_mps},
+           {"cmd",
+            {{"heading_deg", ToDeg(a.targets.heading_rad)},
+             {"altitude_m", a.targets.hold_altitude ? json(a.targets.altitude_m) : json(nullptr)},
+             {"vertical_speed_mps",
+              a.targets.hold_altitude ? json(nullptr) : json(a.targets.vertical_speed_mps)},
+             {"speed_mps", a.targets.speed_mps}}},
+           {"slot_error_m", JsonNumber(a.slot_error_m)},
+           {"slot", slot}});
+    }
+    json obstacles = json::array();
+    for (const Obstacle& o : s_.world.obstacles) obstacles.push_back(Ned(CentreAt(o, last_t_)));
+    // The repulsive radii the chosen follower perceives (eqs 20-21), from its field.
+    json repulsors = json::array();
+    if (s_.law == FormationLaw::kApf && follower >= 1 && follower <= s_.followers) {
+      const Field f = BuildFollowerField(s_, Kins(), follower, last_t_, tracker_.shape());
+      for (const Repulsor& r : f.repulsors) {
+        json j = Ned(r.centre_ned_m);
+        j["kind"] = RepulsorKindName(r.kind);
+        j["r0_m"] = r.r0_m;
+        repulsors.push_back(j);
+      }
+    }
+    const double wall = std::chrono::duration<double>(Clock::now() - start_).count();
+    json f = {
+        {"t_s", last_t_},
+        {"status", status},
+        {"paused", paused},
+        {"time_scale", scale},
+        {"wall_s", wall},
+        {"lag_s", lag_s_},
+        {"shape", tracker_.shape().name},
+        {"follower_mode", tracker_.mode() == FollowerMode::kFormation ? "formation" : "autonomous"},
+        {"aircraft", aircraft},
+        {"obstacles", obstacles},
+        {"field_follower", follower},
+        {"repulsors", repulsors},
+        {"metrics", tracker_.Metrics(last_)}};
+    if (!result_.is_null()) f["result"] = result_;
+    return f;
+  }
+
+  std::vector<Kinematics> Kins() const {
+    std::vector<Kinematics> k;
+    for (const TraceSample& x : last_) k.push_back(FromSample(x));
+    return k;
+  }
+
+  /// The chosen follower's potential on a coarse leader-centred grid (the slice through the
+  /// follower in 3D): what the leader's field generator builds for it now.
+  json Heat(int follower) const {
+    if (last_.empty() || s_.law != FormationLaw::kApf || follower < 1 || follower > s_.followers)
+      return nullptr;
+    const std::vector<Kinematics> k = Kins();
+    const Field f = BuildFollowerField(s_, k, follower, last_t_, tracker_.shape());
+    const Vec3 me = f.rotation.transpose() * (k[follower].pos_ned_m - f.origin_ned_m);
+    const double h = s_.apf.grid.half_extent_xy_m;
+    const double step = 2 * h / (kHeatCells - 1);
+    json values = json::array();
+    for (int j = 0; j < kHeatCells; ++j) {    // y (right), rows
+      for (int i = 0; i < kHeatCells; ++i) {  // x (forward), columns
+        const Vec3 p(-h + i * step, -h + j * step, f.planar ? 0.0 : me.z());
+        const double v = PotentialAt(f, p).Total();
+        values.push_back(std::isfinite(v) ? json(std::round(v * 1e3) / 1e3) : json(nullptr));
+      }
+    }
+    return {{"t_s", last_t_},
+            {"follower", AircraftLabel(follower)},
+            {"origin", Ned(f.origin_ned_m)},
+            {"x_axis_ne", {f.rotation(0, 0), f.rotation(1, 0)}},
+            {"y_axis_ne", {f.rotation(0, 1), f.rotation(1, 1)}},
+            {"half_extent_m", h},
+            {"cells", kHeatCells},
+            {"values", values},
+            {"goal", Ned(f.goal_ned_m)}};
+  }
+
+  /// Holds the simulator to the wall clock: waits for the first page (unless --no-wait), while
+  /// paused, and until the wall time of this step. Caller holds `sh_.mu`.
+  void Pace(std::unique_lock<std::mutex>& lk, double t) {
+    auto anchor = [&] {
+      anchor_t_ = t;
+      anchor_wall_ = Clock::now();
+      version_ = sh_.control_version;
+    };
+    if (waiting_) {
+      while (!args_.no_wait && sh_.clients == 0 && !Interrupted()) {
+        sh_.sim_cv.wait_for(lk, std::chrono::milliseconds(100));
+      }
+      waiting_ = false;
+      start_ = Clock::now();
+      wall_start_s_ = std::chrono::duration<double>(start_.time_since_epoch()).count();
+      anchor();
+      Publish(lk, Clock::now(), true, Status(lk));
+    }
+    for (;;) {
+      if (Interrupted()) return;  // the rest is flown unpaced
+      if (sh_.paused) {
+        if (sh_.step_until_s) {
+          if (t < *sh_.step_until_s - 1e-9) return;  // stepping: as fast as it goes
+          sh_.step_until_s.reset();
+          Publish(lk, Clock::now(), true, Status(lk));
+        }
+        const long v = sh_.control_version;
+        sh_.sim_cv.wait_for(lk, std::chrono::milliseconds(100));
+        if (sh_.control_version != v) Publish(lk, Clock::now(), true, Status(lk));
+        anchor();
+        continue;
+      }
+      if (sh_.control_version != version_) anchor();
+      const auto target =
+          anchor_wall_ + std::chrono::duration_cast<Clock::duration>(
+                             std::chrono::duration<double>((t - anchor_t_) / sh_.time_scale));
+      const auto now = Clock::now();
+      lag_s_ = std::chrono::duration<double>(now - target).count();
+      if (now >= target) return;
+      sh_.sim_cv.wait_until(lk, std::min(target, now + std::chrono::milliseconds(100)));
+    }
+  }
+
+  const ScenarioSpec& s_;
+  Shared& sh_;
+  const LiveArgs& args_;
+  Tracker tracker_;
+  std::vector<ScheduleEntry> applied_;      ///< commands handed over in this step ...
+  std::vector<std::string> applied_lines_;  ///< ... and their recorded lines
+  std::vector<TraceSample> last_;
+  double last_t_{0};
+  bool first_{true};
+  bool waiting_{true};
+  Clock::time_point next_frame_{}, next_field_{}, start_{Clock::now()}, anchor_wall_{};
+  double anchor_t_{0}, lag_s_{0}, wall_start_s_{0};
+  long version_{0};
+  json result_;
+};
+
+/// Server-Sent Events: `hello` once, then `frame` (the latest, at most ~30 per second),
+/// `field` (the heat map), `event` and `command` (every log line, each once, in order).
+void ServeEvents(Shared& sh, const std::string& hello, httplib::Response& res) {
+  struct Cursor {
+    bool hello{false};
+    long frame{0}, field{0};
+    std::size_t events{0}, commands{0};
+    Clock::time_point last_write{Clock::now()};
+  };
+  auto cur = std::make_shared<Cursor>();
+  {
+    std::lock_guard lk(sh.mu);
+    ++sh.clients;
+  }
+  sh.sim_cv.notify_all();
+  res.set_header("Cache-Control", "no-store");
+  res.set_header("X-Accel-Buffering", "no");
+  res.set_chunked_content_provider(
+      "text/event-stream",
+      [&sh, hello, cur](std::size_t, httplib::DataSink& sink) {
+        std::string out;
+        if (!cur->hello) {
+          out += "event: hello\ndata: " + hello + "\n\n";
+          cur->hello = true;
+        }
+        bool done = false;
+        {
+          std::unique_lock lk(sh.mu);
+          sh.frame_cv.wait_for(lk, std::chrono::milliseconds(250), [&] {
+            return sh.closing || sh.frame_seq != cur->frame || sh.field_seq != cur->field ||
+                   sh.events.size() != cur->events || sh.recorded.size() != cur->commands;
+          });
+          for (; cur->commands < sh.recorded.size(); ++cur->commands) {
+            out += "event: command\ndata: " +
+                   json({{"n", cur->commands + 1}, {"line", sh.recorded[cur->commands]}}).dump() +
+                   "\n\n";
+          }
+          for (; cur->events < sh.events.size(); ++cur->events) {
+            const Event& e = sh.events[cur->events];
+            out += "event: event\ndata: " +
+                   json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}})
+                       .dump(-1, ' ', false, json::error_handler_t::replace) +
+                   "\n\n";
+          }
+          if (sh.field_seq != cur->field && !sh.field.empty()) {
+            out += "event: field\ndata: " + sh.field + "\n\n";
+            cur->field = sh.field_seq;
+          }
+          if (sh.frame_seq != cur->frame && !sh.frame.empty()) {
+            out += "event: frame\ndata: " + sh.frame + "\n\n";
+            cur->frame = sh.frame_seq;
+          }
+          done = sh.closing;
+        }
+        const auto now = Clock::now();
+        if (out.empty() && now - cur->last_write > std::chrono::seconds(2)) {
+          out = ": keep-alive\n\n";  // a dead page shows up as a failed write
+        }
+        if (!out.empty()) {
+          if (!sink.write(out.data(), out.size())) return false;
+          cur->last_write = now;
+        }
+        if (done) {
+          sink.done();
+          return true;
+        }
+        // At most one frame per period, whatever the simulator's rate.
+        std::this_thread::sleep_until(now + kFramePeriod);
+        return true;
+      },
+      [&sh](bool) {
+        std::lock_guard lk(sh.mu);
+        --sh.clients;
+      });
+}
+
+std::optional<std::string> Control(const ScenarioSpec& spec, Shared& sh, const std::string& body) {
+  std::istringstream in(Trim(body));
+  std::string word;
+  in >> word;
+  auto number = [&](const char* what, double lo, double hi) -> std::optional<double> {
+    double v = 0;
+    if (!(in >> v) || !(v >= lo && v <= hi)) return std::nullopt;
+    (void)what;
+    return v;
+  };
+  std::lock_guard lk(sh.mu);
+  if (word == "pause") {
+    sh.paused = true;
+  } else if (word == "resume") {
+    sh.paused = false;
+    sh.step_until_s.reset();
+  } else if (word == "step") {
+    double s = 1.0;
+    if (!in.eof()) {
+      const auto v = number("step", spec.dt_s, spec.duration_s);
+      if (!v) return "control: step: expected a duration in [dt_s, duration_s] s";
+      s = *v;
+    }
+    sh.paused = true;
+    // From the step the simulator is at (it asked for the next one already).
+    sh.step_until_s = static_cast<double>(std::max(0L, sh.next_poll_step - 1)) * spec.dt_s + s;
+  } else if (word == "scale") {
+    const auto v = number("scale", 0.01, 1000);
+    if (!v) return "control: scale: expected a time scale in [0.01, 1000]";
+    sh.time_scale = *v;
+  } else if (word == "field") {
+    const auto v = number("field", 1, spec.followers);
+    if (!v || *v != std::floor(*v)) {
+      return "control: field: expected a follower number in [1, " + std::to_string(spec.followers) +
+             "]";
+    }
+    sh.field_follower = static_cast<int>(*v);
+  } else {
+    return "control: expected pause, resume, step [S], scale X or field K, got '" + word + "'";
+  }
+  ++sh.control_version;
+  sh.sim_cv.notify_all();
+  return std::nullopt;
+}
+
+bool Loopback(const std::string& host) {
+  return host == "127.0.0.1" || host == "localhost" || host == "::1";
+}
+
+}  // namespace
+
+void AddLiveCommand(CLI::App& app, LiveArgs* a) {
+  a->cmd = app.add_subcommand(
+      "live", "Fly a scenario at the wall clock's pace and serve a page to watch and fly it");
+  a->cmd->add_option("config", a->config, "Scenario YAML file")->required();
+  a->cmd->add_option("--port", a->port, "TCP port (0: any free port; the address is printed)")
+      ->check(CLI::Range(0, 65535));
+  a->cmd->add_option("--host", a->host,
+                     "Address to listen on (default 127.0.0.1: this machine only)");
+  a->cmd
+      ->add_option("--time-scale", a->time_scale,
+                   "Simulated seconds per wall-clock second (the page changes it too)")
+      ->check(CLI::Range(0.01, 1000.0));
+  a->cmd->add_option("--record", a->record,
+                     "Write the session's commands here at the end (a --commands file)");
+  a->cmd->add_flag("--json", a->json, "Print the final metrics as JSON (as sim --json)");
+  a->cmd->add_flag("--stay", a->stay, "After the run, keep serving the final state until Ctrl-C");
+  a->cmd->add_flag("--no-wait", a->no_wait,
+                   "Start the clock at once instead of when the first page connects");
+  a->cmd->add_flag("--paused", a->paused, "Start paused (the page resumes or steps)");
+}
+
+int RunLive(const LiveArgs& a) {
+  const ScenarioSpec spec = LoadScenarioFile(a.config);
+  const PreparedPlant plant = Prepare(spec);
+  std::ofstream record;
+  if (!a.record.empty()) {
+    record.open(a.record, std::ios::trunc);  // opened now: a bad path is known before flying
+    if (!record) {
+      std::cerr << "wingman live: --record: cannot write " << a.record << "\n";
+      return kExitBadInput;
+    }
+  }
+  Shared sh;
+  sh.time_scale = a.time_scale;
+  sh.paused = a.paused;
+  const std::string hello =
+      Hello(spec, a.config).dump(-1, ' ', false, json::error_handler_t::replace);
+
+  httplib::Server svr;
+  svr.new_task_queue = [] { return new httplib::ThreadPool(16); };
+  svr.set_payload_max_length(16 * 1024);
+  int port = 0;
+  const bool loopback = Loopback(a.host);
+  // A page on another site must not drive this one (DNS rebinding, cross-site posts): with a
+  // loopback address only loopback Host names are served, and posts from another origin are
+  // refused.
+  svr.set_pre_routing_handler([&](const httplib::Request& req, httplib::Response& res) {
+    const std::string host = req.get_header_value("Host");
+    const std::string p = ":" + std::to_string(port);
+    if (loopback && host != "127.0.0.1" + p && host != "localhost" + p && host != "[::1]" + p) {
+      res.status = 403;
+      res.set_content("wingman live: unexpected Host header\n", "text/plain");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    if (req.method == "POST" && req.has_header("Origin") &&
+        req.get_header_value("Origin") != "http://" + host) {
+      res.status = 403;
+      res.set_content("wingman live: cross-origin posts are refused\n", "text/plain");
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  svr.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    res.set_header("Cache-Control", "no-store");
+    res.set_header("Content-Security-Policy",
+                   "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; "
+                   "connect-src 'self'; img-src data: blob:");
+    res.set_content(std::string(kLivePage), "text/html; charset=utf-8");
+  });
+  svr.Get("/events",
+          [&](const httplib::Request&, httplib::Response& res) { ServeEvents(sh, hello, res); });
+  svr.Post("/command", [&](const httplib::Request& req, httplib::Response& res) {
+    std::optional<std::string> err;
+    {
+      std::lock_guard lk(sh.mu);
+      err = Accept(spec, sh, req.body);
+    }
+    res.status = err ? 400 : 200;
+    res.set_content(err ? *err + "\n" : "ok\n", "text/plain; charset=utf-8");
+  });
+  svr.Post("/control", [&](const httplib::Request& req, httplib::Response& res) {
+    const std::optional<std::string> err = Control(spec, sh, req.body);
+    res.status = err ? 400 : 200;
+    res.set_content(err ? *err + "\n" : "ok\n", "text/plain; charset=utf-8");
+  });
+
+  if (a.port == 0) {
+    port = svr.bind_to_any_port(a.host);
+  } else {
+    port = svr.bind_to_port(a.host, a.port) ? a.port : -1;
+  }
+  if (port <= 0) {
+    std::cerr << "wingman live: cannot listen on " << a.host << ":" << a.port
+              << " (in use? try --port 0)\n";
+    return kExitBadInput;
+  }
+  std::thread server([&] { svr.listen_after_bind(); });
+  InstallSignals();
+  const std::string shown = a.host.find(':') != std::string::npos ? "[" + a.host + "]" : a.host;
+  std::cerr << "wingman live: " << spec.name << " (" << spec.duration_s << " s) at " << a.time_scale
+            << "x; open http://" << shown << ":" << port << "/\n"
+            << (a.no_wait ? "" : "wingman live: the clock starts when the page connects\n")
+            << std::flush;
+
+  Session session(spec, sh, a);
+  SimOptions opt;
+  opt.trace_every = 1;  // the sink paces and publishes; it sees every step
+  const RunResult r = Simulate(
+      spec, plant, opt, [&](double t, const std::vector<TraceSample>& x) { session.Sink(t, x); },
+      [&] { return session.Poll(); });
+  session.Finish(r);
+
+  std::vector<std::string> lines;
+  {
+    std::lock_guard lk(sh.mu);
+    lines = sh.recorded;
+  }
+  if (record.is_open()) {
+    for (const std::string& l : lines) record << l << "\n";
+    record.close();
+    if (!record) std::cerr << "wingman live: writing " << a.record << " failed\n";
+  }
+  if (a.json) {
+    std::cout << ToJson(spec, r).dump(2, ' ', false, json::error_handler_t::replace) << "\n";
+  } else {
+    PrintText(std::cout, spec, r, 0.0);
+  }
+  std::cerr << "wingman live: " << lines.size() << " command" << (lines.size() == 1 ? "" : "s")
+            << " recorded";
+  if (!a.record.empty()) {
+    std::cerr << " in " << a.record << "; replay: wingman sim " << a.config << " --commands "
+              << a.record;
+  }
+  std::cerr << "\n" << std::flush;
+  if (a.stay) {
+    std::cerr << "wingman live: serving the final state; Ctrl-C to stop\n" << std::flush;
+    while (!Interrupted()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  } else {
+    // The pages get the final frame before the streams close.
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  }
+  {
+    std::lock_guard lk(sh.mu);
+    sh.closing = true;
+  }
+  sh.frame_cv.notify_all();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  svr.stop();
+  server.join();
+  return r.status == RunStatus::kOk ? 0 : kExitRunFailed;
+}
+
+}  // namespace wingman::cli
