@@ -11,6 +11,7 @@ packages=(
   libsqlite3-dev librandom123-dev libboost-math-dev libopenmpi-dev openmpi-bin
   libcpp-httplib-dev
   clang-format python3 python3-matplotlib python3-yaml
+  chromium
 )
 
 missing=()

@@ -33,3 +33,9 @@ gtest_discover_tests(wingman_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME Reports.CampaignComparisonAndTuningPlot
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reports/reports_test.sh $<TARGET_FILE:wingman>
                  ${PROJECT_SOURCE_DIR})
+# The live page in Debian's headless chromium (skipped when chromium is absent; CI sets
+# WINGMAN_REQUIRE_CHROMIUM=1 to make that a failure). Leaves build/browser/live-page.png.
+add_test(NAME Browser.LivePage
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/browser/live_browser_test.py
+                 $<TARGET_FILE:wingman> ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/browser)
+set_tests_properties(Browser.LivePage PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 150)
