@@ -49,9 +49,10 @@ using nlohmann::json;
 
 constexpr int kExitRunFailed = 1;
 constexpr int kExitBadInput = 2;
-constexpr auto kFramePeriod = std::chrono::milliseconds(33);   // about 30 frames per second
-constexpr auto kFieldPeriod = std::chrono::milliseconds(500);  // the heat map at 2 Hz
-constexpr int kHeatCells = 61;                                 // heat map cells per side
+constexpr auto kFramePeriod = std::chrono::milliseconds(33);      // about 30 frames per second
+constexpr auto kWriterMinPeriod = std::chrono::milliseconds(25);  // at most 40 writes a second
+constexpr auto kFieldPeriod = std::chrono::milliseconds(500);     // the heat map at 2 Hz
+constexpr int kHeatCells = 61;                                    // heat map cells per side
 
 // SIGINT/SIGTERM: the handler only counts (a lock-free atomic is async-signal-safe).
 std::atomic<int> g_interrupts{0};
@@ -523,7 +524,10 @@ class Session {
       ++sh_.field_seq;
       next_field_ = now + kFieldPeriod;
     }
-    next_frame_ = now + kFramePeriod;
+    // On a schedule, not "a period after the last": the sink runs at step boundaries, and
+    // waiting a full period from a late one would lose frames.
+    next_frame_ =
+        next_frame_ + kFramePeriod > now ? next_frame_ + kFramePeriod : now + kFramePeriod;
     sh_.frame_cv.notify_all();
   }
 
@@ -747,8 +751,8 @@ void ServeEvents(Shared& sh, const std::string& hello, httplib::Response& res) {
           sink.done();
           return true;
         }
-        // At most one frame per period, whatever the simulator's rate.
-        std::this_thread::sleep_until(now + kFramePeriod);
+        // A cap on the rate whatever the simulator does (it publishes every kFramePeriod).
+        std::this_thread::sleep_until(now + kWriterMinPeriod);
         return true;
       },
       [&sh](bool) {
