@@ -152,6 +152,12 @@ std::string Describe(const ScheduleEntry& e) {
     add(m);
   }
   if (e.shape) add("shape " + e.shape->name);
+  if (e.obstacle) {
+    const Obstacle& o = *e.obstacle;
+    add("obstacle of " + Shortest(o.radius_m) + " m at north " +
+        Shortest(std::round(o.centre_ned_m.x())) + " m, east " +
+        Shortest(std::round(o.centre_ned_m.y())) + " m");
+  }
   if (e.follower_mode) {
     add(*e.follower_mode == FollowerMode::kFormation ? "followers in formation"
                                                      : "followers autonomous");
@@ -162,15 +168,17 @@ std::string Describe(const ScheduleEntry& e) {
 /// The live metrics and events, from the samples of every step (simulator thread only).
 class Tracker {
  public:
-  explicit Tracker(const ScenarioSpec& s) : s_(s), shape_(s.initial_shape), mode_(s.follower_mode) {
-    const int n = s.followers + 1;
+  /// `s` is the session's copy of the scenario: obstacles dropped at run time join its world.
+  explicit Tracker(ScenarioSpec* s)
+      : s_(*s), shape_(s->initial_shape), mode_(s->follower_mode), n_(s->followers + 1) {
+    const int n = n_;
     for (int a = 0; a < n; ++a) {
       for (int b = a + 1; b < n; ++b) pairs_.push_back({a, b, kInf, 0.0, kInf, false});
     }
-    obstacles_.assign(s.world.obstacles.size(), Clear{});
-    zones_.assign(s.world.no_fly_zones.size(), Clear{});
-    inside_obstacle_.assign(s.world.obstacles.size() * n, 0);
-    inside_zone_.assign(s.world.no_fly_zones.size() * n, 0);
+    obstacles_.assign(s_.world.obstacles.size(), Clear{});
+    zones_.assign(s_.world.no_fly_zones.size(), Clear{});
+    inside_obstacle_.assign(s_.world.obstacles.size() * n, 0);
+    inside_zone_.assign(s_.world.no_fly_zones.size() * n, 0);
     max_slot_error_m_.assign(n, 0.0);
   }
 
@@ -183,6 +191,11 @@ class Tracker {
       shape_since_s_ = t;
       reached_ = false;
       in_slot_since_.reset();
+    }
+    if (e.obstacle) {  // as Simulate does: appended to the world
+      s_.world.obstacles.push_back(*e.obstacle);
+      obstacles_.emplace_back();
+      inside_obstacle_.resize(s_.world.obstacles.size() * n_, 0);
     }
     out->push_back({t, what, text});
   }
@@ -313,9 +326,10 @@ class Tracker {
     }
   }
 
-  const ScenarioSpec& s_;
+  ScenarioSpec& s_;
   FormationShape shape_;
   FollowerMode mode_;
+  int n_;
   double shape_since_s_{0};
   bool reached_{false};
   std::optional<double> in_slot_since_;
@@ -423,7 +437,7 @@ bool Interrupted() { return g_interrupts.load() > 0; }
 class Session {
  public:
   Session(const ScenarioSpec& s, Shared& sh, const LiveArgs& a)
-      : s_(s), sh_(sh), args_(a), tracker_(s) {}
+      : s_(s), sh_(sh), args_(a), world_(s), tracker_(&world_) {}
 
   /// The command source: the next due command stamped with this step's time, or an empty
   /// entry at the next step ("nothing yet, ask again then"); nullopt once interrupted.
@@ -560,11 +574,16 @@ class Session {
            {"slot", slot}});
     }
     json obstacles = json::array();
-    for (const Obstacle& o : s_.world.obstacles) obstacles.push_back(Ned(CentreAt(o, last_t_)));
+    for (const Obstacle& o : world_.world.obstacles) {
+      json j = Ned(CentreAt(o, last_t_));
+      j["radius_m"] = o.radius_m;
+      j["repulsive_radius_m"] = o.repulsive_radius_m;
+      obstacles.push_back(j);
+    }
     // The repulsive radii the chosen follower perceives (eqs 20-21), from its field.
     json repulsors = json::array();
     if (s_.law == FormationLaw::kApf && follower >= 1 && follower <= s_.followers) {
-      const Field f = BuildFollowerField(s_, Kins(), follower, last_t_, tracker_.shape());
+      const Field f = BuildFollowerField(world_, Kins(), follower, last_t_, tracker_.shape());
       for (const Repulsor& r : f.repulsors) {
         json j = Ned(r.centre_ned_m);
         j["kind"] = RepulsorKindName(r.kind);
@@ -603,7 +622,7 @@ class Session {
     if (last_.empty() || s_.law != FormationLaw::kApf || follower < 1 || follower > s_.followers)
       return nullptr;
     const std::vector<Kinematics> k = Kins();
-    const Field f = BuildFollowerField(s_, k, follower, last_t_, tracker_.shape());
+    const Field f = BuildFollowerField(world_, k, follower, last_t_, tracker_.shape());
     const Vec3 me = f.rotation.transpose() * (k[follower].pos_ned_m - f.origin_ned_m);
     const double h = s_.apf.grid.half_extent_xy_m;
     const double step = 2 * h / (kHeatCells - 1);
@@ -672,6 +691,7 @@ class Session {
   const ScenarioSpec& s_;
   Shared& sh_;
   const LiveArgs& args_;
+  ScenarioSpec world_;  ///< the scenario with the obstacles dropped so far (what Simulate flies)
   Tracker tracker_;
   std::vector<ScheduleEntry> applied_;      ///< commands handed over in this step ...
   std::vector<std::string> applied_lines_;  ///< ... and their recorded lines

@@ -233,6 +233,9 @@ FormationShape ReadShape(const YAML::Node& v, const std::string& key, const std:
   return shape;
 }
 
+double ReadRepulsiveRadius(Map& m, double radius, double def_r0);
+Obstacle ReadObstacle(Map o);
+
 ScheduleEntry ReadEntry(Map m, const ScenarioSpec& s) {
   ScheduleEntry e;
   e.origin = m.file() + ":" + std::to_string(LineOf(m.node()));
@@ -315,14 +318,18 @@ ScheduleEntry ReadEntry(Map m, const ScenarioSpec& s) {
     m.Fail(m.node()["turn"], m.Key("turn"), "a turn needs heading_deg");
   }
   if (const YAML::Node sh = m.Raw("shape")) e.shape = ReadShape(sh, m.Key("shape"), m.file(), s);
+  if (const YAML::Node ob = m.Raw("obstacle")) {
+    e.obstacle = ReadObstacle(Map(m.file(), ob, m.Key("obstacle")));
+  }
   const std::string fm = m.Choice("follower_mode", "", {"formation", "autonomous"});
   if (!fm.empty()) {
     e.follower_mode = fm == "formation" ? FollowerMode::kFormation : FollowerMode::kAutonomous;
   }
   m.Finish();
-  if (!e.manoeuvre && !e.shape && !e.follower_mode) {
+  if (!e.manoeuvre && !e.shape && !e.follower_mode && !e.obstacle) {
     m.Fail(m.node(), m.Key(""),
-           "an entry needs a manoeuvre (mode or its values), a shape or a follower_mode");
+           "an entry needs a manoeuvre (mode or its values), a shape, a follower_mode or an "
+           "obstacle");
   }
   return e;
 }
@@ -476,6 +483,20 @@ ApfSpec ReadApf(std::optional<Map> m) {
   return a;
 }
 
+/// One sphere, as in `world.obstacles` (and a schedule entry's or command's `obstacle`).
+Obstacle ReadObstacle(Map o) {
+  Obstacle ob;
+  ob.centre_ned_m = {o.Required("north_m", kAny), o.Required("east_m", kAny),
+                     -o.Required("altitude_m", {-500, 20000})};
+  ob.radius_m = o.Required("radius_m", kPositive);
+  ob.repulsive_radius_m = ReadRepulsiveRadius(o, ob.radius_m, 2.0 * ob.radius_m);
+  if (auto v = o.OptVector("velocity_ned_mps", 3, {-1000, 1000})) {
+    ob.velocity_ned_mps = {(*v)[0], (*v)[1], (*v)[2]};
+  }
+  o.Finish();
+  return ob;
+}
+
 World ReadWorld(std::optional<Map> m) {
   World w;
   if (!m) return w;
@@ -488,18 +509,7 @@ World ReadWorld(std::optional<Map> m) {
       read(Map(m->file(), v[i], m->Key(key) + "[" + std::to_string(i) + "]"));
     }
   };
-  list("obstacles", [&](Map o) {
-    Obstacle ob;
-    ob.centre_ned_m = {o.Required("north_m", kAny), o.Required("east_m", kAny),
-                       -o.Required("altitude_m", {-500, 20000})};
-    ob.radius_m = o.Required("radius_m", kPositive);
-    ob.repulsive_radius_m = ReadRepulsiveRadius(o, ob.radius_m, 2.0 * ob.radius_m);
-    if (auto v = o.OptVector("velocity_ned_mps", 3, {-1000, 1000})) {
-      ob.velocity_ned_mps = {(*v)[0], (*v)[1], (*v)[2]};
-    }
-    o.Finish();
-    w.obstacles.push_back(ob);
-  });
+  list("obstacles", [&](Map o) { w.obstacles.push_back(ReadObstacle(o)); });
   list("no_fly_zones", [&](Map z) {
     NoFlyZone nz;
     nz.centre_ne_m = {z.Required("north_m", kAny), z.Required("east_m", kAny)};

@@ -135,8 +135,12 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
   return f;
 }
 
-RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimOptions& opt,
+RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
                    const TraceSink& trace, const CommandSource& commands) {
+  // Obstacles dropped by schedule entries or commands join the world as the run goes: the
+  // run flies its own copy of the scenario (one copy per run, nothing per step).
+  ScenarioSpec grown = spec;
+  const ScenarioSpec& s = grown;
   const AirframeParams& p = s.airframe;
   const int n = s.followers + 1;
   const double dt = s.dt_s;
@@ -194,6 +198,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       m.formations.push_back({shape.name, t, std::nullopt});
       in_slot_since.reset();
     }
+    if (e.obstacle) grown.world.obstacles.push_back(*e.obstacle);
   };
 
   AutopilotGains formation_autopilot = s.autopilot;
@@ -339,6 +344,8 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     // Obstacles and no-fly zones are the followers' business: the manned leader flies its
     // schedule and avoids nothing, so world clearances are over the followers.
     bool any_inside = false;
+    m.obstacle_clearance.resize(s.world.obstacles.size());  // dropped obstacles join at the end
+    touched.resize(s.world.obstacles.size() * n, 0);
     for (int i = 1; i < n; ++i) {
       const Vec3& pos = crafts[i].loop.x.pos_ned_m;
       for (std::size_t o = 0; o < s.world.obstacles.size(); ++o) {

@@ -7,7 +7,8 @@ DevTools Protocol by a small WebSocket client written with the standard library 
 Starts `wingman live` on the 2D no-fly scenario, loads the page, checks that it draws the
 five aircraft and the potential field and that the clock advances, presses the right arrow
 (a heading change of +10 degrees) and checks that the leader's commanded heading follows,
-then saves a screenshot (OUT_DIR/live-page.png). Every wait is bounded. Exit 0 pass, 1 fail,
+drops an obstacle with a click on the map and sees it in the frames, then saves a
+screenshot (OUT_DIR/live-page.png). Every wait is bounded. Exit 0 pass, 1 fail,
 77 skipped (no chromium, unless WINGMAN_REQUIRE_CHROMIUM=1: CI requires it).
 """
 
@@ -218,6 +219,17 @@ def main():
             fail(f"unexpected post: {s['posted']}")
         print(f"heading {before:.1f} -> {s['cmd']:.1f} deg after the right arrow; "
               f"{s['frames']} frames; posted {s['posted'][-1]['line']!r}", flush=True)
+        # An obstacle dropped with a click on the map, ahead of the formation.
+        rect = json.loads(cdp.eval("JSON.stringify(document.getElementById('map')"
+                                   ".getBoundingClientRect())"))
+        x, y = rect["x"] + rect["width"] / 2 + 40, rect["y"] + rect["height"] / 2 - 120
+        for kind in ("mousePressed", "mouseReleased"):
+            cdp.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
+                     clickCount=1)
+        wait_for("the dropped obstacle in the frames", lambda: cdp.eval(
+            "wingmanLive.frame.obstacles.length") == 1, 10)
+        print("obstacle dropped: " + cdp.eval("wingmanLive.commands[wingmanLive.commands."
+                                              "length - 1]"), flush=True)
         time.sleep(2.0)  # let the turn show
         shot = cdp.call("Page.captureScreenshot", format="png")
         png = os.path.join(out_dir, "live-page.png")

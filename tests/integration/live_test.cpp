@@ -200,8 +200,15 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
   EXPECT_EQ(cli.Post("/command", "{shape: [", "text/plain")->status, 400);
   EXPECT_EQ(cli.Post("/control", "frobnicate", "text/plain")->status, 400);
   EXPECT_EQ(cli.Post("/command", "shape: box", "text/plain")->status, 200);
+  // An obstacle dropped (what a click on the map sends).
+  EXPECT_EQ(cli.Post("/command",
+                     "obstacle: {north_m: 600, east_m: 80, altitude_m: 3048, radius_m: 15, "
+                     "repulsive_radius_m: 45}",
+                     "text/plain")
+                ->status,
+            200);
 
-  bool heading_seen = false, command_logged = false;
+  bool heading_seen = false, command_logged = false, obstacle_seen = false;
   int frames = 0;
   const auto t0 = Clock::now();
   const auto later = ReadEvents(
@@ -213,6 +220,7 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
         }
         if (name == "frame") {
           ++frames;
+          obstacle_seen = obstacle_seen || j["obstacles"].size() == 1;
           const double h = j["aircraft"][0]["cmd"]["heading_deg"].get<double>();
           if (std::abs(Wrap360(h) - 120.0) < 1e-9) heading_seen = true;
           if (j["aircraft"][0]["heading_deg"].get<double>() > 5.0 && heading_seen) return true;
@@ -223,6 +231,7 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
   EXPECT_TRUE(heading_seen);
   EXPECT_TRUE(command_logged);
+  EXPECT_TRUE(obstacle_seen);
   // About 30 frames per second, never more than the server's cap.
   if (wall > 0.5) {
     EXPECT_LE(frames / wall, 40.0) << frames << " frames in " << wall << " s";
@@ -234,6 +243,7 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
   EXPECT_NE(recorded.find(", heading_deg: 120, turn: right\n"), std::string::npos) << recorded;
   EXPECT_NE(recorded.find(", shape: box\n"), std::string::npos) << recorded;
   const json final_metrics = json::parse(live.out());
+  EXPECT_EQ(final_metrics["metrics"]["obstacle_clearance"].size(), 1u);
   bool box = false;  // posted before the schedule's vic at 5 s
   for (const json& f : final_metrics["metrics"]["formations"]) box = box || f["shape"] == "box";
   EXPECT_TRUE(box) << final_metrics["metrics"]["formations"].dump();

@@ -76,6 +76,54 @@ TEST(CommandSource, EmptyEntriesAskAgainAndChangeNothing) {
   ExpectSameRun(none, idle);
 }
 
+TEST(CommandSource, AnObstacleDroppedAtTheStartIsAnObstacleOfTheWorld) {
+  const std::string base =
+      "duration_s: 30\nfollowers: 2\nformation_law: apf\napf: {dimensions: 2}\n"
+      "leader: {north_m: 0, east_m: 0, altitude_m: 3048, heading_deg: 0}\n";
+  const ScenarioSpec with_world =
+      ParseScenario(base +
+                        "world:\n  obstacles:\n    - {north_m: 900, east_m: 60, altitude_m: 3048, "
+                        "radius_m: 20, repulsive_radius_m: 60}\n",
+                    "world.yaml");
+  const ScenarioSpec bare = ParseScenario(base, "bare.yaml");
+  const std::string drop =
+      "obstacle: {north_m: 900, east_m: 60, altitude_m: 3048, radius_m: 20, "
+      "repulsive_radius_m: 60}";
+  auto dropped_at = [&](double t) {
+    bool given = false;
+    const ScheduleEntry e =
+        ParseCommand(bare, "time_s: " + std::to_string(t) + ", " + drop, "test", 1);
+    EXPECT_TRUE(e.obstacle.has_value());
+    return Simulate(bare, Prepare(bare), {}, {}, [&]() -> std::optional<ScheduleEntry> {
+      if (given) return std::nullopt;
+      given = true;
+      return e;
+    });
+  };
+  const RunResult world = Simulate(with_world, Prepare(with_world));
+  const RunResult at_start = dropped_at(0.0);
+  ExpectSameRun(world, at_start);
+  ASSERT_EQ(at_start.metrics.obstacle_clearance.size(), 1u);
+  EXPECT_TRUE(SameBits(world.metrics.obstacle_clearance[0].min_m,
+                       at_start.metrics.obstacle_clearance[0].min_m));
+  // Dropped later: its clearance is measured from then on, and the flight differs.
+  const RunResult later = dropped_at(5.0);
+  ASSERT_EQ(later.metrics.obstacle_clearance.size(), 1u);
+  EXPECT_GE(later.metrics.obstacle_clearance[0].time_s, 5.0);
+  const RunResult none = Simulate(bare, Prepare(bare));
+  EXPECT_TRUE(none.metrics.obstacle_clearance.empty());
+  EXPECT_FALSE(SameBits(none.metrics.rms_formation_error_m, later.metrics.rms_formation_error_m));
+  // A bad obstacle names its key.
+  try {
+    (void)ParseCommand(bare, "time_s: 1, obstacle: {north_m: 1, east_m: 2, altitude_m: 3}", "cmds",
+                       4);
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "obstacle.radius_m");
+    EXPECT_EQ(e.line(), 4);
+  }
+}
+
 TEST(CommandSource, NulloptEndsTheStream) {
   const ScenarioSpec s = Spec();
   long polls = 0;

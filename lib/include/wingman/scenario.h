@@ -45,13 +45,14 @@ struct AircraftInit {
 };
 
 /// One time-tagged entry of the schedule (or of the run-time command stream). Any subset of
-/// manoeuvre, shape change and follower-mode change.
+/// manoeuvre, shape change, follower-mode change and an obstacle dropped into the world.
 struct ScheduleEntry {
   double time_s{0};
   std::optional<ManoeuvreCommand> manoeuvre;
   std::optional<FormationShape> shape;
   std::optional<FollowerMode> follower_mode;
-  std::string origin;  ///< "file:line" the entry came from, for messages
+  std::optional<Obstacle> obstacle;  ///< joins the world from this entry's step on
+  std::string origin;                ///< "file:line" the entry came from, for messages
 };
 
 /// Tolerances of the formation metrics.
