@@ -24,6 +24,7 @@
 #include <csignal>
 #include <deque>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <limits>
 #include <mutex>
@@ -929,6 +930,22 @@ int RunLive(const LiveArgs& a) {
     return kExitBadInput;
   }
   std::thread server([&] { svr.listen_after_bind(); });
+  // However the session ends (an exception included), the streams close and the server
+  // thread is joined: a joinable std::thread at exit would abort the program.
+  auto shutdown = [&] {
+    {
+      std::lock_guard lk(sh.mu);
+      sh.closing = true;
+    }
+    sh.frame_cv.notify_all();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the streams' last chunk
+    svr.stop();
+    if (server.joinable()) server.join();
+  };
+  struct Guard {
+    std::function<void()> f;
+    ~Guard() { f(); }
+  } guard{shutdown};
   InstallSignals();
   const std::string shown = a.host.find(':') != std::string::npos ? "[" + a.host + "]" : a.host;
   std::cerr << "wingman live: " << spec.name << " (" << spec.duration_s << " s) at " << a.time_scale
@@ -973,15 +990,7 @@ int RunLive(const LiveArgs& a) {
     // The pages get the final frame before the streams close.
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
-  {
-    std::lock_guard lk(sh.mu);
-    sh.closing = true;
-  }
-  sh.frame_cv.notify_all();
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  svr.stop();
-  server.join();
-  return r.status == RunStatus::kOk ? 0 : kExitRunFailed;
+  return r.status == RunStatus::kOk ? 0 : kExitRunFailed;  // the guard shuts the server down
 }
 
 }  // namespace wingman::cli
