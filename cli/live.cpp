@@ -511,8 +511,6 @@ class Session {
     Publish(lk, Clock::now(), true, Interrupted() ? "interrupted" : "ended");
   }
 
-  double wall_start_s() const { return wall_start_s_; }
-
  private:
   std::string Status(std::unique_lock<std::mutex>&) const {
     if (Interrupted()) return "finishing";
@@ -660,7 +658,6 @@ class Session {
       }
       waiting_ = false;
       start_ = Clock::now();
-      wall_start_s_ = std::chrono::duration<double>(start_.time_since_epoch()).count();
       anchor();
       Publish(lk, Clock::now(), true, Status(lk));
     }
@@ -701,7 +698,7 @@ class Session {
   bool first_{true};
   bool waiting_{true};
   Clock::time_point next_frame_{}, next_field_{}, start_{Clock::now()}, anchor_wall_{};
-  double anchor_t_{0}, lag_s_{0}, wall_start_s_{0};
+  double anchor_t_{0}, lag_s_{0};
   long version_{0};
   json result_;
 };
