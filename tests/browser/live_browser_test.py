@@ -13,6 +13,7 @@ screenshot (OUT_DIR/live-page.png). Every wait is bounded. Exit 0 pass, 1 fail,
 """
 
 import base64
+import ctypes
 import json
 import os
 import re
@@ -27,6 +28,11 @@ import time
 import urllib.request
 
 DEADLINE = time.monotonic() + 90  # the whole test
+
+
+def die_with_parent():
+    """In a child: SIGKILL when this test process dies, even if it is killed (a timeout)."""
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
 
 
 def fail(msg):
@@ -145,7 +151,8 @@ def main():
         err = open(os.path.join(out_dir, "live-browser-wingman.err"), "w+")
         live = subprocess.Popen(
             [binary, "live", os.path.join(source, "configs/paper/apf-2d-nofly.yaml"), "--port",
-             "0", "--time-scale", "4"], stdout=subprocess.DEVNULL, stderr=err)
+             "0", "--time-scale", "4"], stdout=subprocess.DEVNULL, stderr=err,
+            preexec_fn=die_with_parent)
         procs.append(live)
 
         def address():
@@ -159,7 +166,7 @@ def main():
              "--no-first-run", "--disable-background-networking", "--disable-component-update",
              "--disable-sync", f"--user-data-dir={profile}", "--remote-debugging-port=0",
              "--window-size=1400,900", "--hide-scrollbars", "--mute-audio", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=die_with_parent)
         procs.append(browser)
         port_file = os.path.join(profile, "DevToolsActivePort")
         wait_for("chromium's DevTools port", lambda: os.path.exists(port_file) and

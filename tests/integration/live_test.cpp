@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -54,6 +55,7 @@ class LiveProcess {
     std::remove(err_.c_str());
     pid_ = fork();
     if (pid_ == 0) {
+      prctl(PR_SET_PDEATHSIG, SIGKILL);
       const int o = open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       const int e = open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       dup2(o, 1);
@@ -137,6 +139,11 @@ std::vector<std::pair<std::string, json>> ReadEvents(
   return got;
 }
 
+/// The HTTP status, or -1 when the request failed: a failed request must fail the test, not
+/// crash it (a crashed test would leave its wingman running).
+int Status(const httplib::Result& r) { return r ? r->status : -1; }
+std::string Body(const httplib::Result& r) { return r ? r->body : std::string("(no answer)"); }
+
 double Wrap360(double d) { return std::fmod(std::fmod(d, 360.0) + 360.0, 360.0); }
 
 TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
@@ -157,10 +164,10 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
   EXPECT_EQ(page->status, 200);
   EXPECT_NE(page->body.find("<canvas id=\"map\""), std::string::npos);
   EXPECT_EQ(page->body.find("http://"), std::string::npos) << "nothing fetched from elsewhere";
-  EXPECT_EQ(cli.Get("/etc/passwd")->status, 404);
-  EXPECT_EQ(cli.Get("/../CMakeLists.txt")->status, 404);
+  EXPECT_EQ(Status(cli.Get("/etc/passwd")), 404);
+  EXPECT_EQ(Status(cli.Get("/../CMakeLists.txt")), 404);
   // Another site's name for this address is refused (DNS rebinding).
-  EXPECT_EQ(cli.Get("/", {{"Host", "evil.example:80"}})->status, 403);
+  EXPECT_EQ(Status(cli.Get("/", {{"Host", "evil.example:80"}})), 403);
 
   // The stream: hello first, then frames whose time advances (the clock starts with it).
   const auto first = ReadEvents(
@@ -194,18 +201,17 @@ TEST(Live, ServesThePageStreamsFramesTakesCommandsAndReplaysBitForBit) {
             std::string::npos)
       << bad->body;
   bad = cli.Post("/command", "time_s: 0, shape: box", "text/plain");  // already flown
-  EXPECT_EQ(bad->status, 400);
-  EXPECT_NE(bad->body.find("time_s: expected a time after the session's clock"), std::string::npos)
+  EXPECT_EQ(Status(bad), 400);
+  EXPECT_NE(Body(bad).find("time_s: expected a time after the session's clock"), std::string::npos)
       << bad->body;
-  EXPECT_EQ(cli.Post("/command", "{shape: [", "text/plain")->status, 400);
-  EXPECT_EQ(cli.Post("/control", "frobnicate", "text/plain")->status, 400);
-  EXPECT_EQ(cli.Post("/command", "shape: box", "text/plain")->status, 200);
+  EXPECT_EQ(Status(cli.Post("/command", "{shape: [", "text/plain")), 400);
+  EXPECT_EQ(Status(cli.Post("/control", "frobnicate", "text/plain")), 400);
+  EXPECT_EQ(Status(cli.Post("/command", "shape: box", "text/plain")), 200);
   // An obstacle dropped (what a click on the map sends).
-  EXPECT_EQ(cli.Post("/command",
-                     "obstacle: {north_m: 600, east_m: 80, altitude_m: 3048, radius_m: 15, "
-                     "repulsive_radius_m: 45}",
-                     "text/plain")
-                ->status,
+  EXPECT_EQ(Status(cli.Post("/command",
+                            "obstacle: {north_m: 600, east_m: 80, altitude_m: 3048, radius_m: 15, "
+                            "repulsive_radius_m: 45}",
+                            "text/plain")),
             200);
 
   bool heading_seen = false, command_logged = false, obstacle_seen = false;
@@ -278,12 +284,12 @@ TEST(Live, PausesStepsAndStopsOnSigint) {
   const double t0 = t_now();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   EXPECT_EQ(t_now(), t0) << "paused: the clock stands still";
-  ASSERT_EQ(cli.Post("/control", "step 2", "text/plain")->status, 200);
+  ASSERT_EQ(Status(cli.Post("/control", "step 2", "text/plain")), 200);
   const auto end = Clock::now() + std::chrono::seconds(10);
   double t1 = t0;
   while (Clock::now() < end && t1 < t0 + 2.0 - 1e-6) t1 = t_now();
   EXPECT_NEAR(t1, t0 + 2.0, 0.011);
-  EXPECT_EQ(cli.Post("/control", "scale 0", "text/plain")->status, 400);
+  EXPECT_EQ(Status(cli.Post("/control", "scale 0", "text/plain")), 400);
   // Ctrl-C: the rest is flown unpaced, the metrics printed, the program exits.
   live.Signal(SIGINT);
   ASSERT_EQ(live.Wait(std::chrono::seconds(30)), 0) << live.err();
