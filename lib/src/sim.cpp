@@ -182,8 +182,12 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
   return f;
 }
 
-RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimOptions& opt,
+RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
                    const TraceSink& trace, const CommandSource& commands) {
+  // Obstacles dropped by schedule entries or commands join the world as the run goes: the
+  // run flies its own copy of the scenario (one copy per run, nothing per step).
+  ScenarioSpec grown = spec;
+  const ScenarioSpec& s = grown;
   const AirframeParams& p = s.airframe;
   const int n = s.followers + 1;
   const double dt = s.dt_s;
@@ -259,6 +263,7 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
       m.formations.push_back({shape.name, t, std::nullopt});
       in_slot_since.reset();
     }
+    if (e.obstacle) grown.world.obstacles.push_back(*e.obstacle);
   };
 
   AutopilotGains formation_autopilot = s.autopilot;
@@ -589,7 +594,12 @@ RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant, const SimO
     // schedule and avoids nothing.
     bool any_inside = false;
     const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-    if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) grow_objects();
+    if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
+      // Obstacles dropped during the run join at the end.
+      grow_objects();
+      m.obstacle_clearance.resize(s.world.obstacles.size());
+      touched.resize(s.world.obstacles.size() * n, 0);
+    }
     for (int q = 0; q < n_objects; ++q) {
       const bool zone = q < n_zones;
       const int o = zone ? q : q - n_zones;  // index among its kind
