@@ -2,6 +2,7 @@
 // status (or an airframe misses Level 1 with --strict), 2 bad input (nothing ran).
 
 #include <CLI/CLI.hpp>
+#include <charconv>
 #include <chrono>
 #include <fstream>
 #include <iomanip>
@@ -158,7 +159,12 @@ int RunField(const std::string& config, double time_s, int follower, const std::
           const wingman::FullField full = wingman::EvaluateFullField(f, spec.apf.grid);
           out << "x_leader_m,y_leader_m,z_leader_m,north_m,east_m,altitude_m,total,attraction,"
                  "vehicles,obstacles,no_fly\n";
-          out << std::setprecision(9);
+          std::string row;  // shortest round-trip numbers: the file is for machines
+          auto put = [&row](double v, char end) {
+            char buf[32];
+            row.append(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+            row += end;
+          };
           for (int k = 0; k < n.nz; ++k) {
             for (int j = 0; j < n.ny; ++j) {
               for (int i = 0; i < n.nx; ++i) {
@@ -167,9 +173,13 @@ int RunField(const std::string& config, double time_s, int follower, const std::
                 const wingman::Vec3 ned = f.origin_ned_m + f.rotation * gx;
                 const long at = full.Index(i, j, k);
                 const wingman::PotentialParts& pp = full.parts[at];
-                out << g.x() << ',' << g.y() << ',' << g.z() << ',' << ned.x() << ',' << ned.y()
-                    << ',' << -ned.z() << ',' << full.total[at] << ',' << pp.attraction << ','
-                    << pp.vehicles << ',' << pp.obstacles << ',' << pp.no_fly << '\n';
+                row.clear();
+                for (const double v : {g.x(), g.y(), g.z(), ned.x(), ned.y(), -ned.z(),
+                                       full.total[at], pp.attraction, pp.vehicles, pp.obstacles}) {
+                  put(v, ',');
+                }
+                put(pp.no_fly, '\n');
+                out << row;
               }
             }
           }

@@ -15,6 +15,7 @@ import re
 import sqlite3
 import subprocess
 import sys
+import urllib.parse
 
 import matplotlib
 
@@ -39,7 +40,7 @@ COLOURS = ["C0", "C3"]
 class Campaign:
     def __init__(self, path, wingman):
         self.path = path
-        db = sqlite3.connect("file:%s?mode=ro" % path, uri=True)
+        db = sqlite3.connect("file:%s?mode=ro" % urllib.parse.quote(path), uri=True)
         self.meta = dict(db.execute("SELECT key, value FROM meta"))
         cur = db.execute("SELECT * FROM runs ORDER BY run_id")
         cols = [c[0] for c in cur.description]

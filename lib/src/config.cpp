@@ -177,8 +177,8 @@ InnerLoopWeights ReadWeights(std::optional<Map> m) {
 
 AircraftInit ReadInit(Map m, const ScenarioSpec& s) {
   AircraftInit a;
-  a.pos_ned_m.x() = m.Number("north_m", 0.0, kAny);
-  a.pos_ned_m.y() = m.Number("east_m", 0.0, kAny);
+  a.pos_ned_m.x() = m.Number("north_m", 0.0, kPositionM);
+  a.pos_ned_m.y() = m.Number("east_m", 0.0, kPositionM);
   a.pos_ned_m.z() = -m.Number("altitude_m", s.airframe.trim.altitude_m, {0, 20000});
   a.heading_rad = m.Angle("heading_deg", 0.0, {-360, 360});
   const double v0 = s.airframe.trim.speed_mps, dv = s.envelope.speed_deviation_mps;
@@ -208,7 +208,7 @@ FormationShape ReadShape(const YAML::Node& v, const std::string& key, const std:
   }());
   if (name.empty()) m.Fail(v, m.Key("name"), "missing; expected one of " + names);
   const double spacing = m.Number("spacing_m", s.spacing_m, kPositive);
-  const auto label = m.OptString("label");
+  const auto label = m.OptName("label");
   const YAML::Node slots = m.Raw("slots");
   if (name == "custom") {
     if (!slots || !slots.IsSequence() || static_cast<int>(slots.size()) != s.followers) {
@@ -218,7 +218,8 @@ FormationShape ReadShape(const YAML::Node& v, const std::string& key, const std:
     }
     shape.name = "custom";
     for (std::size_t i = 0; i < slots.size(); ++i) {
-      const auto x = m.Vector(slots[i], m.Key("slots") + "[" + std::to_string(i) + "]", 3, kAny);
+      const auto x =
+          m.Vector(slots[i], m.Key("slots") + "[" + std::to_string(i) + "]", 3, kPositionM);
       shape.slots.push_back({x[0], x[1], x[2]});
     }
     if (MinFigureDist(shape) <= 0.0) {
@@ -490,7 +491,7 @@ World ReadWorld(std::optional<Map> m) {
   };
   list("obstacles", [&](Map o) {
     Obstacle ob;
-    ob.centre_ned_m = {o.Required("north_m", kAny), o.Required("east_m", kAny),
+    ob.centre_ned_m = {o.Required("north_m", kPositionM), o.Required("east_m", kPositionM),
                        -o.Required("altitude_m", {-500, 20000})};
     ob.radius_m = o.Required("radius_m", kPositive);
     ob.repulsive_radius_m = ReadRepulsiveRadius(o, ob.radius_m, 2.0 * ob.radius_m);
@@ -502,7 +503,7 @@ World ReadWorld(std::optional<Map> m) {
   });
   list("no_fly_zones", [&](Map z) {
     NoFlyZone nz;
-    nz.centre_ne_m = {z.Required("north_m", kAny), z.Required("east_m", kAny)};
+    nz.centre_ne_m = {z.Required("north_m", kPositionM), z.Required("east_m", kPositionM)};
     nz.radius_m = z.Required("radius_m", kPositive);
     nz.repulsive_radius_m = ReadRepulsiveRadius(z, nz.radius_m, 2.0 * nz.radius_m);
     nz.floor_m = z.Number("floor_m", nz.floor_m, kAny);
@@ -525,7 +526,7 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
   if (!root || root.IsNull()) throw ConfigError(file, 0, "", "empty file; expected a mapping");
   Map m(file, root, "");
   ScenarioSpec s;
-  s.name = m.OptString("name").value_or(s.name);
+  s.name = m.OptName("name").value_or(s.name);
   (void)m.OptString("description");
   s.duration_s = m.Required("duration_s", {0, 1e6, true, false});
   s.dt_s = m.Number("dt_s", s.dt_s, {1e-4, 0.1});
@@ -541,7 +542,7 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
            "expected a whole number of dt_s (" + Num(s.dt_s) + " s) steps, got " + Num(steps));
   }
   s.followers = m.Int("followers", s.followers, 1, 64);
-  s.spacing_m = m.Number("spacing_m", s.spacing_m, kPositive);
+  s.spacing_m = m.Number("spacing_m", s.spacing_m, {0, 1e5, true});
   s.airframe = ReadAirframe(m.Sub("airframe"));
   s.weights = ReadWeights(m.Sub("inner_loops"));
   if (auto e = m.Sub("envelope")) {
@@ -576,7 +577,9 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
   s.law = m.Choice("formation_law", "pid", {"pid", "apf"}) == "pid" ? FormationLaw::kPid
                                                                     : FormationLaw::kApf;
   s.apf = ReadApf(m.Sub("apf"));
-  if (s.law == FormationLaw::kApf) {
+  // An `apf` block is checked whatever the law: one that an APF scenario would reject is a
+  // mistake in a PID scenario too (and a campaign may switch the law).
+  if (s.law == FormationLaw::kApf || root["apf"]) {
     CheckApf(s.apf, s, root["apf"] ? root["apf"] : root, file);
   }
   s.world = ReadWorld(m.Sub("world"));
@@ -677,11 +680,7 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
 }
 
 ScenarioSpec LoadScenarioFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(path, 0, "", "cannot open the file for reading");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return ParseScenario(text.str(), path);
+  return ParseScenario(ReadConfigText(path, path, 0, ""), path);
 }
 
 ScheduleEntry ParseCommand(const ScenarioSpec& s, const std::string& text,
@@ -691,9 +690,10 @@ ScheduleEntry ParseCommand(const ScenarioSpec& s, const std::string& text,
   if (first == std::string::npos || t[first] != '{') t = "{" + t + "}";
   YAML::Node n;
   try {
-    n = YAML::Load(t);
-  } catch (const YAML::Exception& ex) {
-    throw ConfigError(source, line, "", "not a valid command (a YAML flow mapping): " + ex.msg);
+    n = LoadYaml(t, source);
+  } catch (const ConfigError& ce) {
+    throw ConfigError(source, line, "",
+                      "not a valid command (a YAML flow mapping): " + ce.message());
   }
   try {
     ScheduleEntry e = ReadEntry(Map(source, n, ""), s);

@@ -2,6 +2,7 @@
 
 #include "wingman/random.h"
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -515,22 +516,42 @@ TraceCsvWriter::TraceCsvWriter(std::ostream& out, int aircraft_count) : out_(out
 }
 
 void TraceCsvWriter::operator()(double time_s, const std::vector<TraceSample>& samples) {
-  out_ << std::setprecision(10) << time_s;
-  out_ << std::setprecision(7);
+  // The shortest text that reads back to the same double (a trace is for machines: plots,
+  // comparisons with a replay).
+  std::string line;
+  auto put = [&line](double v) {
+    char buf[32];
+    line.append(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+  };
+  put(time_s);
+  constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
   for (const TraceSample& s : samples) {
-    out_ << ',' << s.pos_ned_m.x() << ',' << s.pos_ned_m.y() << ',' << -s.pos_ned_m.z() << ','
-         << ToDeg(s.phi_rad) << ',' << ToDeg(s.theta_rad) << ',' << ToDeg(s.psi_rad) << ','
-         << s.speed_mps << ',' << ToDeg(s.alpha_rad) << ',' << ToDeg(s.beta_rad) << ','
-         << ToDeg(s.targets.heading_rad) << ',';
-    constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
-    out_ << (s.targets.hold_altitude ? s.targets.altitude_m : kNan) << ','
-         << (s.targets.hold_altitude ? kNan : s.targets.vertical_speed_mps) << ','
-         << s.targets.speed_mps << ',' << ToDeg(s.ap.theta_rad) << ',' << ToDeg(s.ap.phi_rad) << ','
-         << ToDeg(s.actuators.elevator_rad) << ',' << s.actuators.throttle << ','
-         << ToDeg(s.actuators.aileron_rad) << ',' << ToDeg(s.actuators.rudder_rad) << ','
-         << s.slot_error_m;
+    for (const double v : {s.pos_ned_m.x(),
+                           s.pos_ned_m.y(),
+                           -s.pos_ned_m.z(),
+                           ToDeg(s.phi_rad),
+                           ToDeg(s.theta_rad),
+                           ToDeg(s.psi_rad),
+                           s.speed_mps,
+                           ToDeg(s.alpha_rad),
+                           ToDeg(s.beta_rad),
+                           ToDeg(s.targets.heading_rad),
+                           s.targets.hold_altitude ? s.targets.altitude_m : kNan,
+                           s.targets.hold_altitude ? kNan : s.targets.vertical_speed_mps,
+                           s.targets.speed_mps,
+                           ToDeg(s.ap.theta_rad),
+                           ToDeg(s.ap.phi_rad),
+                           ToDeg(s.actuators.elevator_rad),
+                           s.actuators.throttle,
+                           ToDeg(s.actuators.aileron_rad),
+                           ToDeg(s.actuators.rudder_rad),
+                           s.slot_error_m}) {
+      line += ',';
+      put(v);
+    }
   }
-  out_ << '\n';
+  line += '\n';
+  out_ << line;
 }
 
 }  // namespace wingman

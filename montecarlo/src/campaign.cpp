@@ -1,8 +1,10 @@
 #include "wingman/mc/campaign.h"
 
 #include <boost/math/special_functions/erf.hpp>
+#include <charconv>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -30,13 +32,68 @@ std::string Fnv1a64(const std::string& text) {
 
 namespace {
 
-std::string ReadFile(const std::string& path, const std::string& who, int line,
-                     const std::string& key) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(who, line, key, "cannot open '" + path + "' for reading");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+/// Where a value written into the scenario was given: an error in the run names it.
+struct Source {
+  std::string file;
+  int line{0};
+  std::string key;
+};
+
+/// Parses `a.b[2].c` into steps; throws, naming `at`, on a malformed path.
+struct Step {
+  std::string key;
+  long index{-1};
+};
+std::vector<Step> ParsePath(const std::string& path, const Source& at) {
+  auto fail = [&](const std::string& why) {
+    throw ConfigError(at.file, at.line, at.key,
+                      "expected a key path such as leader.north_m or schedule[1].time_s, got '" +
+                          path + "': " + why);
+  };
+  std::vector<Step> steps;
+  std::size_t i = 0;
+  while (i < path.size()) {
+    if (path[i] == '[') {
+      if (steps.empty()) fail("it starts with an index");
+      const std::size_t close = path.find(']', i);
+      if (close == std::string::npos) fail("unclosed [");
+      const std::string num = path.substr(i + 1, close - i - 1);
+      long index = 0;
+      const auto r = std::from_chars(num.data(), num.data() + num.size(), index);
+      if (num.empty() || r.ptr != num.data() + num.size() || r.ec != std::errc()) {
+        fail(r.ec == std::errc::result_out_of_range ? "index " + num + " is too large"
+                                                    : "expected an index of digits in []");
+      }
+      steps.push_back({"", index});
+      i = close + 1;
+      continue;
+    }
+    if (!steps.empty()) {
+      if (path[i] != '.') fail("expected '.' or '[' after '" + path.substr(0, i) + "'");
+      ++i;
+    }
+    const std::size_t end = std::min(path.find_first_of(".[]", i), path.size());
+    if (end == i) fail("an empty key at character " + std::to_string(i + 1));
+    steps.push_back({path.substr(i, end - i), -1});
+    i = end;
+  }
+  if (steps.empty()) fail("it is empty");
+  return steps;
+}
+
+/// The path as the scenario's messages spell it (`a[007].b` -> `a[7].b`).
+std::string Canonical(const std::vector<Step>& steps) {
+  std::string out;
+  for (const Step& s : steps) {
+    out += s.index >= 0 ? "[" + std::to_string(s.index) + "]" : (out.empty() ? "" : ".") + s.key;
+  }
+  return out;
+}
+
+/// Whether key `a` is `b` or inside it (`leader.speed_mps` is inside `leader`).
+bool Within(const std::string& a, const std::string& b) {
+  return a.size() >= b.size() && a.compare(0, b.size(), b) == 0 &&
+         (a.size() == b.size() || a[b.size()] == '.' || a[b.size()] == '[');
 }
 
 Range ReadRange(Map& m, const std::string& k, Range def, const detail::Range& allowed) {
@@ -56,13 +113,17 @@ void ReadCount(Map& m, int* lo, int* hi) {
   *hi = static_cast<int>((*v)[1]);
 }
 
+double NormalCdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
+
 Dispersion ReadDispersion(Map m) {
   Dispersion d;
-  d.origin = m.file() + ":" + std::to_string(LineOf(m.node()));
+  d.line = LineOf(m.node());
+  d.origin = m.file() + ":" + std::to_string(d.line);
   const auto path = m.OptString("path");
   if (!path || path->empty())
     m.Fail(m.node(), m.Key("path"), "missing; expected a scenario key path");
   d.path = *path;
+  (void)ParsePath(d.path, {m.file(), LineOf(m.node()["path"]), m.Key("path")});
   const std::string dist =
       m.Choice("dist", "",
                {"uniform", "normal", "truncated_normal", "log_uniform", "uniform_int", "choice"});
@@ -137,6 +198,18 @@ Dispersion ReadDispersion(Map m) {
       case Distribution::kTruncatedNormal:
         if (!(b > 0)) m.Fail(m.node(), m.Key("sd"), "expected a positive sd");
         if (!(d.lo[i] < d.hi[i])) m.Fail(m.node(), m.Key("max"), "expected min < max");
+        {
+          // Sampled by the inverse CDF: a window with no probability left in double precision
+          // (far in a tail) has no quantiles to draw.
+          const double mass = NormalCdf((d.hi[i] - a) / b) - NormalCdf((d.lo[i] - a) / b);
+          if (!(mass >= 1e-9)) {
+            m.Fail(m.node(), m.Key("min"),
+                   "expected a window [min, max] holding at least 1e-9 of the probability of "
+                   "normal(mean, sd), got " +
+                       Num(mass) + " ([" + Num((d.lo[i] - a) / b) + ", " + Num((d.hi[i] - a) / b) +
+                       "] sd from the mean)");
+          }
+        }
         break;
       case Distribution::kChoice:
         break;
@@ -150,7 +223,6 @@ bool IsContinuous(Distribution d) {
          d == Distribution::kTruncatedNormal || d == Distribution::kLogUniform;
 }
 
-double NormalCdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
 double NormalQuantile(double u) { return std::sqrt(2.0) * boost::math::erf_inv(2.0 * u - 1.0); }
 
 /// Maps u in (0, 1) through the inverse CDF of component i of a continuous dispersion.
@@ -173,45 +245,9 @@ double Transform(const Dispersion& d, int i, double u) {
   }
 }
 
-/// Parses `a.b[2].c` into steps; throws on a malformed path.
-struct Step {
-  std::string key;
-  long index{-1};
-};
-std::vector<Step> ParsePath(const std::string& path, const std::string& origin) {
-  std::vector<Step> steps;
-  std::size_t i = 0;
-  while (i < path.size()) {
-    if (path[i] == '.') {
-      ++i;
-      continue;
-    }
-    if (path[i] == '[') {
-      const std::size_t close = path.find(']', i);
-      if (close == std::string::npos)
-        throw ConfigError(origin, 0, "path", "unclosed [ in '" + path + "'");
-      const std::string num = path.substr(i + 1, close - i - 1);
-      if (num.empty() || num.find_first_not_of("0123456789") != std::string::npos) {
-        throw ConfigError(origin, 0, "path", "expected an index in [] of '" + path + "'");
-      }
-      steps.push_back({"", std::stol(num)});
-      i = close + 1;
-      continue;
-    }
-    const std::size_t end = path.find_first_of(".[", i);
-    steps.push_back({path.substr(i, end - i), -1});
-    i = end == std::string::npos ? path.size() : end;
-  }
-  if (steps.empty() || steps.front().index >= 0) {
-    throw ConfigError(origin, 0, "path",
-                      "expected a key path such as leader.north_m, got '" + path + "'");
-  }
-  return steps;
-}
-
 /// Sets the node at `path` in `root` (creating missing mapping keys, never list entries).
 void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
-           const std::string& origin) {
+           const Source& origin) {
   const std::vector<Step> steps = ParsePath(path, origin);
   YAML::Node cur = root;
   for (std::size_t k = 0; k < steps.size(); ++k) {
@@ -220,7 +256,7 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
     YAML::Node next;
     if (s.index >= 0) {
       if (!cur.IsSequence() || s.index >= static_cast<long>(cur.size())) {
-        throw ConfigError(origin, 0, "path",
+        throw ConfigError(origin.file, origin.line, origin.key,
                           "'" + path + "': the scenario has no entry [" + std::to_string(s.index) +
                               "] there (" + (cur.IsSequence() ? std::to_string(cur.size()) : "no") +
                               " entries)");
@@ -228,7 +264,7 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
       next.reset(cur[static_cast<std::size_t>(s.index)]);
     } else {
       if (cur.IsDefined() && !cur.IsNull() && !cur.IsMap()) {
-        throw ConfigError(origin, 0, "path",
+        throw ConfigError(origin.file, origin.line, origin.key,
                           "'" + path + "': '" + s.key + "' is not inside a mapping");
       }
       if (!cur[s.key]) cur[s.key] = last ? value : YAML::Node(YAML::NodeType::Map);
@@ -244,6 +280,10 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
 
 YAML::Node NumberNode(double v) { return YAML::Node(v); }
 
+Source Of(const Override& o) {
+  return o.file.empty() ? Source{o.origin, 0, o.path} : Source{o.file, o.line, o.key};
+}
+
 }  // namespace
 
 CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
@@ -254,7 +294,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   CampaignSpec c;
   c.file = file;
   c.text = text;
-  c.name = m.OptString("name").value_or(std::filesystem::path(file).stem().string());
+  c.name = m.OptName("name").value_or(std::filesystem::path(file).stem().string());
   (void)m.OptString("description");
   const auto scen = m.OptString("scenario");
   if (!scen) m.Fail(root, "scenario", "missing; expected the path of a scenario file");
@@ -268,9 +308,24 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   c.latin_hypercube = m.Choice("sampling", "random", {"random", "latin_hypercube"}) != "random";
   if (const YAML::Node d = m.Raw("dispersions")) {
     if (!d.IsSequence()) m.Fail(d, "dispersions", "expected a list, got " + Describe(d));
+    // Two dispersions of one key (or of a key and a mapping holding it): the later draw
+    // would overwrite the earlier, whose value the record would still show.
+    std::map<std::string, std::size_t> paths;
     for (std::size_t i = 0; i < d.size(); ++i) {
-      c.dispersions.push_back(
-          ReadDispersion(Map(file, d[i], "dispersions[" + std::to_string(i) + "]")));
+      const std::string key = "dispersions[" + std::to_string(i) + "]";
+      c.dispersions.push_back(ReadDispersion(Map(file, d[i], key)));
+      const std::string p =
+          Canonical(ParsePath(c.dispersions.back().path, {file, LineOf(d[i]), key + ".path"}));
+      for (const auto& [q, k] : paths) {
+        if (Within(p, q) || Within(q, p)) {
+          throw ConfigError(file, LineOf(d[i]["path"]), key + ".path",
+                            "'" + c.dispersions.back().path + "' overlaps '" + q +
+                                "', already dispersed by dispersions[" + std::to_string(k) +
+                                "] (line " + std::to_string(c.dispersions[k].line) +
+                                "): one draw would overwrite the other");
+        }
+      }
+      paths.emplace(p, i);
     }
   }
   if (auto g = m.Sub("generators")) {
@@ -335,7 +390,10 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
       const std::string key = kv.first.Scalar();
       if (!seen.insert(key).second) m.Fail(kv.first, "overrides." + key, "duplicate key");
       const double v = m.ToNumber(kv.second, "overrides." + key, kAny);
-      c.overrides.push_back({key, v, file + ":" + std::to_string(LineOf(kv.second))});
+      const int line = LineOf(kv.second);
+      (void)ParsePath(key, {file, line, "overrides." + key});
+      c.overrides.push_back(
+          {key, v, file + ":" + std::to_string(line), file, line, "overrides." + key, ""});
     }
   }
   if (const YAML::Node rq = m.Raw("requirements")) {
@@ -380,21 +438,28 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     f->Finish();
   }
   m.Finish();
+  if (c.latin_hypercube) {
+    // One permutation of the run ids per continuous component, held in memory (4 bytes each).
+    constexpr double kMaxStrata = 1 << 25;
+    double components = 0;
+    for (const Dispersion& d : c.dispersions) components += IsContinuous(d.dist) ? d.components : 0;
+    if (components * static_cast<double>(c.runs) > kMaxStrata) {
+      m.Fail(root["sampling"], "sampling",
+             "latin_hypercube keeps runs x continuous components = " + Num(components) + " x " +
+                 std::to_string(c.runs) + " strata in memory, more than " + Num(kMaxStrata) +
+                 "; use sampling: random or fewer runs");
+    }
+  }
   c.hash = Fnv1a64(c.text + '\0' + c.scenario_text);
   // Every dispersion path must fit the scenario: sample run 0 now, so that a mistake is a
   // located error at load time rather than thousands of failed runs.
-  const LatinHypercube lhs = MakeLatinHypercube(c);
-  try {
-    (void)SampleRun(c, lhs, 0);
-  } catch (const ConfigError& e) {
-    throw ConfigError(file, 0, e.key(),
-                      "the scenario sampled for run 0 is invalid: " + std::string(e.what()));
-  }
+  // (SampleRun's errors name the campaign's line that set the key.)
+  (void)SampleRun(c, MakeLatinHypercube(c), 0);
   return c;
 }
 
 CampaignSpec LoadCampaign(const std::string& path) {
-  const std::string text = ReadFile(path, path, 0, "");
+  const std::string text = ReadConfigText(path, path, 0, "");
   // The scenario path is relative to the campaign file.
   const YAML::Node root = LoadYaml(text, path);
   if (!root.IsMap() || !root["scenario"] || !root["scenario"].IsScalar()) {
@@ -404,7 +469,7 @@ CampaignSpec LoadCampaign(const std::string& path) {
   std::filesystem::path scen(root["scenario"].Scalar());
   if (scen.is_relative()) scen = std::filesystem::path(path).parent_path() / scen;
   const std::string scenario_text =
-      ReadFile(scen.string(), path, LineOf(root["scenario"]), "scenario");
+      ReadConfigText(scen.string(), path, LineOf(root["scenario"]), "scenario");
   return ParseCampaign(text, path, scen.lexically_normal().string(), scenario_text);
 }
 
@@ -532,13 +597,16 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
         record = xs;
       }
     }
-    SetAt(tree, d.path, value, d.origin);
+    SetAt(tree, d.path, value, {c.file, d.line, "dispersions[" + std::to_string(di) + "].path"});
     drawn[d.path] = record;
   }
   // Overrides replace the draws of their keys and come before the generators, which build on
   // the scenario (a generated manoeuvre turns from the leader's heading).
-  for (const Override& o : c.overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
-  for (const Override& o : overrides) SetAt(tree, o.path, NumberNode(o.value), o.origin);
+  for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
+    for (const Override& o : *list) {
+      SetAt(tree, o.path, o.text.empty() ? NumberNode(o.value) : YAML::Node(o.text), Of(o));
+    }
+  }
   RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
   auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * g.Uniform(); };
   auto count = [&](int lo, int hi) {
@@ -623,7 +691,30 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   }
   if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
   SampledRun out;
-  out.scenario = ParseScenarioNode(tree, where);
+  try {
+    out.scenario = ParseScenarioNode(tree, where);
+  } catch (const ConfigError& e) {
+    // The scenario's key was written by the campaign (or a tuning job): name that line. The
+    // last writer of the key wins, as it did in the tree.
+    std::optional<Source> by;
+    std::string set;
+    auto consider = [&](const std::string& path, const Source& src) {
+      const std::string p = Canonical(ParsePath(path, src));
+      if (Within(e.key(), p) || Within(p, e.key())) {
+        by = src;
+        set = p;
+      }
+    };
+    for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
+      consider(c.dispersions[di].path,
+               {c.file, c.dispersions[di].line, "dispersions[" + std::to_string(di) + "].path"});
+    }
+    for (const Override& o : c.overrides) consider(o.path, Of(o));
+    for (const Override& o : overrides) consider(o.path, Of(o));
+    if (!by) throw;
+    throw ConfigError(by->file, by->line, by->key,
+                      "the scenario refuses the value set at '" + set + "': " + e.what());
+  }
   out.scenario.random_seed = c.seed;
   out.scenario.random_run = static_cast<std::uint64_t>(run);
   out.dispersed_json = drawn.dump();

@@ -51,7 +51,7 @@ TEST(Cli, BrokenConfigExitsTwoNamingFileLineAndKey) {
   for (const std::string sub : {"sim ", "validate "}) {
     const Outcome r = Wingman(sub + f);
     EXPECT_EQ(r.status, 2) << sub;
-    EXPECT_NE(r.err.find(f + ":2: spacing_m: expected a positive number, got '-4'"),
+    EXPECT_NE(r.err.find(f + ":2: spacing_m: expected a number in (0, 100000], got '-4'"),
               std::string::npos)
         << r.err;
     EXPECT_TRUE(r.out.empty()) << "nothing runs on bad input: " << r.out;

@@ -111,9 +111,9 @@ TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
   expect("dispersions:\n  - {path: apf.k_a, dist: uniform, min: 2, max: 1}\n", "dispersions[0].max",
          "min <= max");
   expect("dispersions:\n  - {path: \"schedule[9].time_s\", dist: uniform, min: 1, max: 2}\n",
-         "path", "no entry [9]");
-  expect("dispersions:\n  - {path: spacing_m, dist: uniform, min: -50, max: -40}\n", "spacing_m",
-         "positive");
+         "dispersions[0].path", "no entry [9]");
+  expect("dispersions:\n  - {path: spacing_m, dist: uniform, min: -50, max: -40}\n",
+         "dispersions[0].path", "spacing_m: expected a number in (0, 100000]");
   expect("sampling: sobol\n", "sampling", "random, latin_hypercube");
   expect("requirements:\n  - {metric: collision, stat: probability}\n", "requirements[0].max",
          "give min, max or both");

@@ -51,7 +51,7 @@ TEST(TuningJob, ReadsTheTestJob) {
 }
 
 TEST(TuningJob, BadInputNamesFileKeyAndWhatWasExpected) {
-  const std::string ok = "training_runs: 4\n";
+  const std::string ok = "training_runs: 4\nvalidation_runs: 4\n";
   const std::string one = "parameters:\n  - {path: apf.k_a, min: 0.5, max: 2}\n";
   EXPECT_NE(LoadError(ok + "parameters:\n  - {path: apf.k_aa, min: 0.5, max: 2}\n")
                 .find("parameters[0].path"),

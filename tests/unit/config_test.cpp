@@ -72,7 +72,8 @@ TEST(Config, MissingRequiredValuesAreErrors) {
 
 TEST(Config, OutOfRangeValuesAreErrors) {
   ExpectRejected("duration_s: 30\nfollowers: 0\n", "followers", 2, "[1, 64]");
-  ExpectRejected("duration_s: 30\nspacing_m: -5\n", "spacing_m", 2, "positive");
+  ExpectRejected("duration_s: 30\nspacing_m: -5\n", "spacing_m", 2,
+                 "expected a number in (0, 100000]");
   ExpectRejected("duration_s: 30\ndt_s: 0.5\n", "dt_s", 2, "[0.0001, 0.1]");
   ExpectRejected("duration_s: 1e6\ndt_s: 0.001\n", "duration_s", 1, "between 1 and 1e8 time steps");
   ExpectRejected("duration_s: 1.005\ndt_s: 0.01\n", "duration_s", 1, "whole number of dt_s");

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -37,8 +38,11 @@ Parameter ReadParameter(Map m) {
   const auto path = m.OptString("path");
   if (!path || path->empty()) m.Fail(m.node(), m.Key("path"), "missing; expected a scenario key");
   p.path = *path;
-  p.min = m.Required("min", kAny);
-  p.max = m.Required("max", kAny);
+  // Bounds beyond 1e9 (in the key's unit) are no gain, radius or position anyone means, and
+  // their range overflows the normalised coordinates.
+  const detail::Range bound{-1e9, 1e9};
+  p.min = m.Required("min", bound);
+  p.max = m.Required("max", bound);
   if (!(p.max > p.min)) {
     m.Fail(m.node(), m.Key("max"),
            "expected a number above min (" + detail::Num(p.min) + "), got " + detail::Num(p.max));
@@ -57,8 +61,12 @@ Parameter ReadParameter(Map m) {
 /// A key path with its list indices written without leading zeros: `a[007].b` -> `a[7].b`,
 /// so that two spellings of one key are recognised as the same parameter.
 std::string CanonicalPath(const std::string& path) {
-  return std::regex_replace(path, std::regex(R"(\[0*(\d))"), "[$1");
+  static const std::regex leading_zeros(R"(\[0*(\d))");
+  return std::regex_replace(path, leading_zeros, "[$1");
 }
+
+/// More parameters than anyone tunes: BOBYQA's first model alone costs 2n + 1 batches.
+constexpr std::size_t kMaxParameters = 100;
 
 }  // namespace
 
@@ -83,7 +91,9 @@ double FromUnit(const Parameter& p, double u) {
 std::vector<mc::Override> Overrides(const TuningJob& job, const std::vector<double>& values) {
   std::vector<mc::Override> out;
   for (std::size_t i = 0; i < job.parameters.size(); ++i) {
-    out.push_back({job.parameters[i].path, values[i], job.parameters[i].origin});
+    const Parameter& p = job.parameters[i];
+    out.push_back({p.path, values[i], p.origin, job.file, p.line,
+                   "parameters[" + std::to_string(i) + "].path", ""});
   }
   return out;
 }
@@ -104,29 +114,52 @@ std::string TunedCampaignYaml(const TuningJob& job, const std::vector<double>& v
          "\n";
 }
 
-TuningJob LoadTuningJob(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path, 0, "", "cannot read the file");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const YAML::Node root = LoadYaml(buf.str(), path);
+namespace {
+
+/// Reads a job from its text; its campaign is `given` or, when null, the file it names.
+TuningJob ReadJob(const std::string& text, const std::string& path, const mc::CampaignSpec* given) {
+  const YAML::Node root = LoadYaml(text, path);
   if (!root || !root.IsMap()) throw ConfigError(path, 0, "", "expected a mapping");
   Map m(path, root, "");
   TuningJob job;
   job.file = path;
-  job.name = m.OptString("name").value_or(std::filesystem::path(path).stem().string());
+  job.name = m.OptName("name").value_or(std::filesystem::path(path).stem().string());
   (void)m.OptString("description");
   const auto campaign = m.OptString("campaign");
   if (!campaign) m.Fail(root, "campaign", "missing; expected the path of a campaign file");
-  std::filesystem::path cp(*campaign);
-  if (cp.is_relative()) cp = std::filesystem::path(path).parent_path() / cp;
-  if (!std::filesystem::exists(cp)) {
-    m.Fail(root["campaign"], "campaign", "no such file: " + cp.string());
+  // Cheap checks first: the parameter list's shape before the campaign is read.
+  const YAML::Node ps = m.Raw("parameters");
+  if (!ps || !ps.IsSequence() || ps.size() == 0) {
+    m.Fail(ps ? ps : root, "parameters",
+           "expected a non-empty list of {path, min, max}, got " + Describe(ps));
   }
-  job.campaign = mc::LoadCampaign(cp.lexically_normal().string());
+  if (ps.size() > kMaxParameters) {
+    m.Fail(ps, "parameters",
+           "expected at most " + std::to_string(kMaxParameters) + " parameters, got " +
+               std::to_string(ps.size()));
+  }
+  if (given) {
+    job.campaign = *given;
+  } else {
+    std::filesystem::path cp(*campaign);
+    if (cp.is_relative()) cp = std::filesystem::path(path).parent_path() / cp;
+    if (!std::filesystem::exists(cp)) {
+      m.Fail(root["campaign"], "campaign", "no such file: " + cp.string());
+    }
+    if (!std::filesystem::is_regular_file(cp)) {
+      m.Fail(root["campaign"], "campaign", "expected a regular file, got '" + cp.string() + "'");
+    }
+    job.campaign = mc::LoadCampaign(cp.lexically_normal().string());
+  }
   job.training_runs = m.Int("training_runs", 0, 1, 1'000'000);
   if (job.training_runs == 0) m.Fail(root, "training_runs", "missing; expected an integer >= 1");
-  job.validation_runs = m.Int("validation_runs", 0, 0, 1'000'000);
+  // Validation on runs the optimiser never saw is the point of the tuner's result.
+  job.validation_runs = m.Int("validation_runs", 0, 1, 1'000'000);
+  if (job.validation_runs == 0) {
+    m.Fail(root, "validation_runs",
+           "missing; expected an integer >= 1 (runs the tuned gains are "
+           "checked on, never used for tuning)");
+  }
   if (job.training_runs + job.validation_runs > job.campaign.runs) {
     m.Fail(root["training_runs"], "training_runs",
            "training_runs + validation_runs = " +
@@ -135,24 +168,24 @@ TuningJob LoadTuningJob(const std::string& path) {
                " (the batches are its run ids)");
   }
 
-  const YAML::Node ps = m.Raw("parameters");
-  if (!ps || !ps.IsSequence() || ps.size() == 0) {
-    m.Fail(ps ? ps : root, "parameters",
-           "expected a non-empty list of {path, min, max}, got " + Describe(ps));
-  }
+  std::map<std::string, std::size_t> tuned;  // canonical path -> parameter
   for (std::size_t i = 0; i < ps.size(); ++i) {
     job.parameters.push_back(
         ReadParameter(Map(path, ps[i], "parameters[" + std::to_string(i) + "]")));
-    for (std::size_t k = 0; k < i; ++k) {
-      if (CanonicalPath(job.parameters[k].path) == CanonicalPath(job.parameters[i].path)) {
-        throw ConfigError(path, LineOf(ps[i]), "parameters[" + std::to_string(i) + "].path",
-                          "'" + job.parameters[i].path + "' is already tuned by parameters[" +
-                              std::to_string(k) + "]");
-      }
+    const auto [at, fresh] = tuned.emplace(CanonicalPath(job.parameters[i].path), i);
+    if (!fresh) {
+      throw ConfigError(path, LineOf(ps[i]), "parameters[" + std::to_string(i) + "].path",
+                        "'" + job.parameters[i].path + "' is already tuned by parameters[" +
+                            std::to_string(at->second) + "]");
     }
   }
 
   if (auto o = m.Sub("objective")) {
+    if (o->node().size() == 0) {
+      o->Fail(o->node(), "objective",
+              "expected at least one term (separation, no_fly, obstacle, formation_error, "
+              "time_to_formation, failure); leave objective out for the defaults");
+    }
     ObjectiveSpec& x = job.objective;
     auto threshold = [&](const char* key, double* below, double* weight) {
       if (auto t = o->Sub(key)) {
@@ -178,6 +211,11 @@ TuningJob LoadTuningJob(const std::string& path) {
       t->Finish();
     }
     o->Finish();
+    if (x.separation_weight == 0 && x.no_fly_weight == 0 && x.obstacle_weight == 0 &&
+        x.formation_error_weight == 0 && x.time_weight == 0 && x.failure_residual == 0) {
+      o->Fail(o->node(), "objective",
+              "every weight is 0: the objective would be 0 for every candidate");
+    }
   }
 
   if (auto o = m.Sub("optimizer")) {
@@ -189,7 +227,8 @@ TuningJob LoadTuningJob(const std::string& path) {
       if (method == i.name) x.method = i.method;
     }
     x.max_evaluations = o->Int("max_evaluations", x.max_evaluations, 1, 10'000'000);
-    x.max_time_s = o->Number("max_time_s", x.max_time_s, kPositive);
+    // Below a second the budget ends before the first batch of runs does.
+    x.max_time_s = o->Number("max_time_s", x.max_time_s, {1, 1e7});
     x.xtol = o->Number("xtol", x.xtol, {0, 1, true, false});
     x.ftol_rel = o->Number("ftol_rel", x.ftol_rel, kNonNegative);
     x.initial_step = o->Number("initial_step", x.initial_step, {0, 1, true, false});
@@ -198,26 +237,77 @@ TuningJob LoadTuningJob(const std::string& path) {
   }
   m.Finish();
 
-  // Every parameter must fit the scenario at its initial value and at both bounds: a located
-  // error now rather than an optimisation of failed runs.
+  // Every parameter must fit the scenario at its initial value and at both bounds, be a
+  // number the scenario reads as one and be used by the formation law: a located error now
+  // rather than an optimisation of failed runs. All initial values first (one sample).
   const mc::LatinHypercube lhs = mc::MakeLatinHypercube(job.campaign);
   std::vector<double> init;
   for (const Parameter& p : job.parameters) init.push_back(p.initial);
+  auto sample = [&](std::size_t i, double v, const std::string& as_text) {
+    std::vector<mc::Override> o = Overrides(job, init);
+    o[i].value = v;
+    o[i].text = as_text;
+    return mc::SampleRun(job.campaign, lhs, 0, o);
+  };
+  auto fail = [&](std::size_t i, const std::string& msg) {
+    throw ConfigError(path, job.parameters[i].line, "parameters[" + std::to_string(i) + "].path",
+                      msg);
+  };
+  auto check = [&](std::size_t i, double v) {
+    try {
+      return sample(i, v, "");
+    } catch (const ConfigError& e) {
+      // The error names the parameter whose value the scenario refused, when it was one.
+      for (std::size_t j = 0; j < job.parameters.size(); ++j) {
+        if (e.file() == path && e.key() == "parameters[" + std::to_string(j) + "].path") {
+          fail(j, "setting '" + job.parameters[j].path + "' to " +
+                      detail::Num(j == i ? v : init[j]) +
+                      " makes run 0's scenario invalid: " + e.message());
+        }
+      }
+      fail(i, "setting '" + job.parameters[i].path + "' to " + detail::Num(v) +
+                  " makes run 0's scenario invalid: " + e.what());
+      throw;  // not reached: fail throws
+    }
+  };
+  const ScenarioSpec run0 = check(0, init[0]).scenario;
+  bool law_dispersed = false;
+  for (const mc::Dispersion& d : job.campaign.dispersions) {
+    law_dispersed |= d.path == "formation_law";
+  }
   for (std::size_t i = 0; i < job.parameters.size(); ++i) {
     const Parameter& p = job.parameters[i];
-    for (double v : {p.initial, p.min, p.max}) {
-      std::vector<double> values = init;
-      values[i] = v;
-      try {
-        (void)mc::SampleRun(job.campaign, lhs, 0, Overrides(job, values));
-      } catch (const ConfigError& e) {
-        throw ConfigError(path, p.line, "parameters[" + std::to_string(i) + "].path",
-                          "setting '" + p.path + "' to " + detail::Num(v) +
-                              " makes run 0's scenario invalid: " + e.what());
-      }
+    const std::string canonical = CanonicalPath(p.path);
+    if (run0.law == FormationLaw::kPid && !law_dispersed &&
+        (canonical == "apf" || canonical.rfind("apf.", 0) == 0)) {
+      fail(i, "'" + p.path + "' is not used by formation_law: pid (the law of " +
+                  job.campaign.scenario_file + "): tuning it would change nothing");
     }
+    bool text_accepted = true;
+    try {
+      (void)sample(i, p.initial, "not-a-number");
+    } catch (const ConfigError&) {
+      text_accepted = false;
+    }
+    if (text_accepted) {
+      fail(i, "expected a numeric scenario key, got '" + p.path +
+                  "', which the scenario reads as text");
+    }
+    (void)check(i, p.min);
+    (void)check(i, p.max);
   }
   return job;
+}
+
+}  // namespace
+
+TuningJob LoadTuningJob(const std::string& path) {
+  return ReadJob(detail::ReadConfigText(path, path, 0, ""), path, nullptr);
+}
+
+TuningJob ParseTuningJob(const std::string& text, const std::string& file,
+                         const mc::CampaignSpec& campaign) {
+  return ReadJob(text, file, &campaign);
 }
 
 }  // namespace wingman::tune

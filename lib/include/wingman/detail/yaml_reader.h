@@ -8,6 +8,8 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <optional>
 #include <set>
@@ -24,14 +26,85 @@ inline int LineOf(const YAML::Node& n) {
   return m.line >= 0 ? m.line + 1 : 0;
 }
 
-/// Parses YAML text; a syntax error becomes a ConfigError at its line in `file`.
+// Bounds on what a loader accepts. No meaningful config comes near them; they exist so that
+// a hostile or mistaken input (a YAML alias bomb, /dev/zero, a generated megabyte list) is
+// refused at once with its place instead of hanging or exhausting memory.
+inline constexpr std::size_t kMaxConfigBytes = 1 << 20;  ///< 1 MiB per file
+inline constexpr long kMaxConfigNodes = 100'000;         ///< nodes, with aliases expanded
+inline constexpr std::size_t kMaxNameBytes = 200;        ///< names and labels
+
+/// The text of a config file: a regular file of at most kMaxConfigBytes. `who`, `line` and
+/// `key` name the place that refers to it (the file itself: who = path, line 0, key "").
+inline std::string ReadConfigText(const std::string& path, const std::string& who, int line,
+                                  const std::string& key) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) {
+    throw ConfigError(who, line, key, "cannot open '" + path + "' for reading (no such file)");
+  }
+  if (!std::filesystem::is_regular_file(st)) {
+    throw ConfigError(who, line, key, "expected a regular file, got '" + path + "'");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(who, line, key, "cannot open '" + path + "' for reading");
+  std::string text(kMaxConfigBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxConfigBytes) {
+    throw ConfigError(who, line, key,
+                      "expected a config file of at most " + std::to_string(kMaxConfigBytes) +
+                          " bytes, '" + path + "' is larger");
+  }
+  return text;
+}
+
+/// Visits the tree as the loaders see it (every alias expanded) and refuses it beyond
+/// kMaxConfigNodes: an alias bomb is a few lines that stand for billions of nodes.
+inline void CheckExpandedSize(const YAML::Node& root, const std::string& file) {
+  long budget = kMaxConfigNodes;
+  std::vector<YAML::Node> todo{root};
+  while (!todo.empty()) {
+    const YAML::Node n = todo.back();
+    todo.pop_back();
+    if (--budget < 0) {
+      throw ConfigError(file, LineOf(n), "",
+                        "expected at most " + std::to_string(kMaxConfigNodes) +
+                            " YAML nodes with aliases expanded (an alias bomb?)");
+    }
+    if (n.IsMap()) {
+      for (const auto& kv : n) {
+        todo.push_back(kv.first);
+        todo.push_back(kv.second);
+      }
+    } else if (n.IsSequence()) {
+      for (const auto& x : n) todo.push_back(x);
+    }
+  }
+}
+
+/// Parses YAML text: one document, at most kMaxConfigNodes nodes with aliases expanded. A
+/// syntax error becomes a ConfigError at its line in `file`.
 inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
+  if (text.size() > kMaxConfigBytes) {
+    throw ConfigError(file, 0, "",
+                      "expected a config of at most " + std::to_string(kMaxConfigBytes) +
+                          " bytes, got " + std::to_string(text.size()));
+  }
+  std::vector<YAML::Node> docs;
   try {
-    return YAML::Load(text);
+    docs = YAML::LoadAll(text);
   } catch (const YAML::Exception& ex) {
     throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
                       "not valid YAML: " + ex.msg);
   }
+  if (docs.size() > 1) {
+    throw ConfigError(file, LineOf(docs[1]), "",
+                      "expected one YAML document, got " + std::to_string(docs.size()) +
+                          " (a second one after '---' would be ignored)");
+  }
+  if (docs.empty()) return YAML::Node();
+  CheckExpandedSize(docs[0], file);
+  return docs[0];
 }
 
 inline std::string Describe(const YAML::Node& n) {
@@ -67,6 +140,9 @@ struct Range {
 inline const Range kAny{};
 inline const Range kPositive{0, kInf, true, false};
 inline const Range kNonNegative{0, kInf, false, false};
+/// NED positions: 10,000 km either way is past any flight the flat-earth model means, and
+/// keeps every distance and its square finite.
+inline const Range kPositionM{-1e7, 1e7};
 
 /// Strict reader of one YAML mapping: every key read is marked, Finish() rejects the rest.
 class Map {
@@ -144,6 +220,24 @@ class Map {
     if (!v) return std::nullopt;
     if (!v.IsScalar()) Fail(v, Key(k), "expected a string, got " + Describe(v));
     return v.Scalar();
+  }
+  /// A name or label: 1 to kMaxNameBytes bytes, no control characters (they would corrupt
+  /// the text output, CSV headers and stores that carry it).
+  std::optional<std::string> OptName(const std::string& k) {
+    const auto v = OptString(k);
+    if (!v) return v;
+    if (v->empty() || v->size() > kMaxNameBytes) {
+      Fail(node_[k], Key(k),
+           "expected a name of 1 to " + std::to_string(kMaxNameBytes) + " bytes, got " +
+               std::to_string(v->size()));
+    }
+    for (const unsigned char c : *v) {
+      if (c < 0x20 || c == 0x7f) {
+        Fail(node_[k], Key(k),
+             "expected a name without control characters, got byte " + std::to_string(c));
+      }
+    }
+    return v;
   }
   std::string Choice(const std::string& k, const std::string& def,
                      const std::vector<std::string>& allowed) {

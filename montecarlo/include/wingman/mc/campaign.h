@@ -25,6 +25,7 @@ struct Dispersion {
   std::vector<double> lo, hi;        ///< truncation bounds (truncated normal)
   std::vector<std::string> choices;  ///< YAML texts (choice)
   std::string origin;                ///< file:line of the entry
+  int line{0};                       ///< of the entry in the campaign file
 };
 
 struct Range {
@@ -72,6 +73,10 @@ struct Override {
   std::string path;
   double value{0};
   std::string origin{"override"};  ///< file:line, for messages
+  std::string file;                ///< where it was written (campaign or tuning job), ...
+  int line{0};                     ///< ... on which line ...
+  std::string key;                 ///< ... under which key: the place an error names
+  std::string text;                ///< when not empty, written as this scalar instead of value
 };
 
 struct CampaignSpec {

@@ -62,6 +62,11 @@ struct TuningJob {
 /// sampling run 0 at the initial point and at both bounds. Throws ConfigError naming file,
 /// line and key.
 [[nodiscard]] TuningJob LoadTuningJob(const std::string& path);
+/// The same from a job's text and its campaign, already loaded (`campaign_path` is what the
+/// job's `campaign:` names; checked against `campaign.file`'s name only in messages). No
+/// file is read: the fuzzer's entry point.
+[[nodiscard]] TuningJob ParseTuningJob(const std::string& text, const std::string& file,
+                                       const mc::CampaignSpec& campaign);
 
 [[nodiscard]] const char* MethodName(Method m);
 

@@ -1,0 +1,3 @@
+# expect: unknown-key.yaml:3 folowers | unknown key
+duration_s: 30
+folowers: 3
