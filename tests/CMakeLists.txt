@@ -10,6 +10,7 @@ add_executable(wingman_tests
   unit/formation_test.cpp
   unit/handling_test.cpp
   unit/linalg_test.cpp
+  unit/trace_test.cpp
   integration/apf_scenarios_test.cpp
   integration/cli_test.cpp
   integration/montecarlo_test.cpp

@@ -59,26 +59,34 @@ inline std::string ReadConfigText(const std::string& path, const std::string& wh
 }
 
 /// Visits the tree as the loaders see it (every alias expanded) and refuses it beyond
-/// kMaxConfigNodes: an alias bomb is a few lines that stand for billions of nodes.
+/// kMaxConfigNodes: an alias bomb is a few lines that stand for billions of nodes. The error
+/// names the top-level key whose value crosses the limit.
 inline void CheckExpandedSize(const YAML::Node& root, const std::string& file) {
   long budget = kMaxConfigNodes;
-  std::vector<YAML::Node> todo{root};
-  while (!todo.empty()) {
-    const YAML::Node n = todo.back();
-    todo.pop_back();
-    if (--budget < 0) {
-      throw ConfigError(file, LineOf(n), "",
-                        "expected at most " + std::to_string(kMaxConfigNodes) +
-                            " YAML nodes with aliases expanded (an alias bomb?)");
-    }
-    if (n.IsMap()) {
-      for (const auto& kv : n) {
-        todo.push_back(kv.first);
-        todo.push_back(kv.second);
+  auto walk = [&](const YAML::Node& top, const YAML::Node& at, const std::string& key) {
+    std::vector<YAML::Node> todo{top};
+    while (!todo.empty()) {
+      const YAML::Node n = todo.back();
+      todo.pop_back();
+      if (--budget < 0) {
+        throw ConfigError(file, LineOf(at), key,
+                          "expected at most " + std::to_string(kMaxConfigNodes) +
+                              " YAML nodes with aliases expanded, got more (an alias bomb?)");
       }
-    } else if (n.IsSequence()) {
-      for (const auto& x : n) todo.push_back(x);
+      if (n.IsMap()) {
+        for (const auto& kv : n) {
+          todo.push_back(kv.first);
+          todo.push_back(kv.second);
+        }
+      } else if (n.IsSequence()) {
+        for (const auto& x : n) todo.push_back(x);
+      }
     }
+  };
+  if (!root.IsMap()) return walk(root, root, "");
+  for (const auto& kv : root) {
+    walk(kv.first, kv.first, "");
+    walk(kv.second, kv.first, kv.first.IsScalar() ? kv.first.Scalar() : "");
   }
 }
 

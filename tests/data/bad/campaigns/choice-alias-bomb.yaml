@@ -1,4 +1,4 @@
-# expect: choice-alias-bomb.yaml:9 - | aliases expanded
+# expect: choice-alias-bomb.yaml:5 dispersions | aliases expanded
 scenario: ../../mc-scenario.yaml
 runs: 10
 seed: 1

@@ -1,4 +1,4 @@
-# expect: alias-bomb.yaml:3 - | aliases expanded
+# expect: alias-bomb.yaml:7 e | aliases expanded
 duration_s: 30
 a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]
 b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]
