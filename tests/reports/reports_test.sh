@@ -33,4 +33,10 @@ echo "test_faults: {throw: [0, 1, 2, 3]}" >> "$tmp/failing.yaml"
 /usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/f.db" "$tmp/freport" \
   --worst 1 --wingman "$wm" > "$tmp/freport.out" || fail "the report of a failing campaign: $(cat "$tmp/freport.out")"
 grep -q "No run ended ok" "$tmp/freport/report.html" || fail "the failing campaign's report says nothing of it"
+# A store whose path holds URI characters opens as the file it names (not 'a', not 'aA').
+mkdir -p "$tmp/odd #?%41"
+cp "$tmp/a.db" "$tmp/odd #?%41/a#b?c%41.db"
+/usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/odd #?%41/a#b?c%41.db" "$tmp/oreport" \
+  --worst 1 --wingman "$wm" > "$tmp/oreport.out" || fail "a store path with #?%: $(cat "$tmp/oreport.out")"
+grep -q "mc-test" "$tmp/oreport/report.html" || fail "the odd-path report lacks its campaign"
 echo "reports: ok"
