@@ -11,6 +11,11 @@ endif()
 option(WINGMAN_WERROR "Treat compiler warnings as errors" OFF)
 option(WINGMAN_BUILD_TESTS "Build the tests" ON)
 option(WINGMAN_BUILD_BENCH "Build the benchmarks (Google Benchmark)" ON)
+# The loaders' libFuzzer target with ASan and UBSan, every library instrumented for coverage
+# (clang only; a build directory of its own: scripts/fuzz.sh).
+option(WINGMAN_FUZZ "Build the libFuzzer target of the config loaders (clang)" OFF)
+# A sanitizer build: address (ASan + UBSan) or thread (TSan); scripts/sanitize.sh.
+set(WINGMAN_SANITIZE "" CACHE STRING "Sanitizer build: address or thread (empty: none)")
 
 # Bitwise reproducibility policy: results must not depend on how the compiler contracts or
 # reorders floating-point arithmetic. Flags that break it are refused.
@@ -29,6 +34,23 @@ target_compile_options(wingman_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsha
 # (GCC bug 105651); it says nothing about our code.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(wingman_warnings INTERFACE -Wno-restrict)
+endif()
+if(WINGMAN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "WINGMAN_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(WINGMAN_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+elseif(WINGMAN_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -g)
+  add_link_options(-fsanitize=thread)
+elseif(NOT WINGMAN_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "WINGMAN_SANITIZE: expected address or thread, got ${WINGMAN_SANITIZE}")
 endif()
 add_library(wingman_fp_policy INTERFACE)
 target_compile_options(wingman_fp_policy INTERFACE -ffp-contract=off -fno-fast-math)
@@ -64,6 +86,10 @@ add_subdirectory(lib)
 add_subdirectory(montecarlo)
 add_subdirectory(tuner)
 add_subdirectory(cli)
+
+if(WINGMAN_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(WINGMAN_BUILD_BENCH)
   find_package(benchmark REQUIRED)

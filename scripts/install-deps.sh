@@ -10,6 +10,7 @@ packages=(
   libslicot-dev libnlopt-cxx-dev libceres-dev liblapack-dev libblas-dev gfortran
   libsqlite3-dev librandom123-dev libboost-math-dev libopenmpi-dev openmpi-bin
   clang-format python3 python3-matplotlib python3-yaml
+  clang libclang-rt-14-dev libomp-14-dev
 )
 
 missing=()

@@ -3,6 +3,9 @@
 // read through a Map that marks the keys it knows; Finish() rejects the rest. Internal: used
 // by wingman's own parsers, not a stable API.
 
+#include <yaml-cpp/depthguard.h>
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/Core>
@@ -90,6 +93,40 @@ inline void CheckExpandedSize(const YAML::Node& root, const std::string& file) {
   }
 }
 
+/// Counts a text's parse events (one per node or alias) and stops the parse beyond
+/// kMaxConfigNodes: yaml-cpp 0.7 loops for ever, creating nodes, on some malformed inputs
+/// (found by the fuzzer, docs/RELIABILITY.md), and a text of at most 1 MiB has fewer events.
+class EventBudget : public YAML::EventHandler {
+ public:
+  struct Exceeded {
+    YAML::Mark mark;
+  };
+  void OnDocumentStart(const YAML::Mark& m) override { Count(m); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& m, YAML::anchor_t) override { Count(m); }
+  void OnAlias(const YAML::Mark& m, YAML::anchor_t) override { Count(m); }
+  void OnScalar(const YAML::Mark& m, const std::string&, YAML::anchor_t,
+                const std::string&) override {
+    Count(m);
+  }
+  void OnSequenceStart(const YAML::Mark& m, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    Count(m);
+  }
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark& m, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    Count(m);
+  }
+  void OnMapEnd() override {}
+
+ private:
+  void Count(const YAML::Mark& m) {
+    if (++events_ > 2 * kMaxConfigNodes) throw Exceeded{m};
+  }
+  long events_{0};
+};
+
 /// Parses YAML text: one document, at most kMaxConfigNodes nodes with aliases expanded. A
 /// syntax error becomes a ConfigError at its line in `file`.
 inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
@@ -100,7 +137,23 @@ inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
   }
   std::vector<YAML::Node> docs;
   try {
+    {  // first the events alone, bounded; then the nodes
+      std::istringstream in(text);
+      YAML::Parser parser(in);
+      EventBudget budget;
+      while (parser.HandleNextDocument(budget)) {
+      }
+    }
     docs = YAML::LoadAll(text);
+  } catch (const EventBudget::Exceeded& ex) {
+    throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
+                      "not valid YAML: more than " + std::to_string(2 * kMaxConfigNodes) +
+                          " nodes in " + std::to_string(text.size()) +
+                          " bytes (yaml-cpp does not end on a ',' outside [ ] or { })");
+  } catch (const YAML::DeepRecursion& ex) {  // yaml-cpp's own message says "bad file"
+    throw ConfigError(
+        file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
+        "not valid YAML: nested deeper than " + std::to_string(ex.depth() - 1) + " levels");
   } catch (const YAML::Exception& ex) {
     throw ConfigError(file, ex.mark.line >= 0 ? ex.mark.line + 1 : 0, "",
                       "not valid YAML: " + ex.msg);

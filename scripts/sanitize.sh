@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Sanitizer builds, each in a directory of its own, then the tests under them.
+#   bash scripts/sanitize.sh asan [CTEST_REGEX]  GCC, ASan + UBSan (build-asan/); default: every
+#                                                test but the MPI and benchmark-sized ones
+#   bash scripts/sanitize.sh tsan [CTEST_REGEX]  clang, TSan with LLVM's OpenMP and its Archer
+#                                                tool (build-tsan/); default: the threaded tests
+# Any sanitizer report fails the test it comes from (halt_on_error / no recovery).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mode=${1:?usage: sanitize.sh asan|tsan [CTEST_REGEX]}
+generator=()
+command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
+common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DWINGMAN_BUILD_BENCH=OFF)
+case "$mode" in
+  asan)
+    dir=build-asan
+    filter=${2:-.}
+    exclude='Mpi|MPI'
+    [ -f $dir/CMakeCache.txt ] ||
+      cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DWINGMAN_SANITIZE=address >/dev/null
+    export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
+    export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+    ;;
+  tsan)
+    # GCC's libgomp is not built with TSan: every OpenMP barrier would be reported as a race
+    # (false positives). LLVM's libomp with the Archer tool tells TSan about OpenMP's
+    # synchronisation, so what TSan reports is real; no suppressions are used.
+    dir=build-tsan
+    filter=${2:-'Runner|Tune|Evaluator|Batch|Thread'}
+    exclude='Mpi|MPI|Crash|Kill|Sigint|Signal'
+    [ -f $dir/CMakeCache.txt ] ||
+      cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DCMAKE_CXX_COMPILER=clang++ \
+        -DWINGMAN_SANITIZE=thread >/dev/null
+    archer=$(find /usr/lib/llvm-*/lib -name libarcher.so | sort -V | tail -1)
+    export OMP_TOOL_LIBRARIES=$archer
+    export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
+    ;;
+  *)
+    echo "sanitize.sh: expected asan or tsan, got $mode" >&2
+    exit 2
+    ;;
+esac
+cmake --build $dir --parallel "$(nproc)"
+ctest --test-dir $dir --output-on-failure --parallel "$(nproc)" -R "$filter" -E "$exclude"

@@ -1,0 +1,3 @@
+# expect: stray-comma.yaml:2 - | not valid YAML: more than 200000 nodes
+,
+scenario: ../../mc-scenario.yaml

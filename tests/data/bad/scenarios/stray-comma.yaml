@@ -1,0 +1,2 @@
+# expect: stray-comma.yaml:2 - | not valid YAML: more than 200000 nodes
+,
