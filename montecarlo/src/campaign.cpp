@@ -332,8 +332,8 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     if (auto o = g->Sub("obstacles")) {
       ObstacleGenerator x;
       ReadCount(*o, &x.count_min, &x.count_max);
-      x.north_m = ReadRange(*o, "north_m", {}, kAny);
-      x.east_m = ReadRange(*o, "east_m", {}, kAny);
+      x.north_m = ReadRange(*o, "north_m", {}, kPositionM);
+      x.east_m = ReadRange(*o, "east_m", {}, kPositionM);
       x.altitude_m = ReadRange(*o, "altitude_m", {3048, 3048}, {0, 20000});
       x.radius_m = ReadRange(*o, "radius_m", x.radius_m, kPositive);
       x.tolerance_m = ReadRange(*o, "tolerance_m", x.tolerance_m, kPositive);
@@ -454,7 +454,19 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   // Every dispersion path must fit the scenario: sample run 0 now, so that a mistake is a
   // located error at load time rather than thousands of failed runs.
   // (SampleRun's errors name the campaign's line that set the key.)
-  (void)SampleRun(c, MakeLatinHypercube(c), 0);
+  const ScenarioSpec run0 = SampleRun(c, MakeLatinHypercube(c), 0).scenario;
+  // Generated schedule entries must fall inside the run (run 0 may not draw the last time).
+  for (const char* g : {"shapes", "manoeuvres"}) {
+    const Range* t = g[0] == 's' ? (c.shapes ? &c.shapes->time_s : nullptr)
+                                 : (c.manoeuvres ? &c.manoeuvres->time_s : nullptr);
+    if (t && t->max > run0.duration_s) {
+      const YAML::Node at = root["generators"][g]["time_s"];
+      throw ConfigError(file, LineOf(at ? at : root["generators"][g]),
+                        std::string("generators.") + g + ".time_s",
+                        "expected times within the scenario's duration_s (" + Num(run0.duration_s) +
+                            " s in run 0), got up to " + Num(t->max));
+    }
+  }
   return c;
 }
 

@@ -168,12 +168,12 @@ TEST(BadInputs, OversizedFilesAndNamesAreRefused) {
   const Outcome o = Wingman("validate " + big);
   EXPECT_EQ(o.status, 2);
   EXPECT_NE(o.err.find("at most 1048576 bytes"), std::string::npos) << o.err;
-  // A 1 MB name fits no limit either; a 900 kB one is the name's fault.
+  // A 1 MB name (the file is still under 1 MiB) is refused as a name.
   const std::string named = Temp("named.yaml");
-  std::ofstream(named) << "duration_s: 30\nname: " << std::string(900'000, 'n') << "\n";
+  std::ofstream(named) << "duration_s: 30\nname: " << std::string(1'000'000, 'n') << "\n";
   const Outcome n = Wingman("validate " + named);
   EXPECT_EQ(n.status, 2);
-  EXPECT_NE(n.err.find(":2: name: expected a name of 1 to 200 bytes, got 900000"),
+  EXPECT_NE(n.err.find(":2: name: expected a name of 1 to 200 bytes, got 1000000"),
             std::string::npos)
       << n.err.substr(0, 300);
   // 200 bytes is still a name.
