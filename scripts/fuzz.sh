@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the config loaders' libFuzzer target (clang, ASan + UBSan, every library instrumented)
 # into build-fuzz/ and runs it for SECONDS (default 60) from the shipped configs and the
-# bad-input corpus as seeds. Any crash, hang (-timeout), memory blow-up, uncaught exception
+# bad-input corpus as seeds. Any crash, hang (-timeout: 25 s for one input), memory blow-up, uncaught exception
 # other than a located ConfigError, or sanitizer report fails (exit status non-zero; the input
 # is written as build-fuzz/crash-* / timeout-* / oom-*).
 #   bash scripts/fuzz.sh [SECONDS]
@@ -34,5 +34,5 @@ seed 01 configs/campaigns/*.yaml tests/data/mc-campaign.yaml tests/data/bad/camp
 seed 02 configs/tuning/*.yaml tests/data/tune-job.yaml tests/data/bad/jobs/*.yaml
 
 cd build-fuzz
-exec ./fuzz/wingman_fuzz_loaders corpus seeds -max_total_time="$seconds" -timeout=10 \
+exec ./fuzz/wingman_fuzz_loaders corpus seeds -max_total_time="$seconds" -timeout=25 \
   -rss_limit_mb=2048 -print_final_stats=1

@@ -10,14 +10,16 @@ cd "$(dirname "$0")/.."
 mode=${1:?usage: sanitize.sh asan|tsan [CTEST_REGEX]}
 generator=()
 command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
-common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DWINGMAN_BUILD_BENCH=OFF)
+# -O1: the sanitizers' usual level; at -O2 ASan makes the Eigen-heavy sources compile for
+# many minutes each.
+common=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g"
+        -DWINGMAN_BUILD_BENCH=OFF)
 case "$mode" in
   asan)
     dir=build-asan
     filter=${2:-.}
     exclude='Mpi|MPI'
-    [ -f $dir/CMakeCache.txt ] ||
-      cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DWINGMAN_SANITIZE=address >/dev/null
+    cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DWINGMAN_SANITIZE=address >/dev/null
     export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
     export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
     ;;
@@ -28,9 +30,8 @@ case "$mode" in
     dir=build-tsan
     filter=${2:-'Runner|Tune|Evaluator|Batch|Thread'}
     exclude='Mpi|MPI|Crash|Kill|Sigint|Signal'
-    [ -f $dir/CMakeCache.txt ] ||
-      cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DCMAKE_CXX_COMPILER=clang++ \
-        -DWINGMAN_SANITIZE=thread >/dev/null
+    cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DCMAKE_CXX_COMPILER=clang++ \
+      -DWINGMAN_SANITIZE=thread >/dev/null
     archer=$(find /usr/lib/llvm-*/lib -name libarcher.so | sort -V | tail -1)
     export OMP_TOOL_LIBRARIES=$archer
     export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1

@@ -455,8 +455,12 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   // located error at load time rather than thousands of failed runs.
   // (SampleRun's errors name the campaign's line that set the key.)
   const ScenarioSpec run0 = SampleRun(c, MakeLatinHypercube(c), 0).scenario;
-  // Generated schedule entries must fall inside the run (run 0 may not draw the last time).
+  // Generated schedule entries must fall inside the run (run 0 may not draw the last time;
+  // a dispersed duration is left to each run).
+  bool duration_dispersed = false;
+  for (const Dispersion& d : c.dispersions) duration_dispersed |= d.path == "duration_s";
   for (const char* g : {"shapes", "manoeuvres"}) {
+    if (duration_dispersed) break;
     const Range* t = g[0] == 's' ? (c.shapes ? &c.shapes->time_s : nullptr)
                                  : (c.manoeuvres ? &c.manoeuvres->time_s : nullptr);
     if (t && t->max > run0.duration_s) {
