@@ -63,7 +63,9 @@ int Pick(const Modal& m, const std::vector<int>& states, std::set<int>* used, Pr
       if (filter && prefer == Prefer::kOscillatory && !osc) continue;
       if (filter && prefer == Prefer::kReal && osc) continue;
       double p = 0;
-      for (int s : states) p += m.participation(s, i);
+      for (int s : states) {  // the open loop has no integrator states: skip those
+        if (s < m.participation.rows()) p += m.participation(s, i);
+      }
       if (p > best_p) {
         best_p = p;
         best = static_cast<int>(i);

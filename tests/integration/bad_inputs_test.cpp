@@ -200,7 +200,8 @@ TEST(BadInputs, TenThousandParametersAreRefusedAtOnce) {
   EXPECT_NE(o.err.find(":5: parameters: expected at most 100 parameters, got 10000"),
             std::string::npos)
       << o.err;
-  EXPECT_LT(o.wall_s, 5.0);
+  EXPECT_LT(o.wall_s,
+            15.0);  // 0.9 s in a release build; it used to hang (a sanitizer build is slower)
 }
 
 TEST(BadInputs, AnErrorInTheFirstOfManyParametersIsReportedCheaply) {
