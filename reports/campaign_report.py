@@ -19,6 +19,7 @@ import re
 import sqlite3
 import subprocess
 import sys
+import urllib.parse
 
 import matplotlib
 
@@ -71,7 +72,7 @@ def query(db, sql):
 class Campaign:
     def __init__(self, path, wingman):
         self.path = path
-        db = sqlite3.connect("file:%s?mode=ro" % path, uri=True)
+        db = sqlite3.connect("file:%s?mode=ro" % urllib.parse.quote(path), uri=True)
         self.meta = dict(db.execute("SELECT key, value FROM meta"))
         self.rows = query(db, "SELECT * FROM runs ORDER BY run_id")
         has_events = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'events'").fetchone()

@@ -12,6 +12,7 @@ packages=(
   libcpp-httplib-dev
   clang-format python3 python3-matplotlib python3-yaml
   chromium
+  clang libclang-rt-14-dev libomp-14-dev
 )
 
 missing=()

@@ -11,6 +11,7 @@ add_executable(wingman_tests
   unit/formation_test.cpp
   unit/handling_test.cpp
   unit/linalg_test.cpp
+  unit/trace_test.cpp
   integration/apf_scenarios_test.cpp
   integration/cli_test.cpp
   integration/events_test.cpp
@@ -18,7 +19,8 @@ add_executable(wingman_tests
   integration/montecarlo_test.cpp
   integration/pid_formation_test.cpp
   integration/reference_test.cpp
-  integration/tuner_test.cpp)
+  integration/tuner_test.cpp
+  integration/bad_inputs_test.cpp)
 target_include_directories(wingman_tests PRIVATE support)
 target_link_libraries(wingman_tests PRIVATE wingman::core wingman::montecarlo wingman::tuner GTest::gtest_main
                       nlohmann_json::nlohmann_json PkgConfig::HTTPLIB wingman_warnings
