@@ -34,6 +34,7 @@ struct Args {
   long run = -1;
   bool rerun_failed = false, gate = false, quiet = false, json = false, csv = false,
        as_json = false, mpi = false;
+  double fraction = 0.01;
 };
 Args& A() {
   static Args a;  // CLI11 binds options to these; the program parses once
@@ -369,6 +370,36 @@ int RunReplay() {
   return 1;
 }
 
+int RunVerify() {
+  Args& a = A();
+  const mc::Store store = mc::Store::Open(a.store, true);  // quick_check, schema, meta checksum
+  const long rows = store.Verify();                        // every row's checksum
+  std::cout << a.store << ": " << rows << " rows, every checksum matches\n";
+  if (a.fraction <= 0 || rows == 0) return 0;
+  const auto meta = store.Meta();
+  const mc::CampaignSpec c = mc::ParseCampaign(meta.at("campaign_text"), meta.at("campaign_file"),
+                                               meta.at("scenario_file"), meta.at("scenario_text"));
+  const mc::RunContext ctx = mc::MakeRunContext(c);
+  // An even sample of the stored rows in run-id order: the same ones on every call.
+  std::vector<long> ids;
+  store.ForEachStatus([&](long run, const std::string&) { ids.push_back(run); });
+  const long want = std::min<long>(rows, std::lround(std::ceil(a.fraction * rows)));
+  long differ = 0;
+  for (long k = 0; k < want; ++k) {
+    const long run = ids[static_cast<std::size_t>(k * rows / want)];
+    mc::RunRecord stored;
+    if (!store.Read(run, &stored)) continue;
+    const mc::RunRecord again = mc::ExecuteRun(c, ctx, run);
+    std::string diff;
+    if (!mc::SameBits(stored, again, &diff)) {
+      ++differ;
+      std::cout << "run " << run << " differs: " << diff << "\n";
+    }
+  }
+  std::cout << want << " runs replayed, " << differ << " differ\n";
+  return differ ? 1 : 0;
+}
+
 int RunMerge() {
   Args& a = A();
   if (a.inputs.empty()) {
@@ -458,6 +489,11 @@ McCommands AddMcCommands(CLI::App& app) {
   c.replay->add_option("store", a.store, "Campaign store")->required();
   c.replay->add_option("--run", a.run, "Run id")->required()->check(CLI::Range(0L, 1L << 40));
   c.replay->add_option("--trace", a.trace, "Write the run's trace (CSV)");
+  c.verify = app.add_subcommand(
+      "verify", "Check a store: SQLite's check, every row's checksum, a sample replayed");
+  c.verify->add_option("store", a.store, "Campaign store")->required();
+  c.verify->add_option("--replay", a.fraction, "Replay this fraction of the runs (0: none)")
+      ->check(CLI::Range(0.0, 1.0));
   c.merge = app.add_subcommand("merge", "Merge shard stores of one campaign into a new store");
   c.merge->add_option("out", a.out, "New store (must not exist)")->required();
   c.merge->add_option("inputs", a.inputs, "Shard stores")->required();
@@ -471,6 +507,7 @@ int McCommands::Run() {
     if (*exporter) return RunExport();
     if (*replay) return RunReplay();
     if (*merge) return RunMerge();
+    if (*verify) return RunVerify();
   } catch (const ConfigError& e) {
     std::cerr << e.what() << "\n";
     return kBadInput;

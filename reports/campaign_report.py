@@ -79,6 +79,13 @@ class Campaign:
         self.events = query(db, "SELECT * FROM events ORDER BY run_id, seq") if has_events else []
         db.close()
         self.simulated = [r for r in self.rows if r["steps"] is not None]  # as `wingman stats`
+        # The store proves its contents first: SQLite's check, the campaign record's and every
+        # row's checksum (`wingman verify`); a store that fails is not reported on.
+        v = subprocess.run([wingman, "verify", path, "--replay", "0"], capture_output=True,
+                           text=True)
+        if v.returncode != 0:
+            sys.exit("campaign_report.py: %s" % (v.stderr or v.stdout).strip())
+        self.verified = v.stdout.strip()
         out = subprocess.run([wingman, "stats", path, "--json"], check=True, capture_output=True,
                              text=True).stdout
         self.stats = json.loads(out)
@@ -671,6 +678,8 @@ def main():
                 "last_finished_utc"):
         h.append("<tr><td>%s</td>%s</tr>" % (key, "".join(
             "<td>%s</td>" % html.escape(str(c.meta.get(key, ""))) for c in campaigns)))
+    h.append("<tr><td>store verified</td>%s</tr>" % "".join(
+        "<td>%s</td>" % html.escape(c.verified) for c in campaigns))
     h.append("<tr><td>statuses</td>%s</tr>" % "".join(
         "<td>%s</td>" % html.escape(", ".join("%d %s" % (v, k) for k, v in c.stats["statuses"].items()))
         for c in campaigns))

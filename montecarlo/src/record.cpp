@@ -1,5 +1,7 @@
 #include "wingman/mc/record.h"
 
+#include "wingman/mc/campaign.h"
+
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -117,6 +119,28 @@ RunRecord FailedRecord(long run_id, const std::string& status, const std::string
   rec.dispersed_json = dispersed_json;
   rec.metrics.fill(kNan);
   return rec;
+}
+
+std::string Checksum(const RunRecord& r) {
+  // What SQLite gives back: NULL for any NaN, and a REAL that is an integer may come back
+  // from its integer form, without the sign of a zero.
+  RunRecord c = r;
+  auto canon = [](double& v) {
+    if (std::isnan(v)) v = kNan;
+    if (v == 0.0) v = 0.0;
+  };
+  canon(c.wall_s);
+  for (double& v : c.metrics) canon(v);
+  for (EventRow& e : c.events) {
+    for (double* v : {&e.start_s, &e.duration_s, &e.worst, &e.worst_time_s, &e.link_age_s}) {
+      canon(*v);
+    }
+    for (double& v : e.where_ned_m) canon(v);
+    for (double& v : e.where_leader_m) canon(v);
+  }
+  for (PairRow& p : c.pairs) canon(p.min_m), canon(p.time_s);
+  for (ClearanceRow& k : c.clearances) canon(k.min_m), canon(k.time_s), canon(k.inside_s);
+  return Fnv1a64(Serialize(c));
 }
 
 bool SameBits(const RunRecord& a, const RunRecord& b, std::string* diff) {

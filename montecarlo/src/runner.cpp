@@ -218,6 +218,7 @@ PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const Run
                                            : Store::Create(opt.out_path, meta));
   Store& store = *p.store;
   if (exists) {
+    (void)store.Verify();  // a resume adds to rows it can trust, or refuses
     const auto have = store.Meta();
     if (have.at("config_hash") != c.hash) {
       throw StoreError(opt.out_path + " holds campaign '" + have.at("campaign_name") + "' (" +

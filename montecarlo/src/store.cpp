@@ -1,5 +1,7 @@
 #include "wingman/mc/store.h"
 
+#include "wingman/mc/campaign.h"
+
 #include <sqlite3.h>
 #include <sys/stat.h>
 
@@ -51,7 +53,7 @@ double Real(sqlite3_stmt* st, int col) {
 }
 
 std::string SelectRuns() {
-  std::string sql = "SELECT run_id, status, message, wall_s, dispersed";
+  std::string sql = "SELECT run_id, status, message, wall_s, dispersed, checksum";
   for (const char* c : kMetricColumns) sql += std::string(", ") + c;
   return sql + " FROM runs";
 }
@@ -64,8 +66,33 @@ RunRecord FromRow(sqlite3_stmt* st) {
   r.wall_s = Real(st, 3);
   r.dispersed_json = Text(st, 4);
   for (std::size_t i = 0; i < kMetricColumns.size(); ++i)
-    r.metrics[i] = Real(st, 5 + static_cast<int>(i));
+    r.metrics[i] = Real(st, 6 + static_cast<int>(i));
   return r;
+}
+
+/// Of every meta row but the times of the last start and finish, which resumes rewrite.
+std::string MetaChecksum(const std::map<std::string, std::string>& meta) {
+  std::string all;
+  for (const auto& [k, v] : meta) {
+    if (k.rfind("last_", 0) == 0 || k == "meta_checksum") continue;
+    all += k + '\0' + v + '\0';
+  }
+  return Fnv1a64(all);
+}
+
+/// Throws naming the runs whose stored values no longer match their checksums.
+void RefuseDamagedRuns(const std::string& path, const std::vector<long>& bad) {
+  if (bad.empty()) return;
+  std::string ids;
+  for (std::size_t i = 0; i < bad.size() && i < 20; ++i) {
+    ids += (i ? ", " : "") + std::to_string(bad[i]);
+  }
+  if (bad.size() > 20) ids += " ... (" + std::to_string(bad.size()) + " in all)";
+  throw StoreError(path + ": the stored values of run" + (bad.size() > 1 ? "s " : " ") + ids +
+                   " do not match their checksum" + (bad.size() > 1 ? "s" : "") +
+                   " (changed after they were written); nothing is computed on them. Run them "
+                   "again: delete those rows (sqlite3 FILE.db \"DELETE FROM runs WHERE run_id "
+                   "IN (...)\") and resume the campaign");
 }
 
 // The child tables: one row per event, per pair and per (aircraft, object) of a run.
@@ -226,7 +253,7 @@ bool Store::HoldsNothing(const std::string& path) {
 void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& meta) {
   std::string runs =
       "CREATE TABLE runs(run_id INTEGER PRIMARY KEY, status TEXT NOT NULL, message TEXT NOT "
-      "NULL, wall_s REAL, dispersed TEXT NOT NULL";
+      "NULL, wall_s REAL, dispersed TEXT NOT NULL, checksum TEXT NOT NULL";
   for (const char* c : kMetricColumns) runs += std::string(", ") + c + " REAL";
   runs += ")";
   s.Exec("BEGIN");
@@ -248,6 +275,7 @@ void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& met
       "time_s REAL, inside_s REAL, PRIMARY KEY(run_id, seq))");
   for (const auto& [k, v] : meta) s.SetMeta(k, v);
   s.SetMeta("schema_version", kStoreSchemaVersion);
+  s.SetMeta("meta_checksum", MetaChecksum(s.Meta()));
   s.Exec("COMMIT");
   s.Exec("PRAGMA journal_mode=WAL");  // kept in the file: every later connection uses it
 }
@@ -285,6 +313,14 @@ Store Store::Open(const std::string& path, bool read_only) {
   }
   const auto meta = s.Meta();
   const std::string version = meta.count("schema_version") ? meta.at("schema_version") : "1";
+  if (version == kStoreSchemaVersion &&
+      (!meta.count("meta_checksum") || meta.at("meta_checksum") != MetaChecksum(meta))) {
+    throw StoreError(path +
+                     ": its campaign record (the meta table: campaign and scenario texts, seed, "
+                     "runs, shard) does not match its checksum; it was changed after the store "
+                     "was made, and nothing in it can be trusted to reproduce: fly the campaign "
+                     "again into a new file");
+  }
   if (version != kStoreSchemaVersion) {
     throw StoreError(
         path + ": written by " +
@@ -333,8 +369,9 @@ bool Store::Has(long run_id) const {
 
 void Store::Write(const std::vector<RunRecord>& rows) {
   if (rows.empty()) return;
-  std::string sql = "INSERT OR REPLACE INTO runs(run_id, status, message, wall_s, dispersed";
-  std::string qs = "?, ?, ?, ?, ?";
+  std::string sql =
+      "INSERT OR REPLACE INTO runs(run_id, status, message, wall_s, dispersed, checksum";
+  std::string qs = "?, ?, ?, ?, ?, ?";
   for (const char* c : kMetricColumns) {
     sql += std::string(", ") + c;
     qs += ", ?";
@@ -434,8 +471,9 @@ void Store::Write(const std::vector<RunRecord>& rows) {
       sqlite3_bind_text(st.get(), 3, r.message.c_str(), -1, SQLITE_TRANSIENT);
       sqlite3_bind_double(st.get(), 4, r.wall_s);
       sqlite3_bind_text(st.get(), 5, r.dispersed_json.c_str(), -1, SQLITE_TRANSIENT);
+      BindText(st.get(), 6, Checksum(r));
       for (std::size_t i = 0; i < r.metrics.size(); ++i) {
-        const int col = 6 + static_cast<int>(i);
+        const int col = 7 + static_cast<int>(i);
         if (std::isnan(r.metrics[i])) {
           sqlite3_bind_null(st.get(), col);
         } else {
@@ -460,8 +498,10 @@ void Store::ForEach(const std::function<void(const RunRecord&)>& f) const {
       db_, std::string("SELECT ") + kClearanceColumns + " FROM clearances ORDER BY run_id, seq");
   bool ev_row = ev.Step(), pr_row = pr.Step(), cl_row = cl.Step();
   auto id = [](Statement& s) { return static_cast<long>(sqlite3_column_int64(s.get(), 0)); };
+  std::vector<long> bad;
   while (st.Step()) {
     RunRecord r = FromRow(st.get());
+    const std::string stored = Text(st.get(), 5);
     while (ev_row && id(ev) < r.run_id) ev_row = ev.Step();  // rows of no run: skipped
     for (; ev_row && id(ev) == r.run_id; ev_row = ev.Step())
       r.events.push_back(EventFromRow(ev.get()));
@@ -472,8 +512,13 @@ void Store::ForEach(const std::function<void(const RunRecord&)>& f) const {
     for (; cl_row && id(cl) == r.run_id; cl_row = cl.Step()) {
       r.clearances.push_back(ClearanceFromRow(cl.get()));
     }
+    if (Checksum(r) != stored) {
+      bad.push_back(r.run_id);
+      continue;
+    }
     f(r);
   }
+  RefuseDamagedRuns(path_, bad);
 }
 
 std::vector<RunRecord> Store::ReadAll() const {
@@ -499,7 +544,15 @@ bool Store::Read(long run_id, RunRecord* out) const {
                         " FROM clearances WHERE run_id = ? ORDER BY seq");
   sqlite3_bind_int64(cl.get(), 1, run_id);
   while (cl.Step()) out->clearances.push_back(ClearanceFromRow(cl.get()));
+  RefuseDamagedRuns(
+      path_, Checksum(*out) == Text(st.get(), 5) ? std::vector<long>{} : std::vector<long>{run_id});
   return true;
+}
+
+long Store::Verify() const {
+  long rows = 0;
+  ForEach([&](const RunRecord&) { ++rows; });
+  return rows;
 }
 
 StoreWriter::StoreWriter(Store& store, int batch, double max_delay_s)

@@ -220,6 +220,48 @@ TEST(Store, ADamagedStoreIsRefusedWithHowToRecover) {
   EXPECT_THROW((void)RunCampaign(c, Options(p, 2)), StoreError);  // not "resumed"
 }
 
+int Cli(const std::string& args);  // below: runs the wingman program
+
+void Sql(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr), SQLITE_OK) << sql;
+  sqlite3_close(db);
+}
+
+TEST(Store, ChangedValuesFailTheirChecksumAndNameTheRuns) {
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const std::string p = Temp("tampered.db");
+  (void)RunCampaign(c, Options(p, 2));
+  EXPECT_EQ(Store::Open(p, true).Verify(), c.runs);
+  EXPECT_EQ(Cli("verify " + p + " --replay 0.25 >/dev/null"), 0);  // 6 runs replayed, same bits
+  // A payload value changed behind SQLite's back (its own check passes).
+  Sql(p, "UPDATE runs SET saturation_fraction = -2.5e262 WHERE run_id = 3");
+  try {
+    (void)Store::Open(p, true).ReadAll();
+    FAIL() << "a changed row was read";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("run 3 do not match"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(Cli("stats " + p + " >/dev/null 2>&1"), 2);
+  EXPECT_EQ(Cli("verify " + p + " >/dev/null 2>&1"), 2);
+  EXPECT_THROW((void)RunCampaign(c, Options(p, 2)), StoreError);  // no resume on top of it
+  // An event's value, and the campaign record.
+  const std::string q = Temp("tampered-events.db");
+  (void)RunCampaign(c, Options(q, 2));
+  Sql(q, "UPDATE events SET worst = worst + 1 WHERE rowid = (SELECT min(rowid) FROM events)");
+  EXPECT_THROW((void)Store::Open(q, true).ReadAll(), StoreError);
+  const std::string r = Temp("tampered-meta.db");
+  (void)RunCampaign(c, Options(r, 2));
+  Sql(r, "UPDATE meta SET value = '8' WHERE key = 'seed'");
+  try {
+    (void)Store::Open(r, true);
+    FAIL() << "a store with a changed campaign record was opened";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("campaign record"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Store, AStoreOfAnOlderSchemaIsRefusedWithWhatToDo) {
   const std::string p = Temp("old.db");
   { Store s = Store::Create(p, {{"format", "wingman-campaign 1"}, {"wingman_version", "0.0.9"}}); }

@@ -15,7 +15,7 @@ fail() { echo "FAIL: $*"; exit 1; }
   --worst 1 --wingman "$wm" > "$tmp/report.out"
 grep -q "0 differ" "$tmp/report.out" || fail "a replayed run differs: $(cat "$tmp/report.out")"
 html=$tmp/report/report.html
-for want in "mc-test vs mc-test-tuned" "min_separation_m p5" "bit-identical" "events.png" \
+for want in "every checksum matches" "mc-test vs mc-test-tuned" "min_separation_m p5" "bit-identical" "events.png" \
             "distributions.png" "rank correlations" "c1-run-" "<h2>Why: the events"; do
   grep -q -- "$want" "$html" || fail "report lacks '$want'"
 done

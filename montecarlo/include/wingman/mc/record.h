@@ -89,6 +89,10 @@ struct RunRecord {
 /// Returns false on a truncated or malformed buffer.
 bool Deserialize(const std::string& bytes, RunRecord* r);
 
+/// FNV-1a 64 (hex) of the record's exact values as a store holds them (wall time included; a
+/// NaN as NULL, a zero without its sign): what the store's `checksum` column keeps.
+[[nodiscard]] std::string Checksum(const RunRecord& r);
+
 /// True when two records are the same to the bit (wall time excluded: it is a measurement).
 [[nodiscard]] bool SameBits(const RunRecord& a, const RunRecord& b, std::string* first_difference);
 

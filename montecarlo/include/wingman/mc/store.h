@@ -59,7 +59,11 @@ class Store {
   /// Every row in run-id order.
   void ForEach(const std::function<void(const RunRecord&)>& f) const;
   [[nodiscard]] std::vector<RunRecord> ReadAll() const;
+  /// Reads one run; false when it is not stored. Every read checks the rows' checksums and
+  /// throws StoreError naming the runs that do not match (ForEach after the others).
   [[nodiscard]] bool Read(long run_id, RunRecord* out) const;
+  /// Reads every row and checks its checksum; returns the number of rows.
+  long Verify() const;
   const std::string& path() const { return path_; }
 
  private:
