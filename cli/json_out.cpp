@@ -13,14 +13,6 @@ namespace {
 
 std::string Label(int i) { return AircraftLabel(i); }
 
-/// An obstacle's or zone's name; one dropped during the run (not in `s`) by its index.
-std::string ObjectName(const ScenarioSpec& s, bool zone, int i) {
-  const std::size_t k = static_cast<std::size_t>(i);
-  if (zone) return s.world.no_fly_zones.at(k).name;
-  return k < s.world.obstacles.size() ? s.world.obstacles[k].name
-                                      : "obstacles[" + std::to_string(i) + "]";
-}
-
 nlohmann::json Number(double v) { return JsonNumber(v); }
 
 nlohmann::json Matrix(const Eigen::MatrixXd& m) {
@@ -111,7 +103,7 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
          {"phase", PhaseName(e.phase)},
          {"phase_object", e.phase_object < 0
                               ? nlohmann::json(nullptr)
-                              : nlohmann::json(ObjectName(s, e.phase_zone, e.phase_object))},
+                              : nlohmann::json(ObjectName(s.world, e.phase_zone, e.phase_object))},
          {"leader_inside", e.at_start.leader_inside},
          {"slot_inside", e.at_start.slot_inside},
          {"link_stale", e.at_start.link_stale},
@@ -122,7 +114,7 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
   }
   for (const AircraftClearance& c : m.clearances) {
     all_clearances.push_back({{"aircraft", Label(c.aircraft)},
-                              {"object", ObjectName(s, c.zone, c.object)},
+                              {"object", ObjectName(s.world, c.zone, c.object)},
                               {"kind", c.zone ? "zone" : "obstacle"},
                               {"min_m", Number(c.min_m)},
                               {"time_s", c.time_s},
@@ -233,9 +225,9 @@ void PrintText(std::ostream& out, const ScenarioSpec& s, const RunResult& r, dou
   }
   for (const AircraftClearance& c : m.clearances) {
     if (c.aircraft != 0) continue;  // the leader's own, apart from the followers' above
-    out << "leader          " << (c.zone ? "zone " : "obstacle ") << ObjectName(s, c.zone, c.object)
-        << " clearance " << c.min_m << " m (t = " << c.time_s << " s), " << c.inside_s
-        << " s inside\n";
+    out << "leader          " << (c.zone ? "zone " : "obstacle ")
+        << ObjectName(s.world, c.zone, c.object) << " clearance " << c.min_m
+        << " m (t = " << c.time_s << " s), " << c.inside_s << " s inside\n";
   }
   out << "events          " << m.events.size();
   for (const Event& e : m.events) {

@@ -65,17 +65,7 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
                  r.status == RunStatus::kStalled ? 1.0 : 0.0,
                  r.status == RunStatus::kEnvelope ? 1.0 : 0.0,
                  r.status == RunStatus::kNonFinite ? 1.0 : 0.0};
-  auto object_name = [&](bool zone, int i) -> std::string {
-    if (i < 0) return "";
-    const std::size_t k = static_cast<std::size_t>(i);
-    // An obstacle that joined the world during the run (a command) is not in `s`.
-    const std::string name = zone                           ? s.world.no_fly_zones.at(k).name
-                             : k < s.world.obstacles.size() ? s.world.obstacles[k].name
-                                                            : "";
-    return name.empty()
-               ? std::string(zone ? "no_fly_zones[" : "obstacles[") + std::to_string(i) + "]"
-               : name;
-  };
+  auto object_name = [&](bool zone, int i) { return ObjectName(s.world, zone, i); };
   for (const Event& e : m.events) {
     EventRow row;
     row.kind = EventKindName(e.kind);

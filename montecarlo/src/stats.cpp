@@ -254,15 +254,17 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
     std::ostringstream label;
     const EventClass* ec = FindEventClass(q.metric);
     const std::string want = ec ? Effective(*ec, q.select).Text() : "";
-    std::vector<EventStat> pool = s.selected;  // the requirements' own, then the standard ones
-    pool.insert(pool.end(), s.events.begin(), s.events.end());
-    for (const EventStat& e : pool) {
-      if (e.name != q.metric || e.selector != want) continue;
-      if (q.stat == "probability") g.value = e.probability, g.known = true;
-      if (q.stat == "probability_lower95") g.value = e.lower95, g.known = true;
-      if (q.stat == "probability_upper95") g.value = e.upper95, g.known = true;
-      label << "P(" << e.Label() << ") " << q.stat << " (" << e.events << " of " << e.n << ")";
-      break;
+    const EventStat* e = nullptr;  // the requirements' own selections, then the standard ones
+    for (const std::vector<EventStat>* pool : {&s.selected, &s.events}) {
+      for (const EventStat& x : *pool) {
+        if (!e && x.name == q.metric && x.selector == want) e = &x;
+      }
+    }
+    if (e) {
+      if (q.stat == "probability") g.value = e->probability, g.known = true;
+      if (q.stat == "probability_lower95") g.value = e->lower95, g.known = true;
+      if (q.stat == "probability_upper95") g.value = e->upper95, g.known = true;
+      label << "P(" << e->Label() << ") " << q.stat << " (" << e->events << " of " << e->n << ")";
     }
     for (const MetricStat& m : s.metrics) {
       if (m.name != q.metric || m.n == 0) continue;

@@ -303,15 +303,14 @@ Store Store::Open(const std::string& path, bool read_only) {
           "--out RECOVERED.db' runs the missing ones again");
     }
   }
+  std::map<std::string, std::string> meta;
   try {
-    const auto meta = s.Meta();
-    if (!meta.count("format") || meta.at("format").rfind("wingman-campaign", 0) != 0) {
-      throw StoreError(path + ": not a wingman campaign store");
-    }
-  } catch (const StoreError&) {
+    meta = s.Meta();
+  } catch (const StoreError&) {  // no meta table
+  }
+  if (!meta.count("format") || meta.at("format").rfind("wingman-campaign", 0) != 0) {
     throw StoreError(path + ": not a wingman campaign store");
   }
-  const auto meta = s.Meta();
   const std::string version = meta.count("schema_version") ? meta.at("schema_version") : "1";
   if (version == kStoreSchemaVersion &&
       (!meta.count("meta_checksum") || meta.at("meta_checksum") != MetaChecksum(meta))) {

@@ -182,6 +182,13 @@ world:
   EXPECT_EQ(r.status, RunStatus::kStalled) << r.message;
   EXPECT_NE(r.message.find("F1 stalled in a local minimum"), std::string::npos) << r.message;
   EXPECT_LT(r.end_time_s, 60.0);  // detected after the 30 s window, not at the end
+  // Its event: F1, from the start of the 30 s window to the detection that ended the run.
+  ASSERT_FALSE(r.metrics.events.empty());
+  const Event& stall = r.metrics.events.back();
+  EXPECT_EQ(stall.kind, EventKind::kStall);
+  EXPECT_EQ(stall.a, 1);
+  EXPECT_NEAR(stall.duration_s, 30.0, 1.01);
+  EXPECT_NEAR(stall.start_s + stall.duration_s, r.end_time_s, 1.01);
   ScenarioSpec off = s;
   off.stall.enabled = false;
   EXPECT_EQ(Simulate(off, Prepare(off)).status, RunStatus::kOk);

@@ -187,25 +187,8 @@ TEST(Events, AnActuatorClippedInTheLastSecondMarksTheEventSaturated) {
   EXPECT_TRUE(p->at_start.saturated);
 }
 
-TEST(Events, StallEnvelopeAndNonFiniteEndTheRunWithAnEvent) {
-  const RunResult stall = Fly(R"(duration_s: 90
-followers: 1
-spacing_m: 100
-initial_shape: line_astern
-follower_initial: [{north_m: -200, east_m: 0, altitude_m: 3048, heading_deg: 0}]
-formation_law: apf
-stall: {time_s: 30}
-world:
-  obstacles:
-    - {north_m: -100, east_m: 0, altitude_m: 3048, radius_m: 20, repulsive_radius_m: 60,
-       velocity_ned_mps: [82.3111, 0, 0]}
-)");
-  ASSERT_EQ(stall.status, RunStatus::kStalled);
-  const Event* s = Find(stall, EventKind::kStall, 1);
-  ASSERT_NE(s, nullptr);
-  EXPECT_NEAR(s->duration_s, 30.0, 1.01);
-  EXPECT_NEAR(s->start_s + s->duration_s, stall.end_time_s, 1.01);
-
+// The stall event: ApfGuidance.AFollowerHeldOffItsSlotIsReportedStalledInALocalMinimum.
+TEST(Events, EnvelopeAndNonFiniteEndTheRunWithAnEvent) {
   const RunResult bank = Fly(R"(duration_s: 30
 followers: 1
 envelope: {bank_deg: 10}

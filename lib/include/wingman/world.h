@@ -36,6 +36,18 @@ struct World {
   double sensing_range_m{std::numeric_limits<double>::infinity()};
 };
 
+/// The name events and clearances give object `i` of `w` ("" for -1). An unnamed object, or an
+/// obstacle that joined the world during a run (a command) and is not in `w`, is named by its
+/// index: `obstacles[i]`, `no_fly_zones[i]`.
+[[nodiscard]] inline std::string ObjectName(const World& w, bool zone, int i) {
+  if (i < 0) return "";
+  const std::size_t k = static_cast<std::size_t>(i);
+  const std::string name = zone                     ? w.no_fly_zones.at(k).name
+                           : k < w.obstacles.size() ? w.obstacles[k].name
+                                                    : "";
+  return name.empty() ? (zone ? "no_fly_zones[" : "obstacles[") + std::to_string(i) + "]" : name;
+}
+
 [[nodiscard]] inline Vec3 CentreAt(const Obstacle& o, double t_s) {
   return o.centre_ned_m + t_s * o.velocity_ned_mps;
 }
