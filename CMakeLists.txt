@@ -64,6 +64,16 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(Threads REQUIRED)
+# SLEEF's deterministic functions (lib/include/wingman/math.h): the same bits in scalar code and
+# in every vector extension, whatever the machine's libm.
+pkg_check_modules(SLEEF REQUIRED IMPORTED_TARGET GLOBAL sleef)
+# xsimd (the lane types of the aircraft stage, lib/src/lane.h) is header-only; its CMake
+# package would add a link to xtl, which it does not need.
+include(CheckIncludeFileCXX)
+check_include_file_cxx(xsimd/xsimd.hpp WINGMAN_HAVE_XSIMD)
+if(NOT WINGMAN_HAVE_XSIMD)
+  message(FATAL_ERROR "xsimd/xsimd.hpp not found: install libxsimd-dev (scripts/install-deps.sh)")
+endif()
 # The LQR design (SLICOT SB02MD) is the one user of LAPACK and BLAS. Debian switches
 # libblas.so.3 / liblapack.so.3 to whichever implementation has the highest priority (ATLAS
 # arrives with Ceres, OpenBLAS with other packages), and each rounds differently in the last

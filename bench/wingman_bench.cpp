@@ -7,6 +7,7 @@
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
 #include "wingman/sim.h"
+#include "wingman/simd.h"
 
 #include <unistd.h>
 #include <chrono>  // the side-by-side timing of BM_ApfUpdate3dRatio
@@ -14,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 namespace wingman {
 namespace {
@@ -22,36 +24,75 @@ std::string Config(const char* name) {
   return std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + name;
 }
 
-// One aircraft-step, exactly as Simulate does it (StepAircraft): autopilots, LQR inner loops,
-// the per-step metrics (bank, load factor, saturation), the exact ZOH step with navigation,
-// the wind drift and the envelope check. The leader of the PID scenario turning to 170 deg
-// while climbing at 2 m/s.
+// One aircraft-step, exactly as Simulate does it (the aircraft stage, AircraftStage):
+// autopilots, LQR inner loops, the per-step metrics (bank, load factor, saturation), the exact
+// ZOH step with navigation, the wind drift and the envelope check, gather and scatter
+// included. `aircraft` aircraft of the PID scenario, each turning to its own heading while
+// climbing at 2 m/s, stepped side by side on SIMD path `path` (0 scalar, 1 sse2, 2 avx2,
+// 3 avx512). The ns_per_aircraft_step counter is the cost of one aircraft-step, amortised
+// over the lanes.
 void BM_AircraftStep(benchmark::State& state) {
+  const auto path = static_cast<SimdPath>(state.range(0));
+  const int n = static_cast<int>(state.range(1));
+  if (!SimdPathSupported(path)) {
+    state.SkipWithError("this CPU cannot run the path");
+    return;
+  }
   const ScenarioSpec s = LoadScenarioFile(Config("pid-formation.yaml"));
   const PreparedPlant plant = Prepare(s);
-  AircraftLoop a;
-  a.x.pos_ned_m.z() = -3048;
-  a.f = Condition(s.airframe, a.x);
-  ManoeuvreCommand c;
-  c.mode = FlightMode::kHeadingVariableAltitude;
-  c.heading_rad = Deg(170);
-  c.vertical_speed_mps = 2;
-  const AutopilotTargets t = ApplyCommand(s.airframe, a.x, HoldCurrent(s.airframe, a.x), c);
-  const Vec3 drift = Vec3::Zero();
+  std::vector<AircraftLoop> a(n);
+  std::vector<AutopilotTargets> t(n);
+  std::vector<AircraftStepMetrics> m(n);
+  std::vector<AircraftLane> lanes(n);
+  for (int i = 0; i < n; ++i) {
+    a[i].x.pos_ned_m = Vec3(30.0 * i, 0, -3048);
+    a[i].f = Condition(s.airframe, a[i].x);
+    ManoeuvreCommand c;
+    c.mode = FlightMode::kHeadingVariableAltitude;
+    c.heading_rad = Deg(170 - 7 * i);
+    c.vertical_speed_mps = 2;
+    t[i] = ApplyCommand(s.airframe, a[i].x, HoldCurrent(s.airframe, a[i].x), c);
+    lanes[i] = {&a[i], &s.autopilot, &t[i], 0.0, Vec3::Zero(), &m[i]};
+  }
+  AircraftStage stage(s, plant, path);
+  stage.Bind(lanes);
   double peak = 0;
   for (auto _ : state) {
-    const AircraftStepMetrics m = StepAircraft(s, plant, s.autopilot, t, 0.0, drift, true, &a);
-    peak = std::max(peak, m.load_factor);
+    stage.Step(true);
+    peak = std::max(peak, m[0].load_factor);
     benchmark::DoNotOptimize(peak);
   }
-  if (!a.x.lon.allFinite() || !a.x.lat.allFinite()) state.SkipWithError("non-finite state");
-  // The Time column is the cost of one aircraft-step.
+  for (const AircraftLoop& x : a) {
+    if (!x.x.lon.allFinite() || !x.x.lat.allFinite()) state.SkipWithError("non-finite state");
+  }
+  state.counters["ns_per_aircraft_step"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * n * 1e-9,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
-BENCHMARK(BM_AircraftStep);
+BENCHMARK(BM_AircraftStep)
+    ->ArgsProduct({{0, 1, 2, 3}, {1, 5, 8, 64}})
+    ->ArgNames({"path", "aircraft"});
 
-// The libm calls of one aircraft-step, for the arithmetic count of docs/PERFORMANCE.md: the
-// two sin/cos pairs of the flight condition (GCC makes each a sincos call) and the hypot of
-// the load factor, on arguments like the step's.
+// The transcendental calls of one aircraft-step (wingman/math.h, SLEEF's scalar `cinz`
+// functions): the two sincos of the flight condition and the hypot of the load factor, on
+// arguments like the step's.
+void BM_AircraftStepMath(benchmark::State& state) {
+  double g = 0.01, chi = 1.0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(g);
+    benchmark::DoNotOptimize(chi);
+    double sg, cg, sc, cc;
+    math::SinCos(g, &sg, &cg);
+    math::SinCos(chi, &sc, &cc);
+    const double h = math::Hypot(cg * cc + sc * sg, 9.8 + g);
+    benchmark::DoNotOptimize(h);
+    g += 1e-9;
+    chi += 1e-7;
+  }
+}
+BENCHMARK(BM_AircraftStepMath);
+
+// The same with glibc's libm, the functions the step called before SLEEF.
 void BM_AircraftStepLibm(benchmark::State& state) {
   double g = 0.01, chi = 1.0;
   for (auto _ : state) {
@@ -98,6 +139,26 @@ BENCHMARK_CAPTURE(BM_Scenario, apf3d_analytic, "apf-3d-moving-obstacle.yaml", kA
 BENCHMARK_CAPTURE(BM_Scenario, apf3d_full_grid, "apf-3d-moving-obstacle.yaml", kFull)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1);
+
+// The 2D no-fly scenario (stencil) on each SIMD path (0 scalar .. 3 avx512): same bits, the
+// aircraft stage's speed.
+void BM_ScenarioSimd(benchmark::State& state) {
+  const auto path = static_cast<SimdPath>(state.range(0));
+  if (!SimdPathSupported(path)) {
+    state.SkipWithError("this CPU cannot run the path");
+    return;
+  }
+  const SimdPath before = ActiveSimdPath();
+  SetSimdPath(path);
+  const ScenarioSpec s = LoadScenarioFile(Config("apf-2d-nofly.yaml"));
+  const PreparedPlant plant = Prepare(s);
+  for (auto _ : state) {
+    const RunResult r = Simulate(s, plant);
+    benchmark::DoNotOptimize(r.metrics.min_separation.min_m);
+  }
+  SetSimdPath(before);
+}
+BENCHMARK(BM_ScenarioSimd)->DenseRange(0, 3)->ArgName("path")->Unit(benchmark::kMillisecond);
 
 // One APF follower update (field build + solve) against the number of followers, 3D.
 void BM_ApfFollowerUpdate(benchmark::State& state, int solver) {

@@ -40,7 +40,8 @@ endfunction()
 wingman_program(wingman)
 if(WINGMAN_STATIC_FRONT)
   set_target_properties(wingman PROPERTIES WINGMAN_STATIC ON)
-  target_link_options(wingman PRIVATE -static)
+  # Everything static but glibc and SLEEF (Debian ships libsleef shared only).
+  target_link_options(wingman PRIVATE -static-libstdc++ -static-libgcc)
 endif()
 wingman_program(wingman-mc PARTS MC SOURCES mc_commands.cpp json_stats.cpp
                 LIBRARIES wingman::montecarlo)

@@ -13,6 +13,7 @@
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "json_out.h"
 #include "live.h"
@@ -22,6 +23,7 @@
 #include "wingman/config.h"
 #include "wingman/handling.h"
 #include "wingman/sim.h"
+#include "wingman/simd.h"
 
 namespace {
 
@@ -265,6 +267,10 @@ int main(int argc, char** argv) {
   int trace_every = 10;
   bool json = false, strict = false;
   std::vector<std::string> files;
+  std::string simd;
+  app.add_option("--simd", simd,
+                 "SIMD path of the aircraft stage: scalar, sse2, avx2 or avx512 (default: the "
+                 "widest this CPU runs, or WINGMAN_SIMD); every path gives the same bits");
 
   CLI::App* sim = app.add_subcommand("sim", "Simulate one scenario and print its metrics");
   sim->add_option("config", config, "Scenario YAML file")->required();
@@ -315,6 +321,21 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : kExitBadInput;
+  }
+  if (!simd.empty()) {
+    const std::optional<wingman::SimdPath> path = wingman::ParseSimdPath(simd);
+    if (!path) {
+      std::cerr << "wingman: --simd: expected scalar, sse2, avx2 or avx512, got '" << simd << "'\n";
+      return kExitBadInput;
+    }
+    if (!wingman::SimdPathSupported(*path)) {
+      std::cerr << "wingman: --simd " << simd << ": this CPU cannot run it\n";
+      return kExitBadInput;
+    }
+    wingman::SetSimdPath(*path);
+  } else if (const std::string bad = wingman::SimdEnvironmentError(); !bad.empty()) {
+    std::cerr << "wingman: " << bad << "\n";
+    return kExitBadInput;
   }
   // Which program runs the command: this one, or a helper with the libraries it needs.
   const char* helper = nullptr;

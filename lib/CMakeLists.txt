@@ -8,7 +8,17 @@ add_library(wingman_core STATIC
   src/handling.cpp
   src/linalg.cpp
   src/leader.cpp
-  src/sim.cpp)
+  src/lanes_avx2.cpp
+  src/lanes_avx512.cpp
+  src/lanes_sse2.cpp
+  src/sim.cpp
+  src/simd.cpp)
+# The aircraft stage's kernels (docs/ARCHITECTURE.md, "The step in lanes"), one per SIMD path,
+# each built for its own instruction set and chosen at run time (simd.cpp). No FMA on any path
+# (-mavx512f implies no -mfma here, and -ffp-contract=off holds): every path then executes the
+# scalar path's IEEE operations and gives its bits.
+set_source_files_properties(src/lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(src/lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 add_library(wingman::core ALIAS wingman_core)
 set_target_properties(wingman_core PROPERTIES EXPORT_NAME core OUTPUT_NAME wingman_core
                                               POSITION_INDEPENDENT_CODE ON)
@@ -17,7 +27,7 @@ target_include_directories(wingman_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(wingman_core PUBLIC cxx_std_20)
 target_link_libraries(wingman_core
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen PkgConfig::SLEEF
   PRIVATE ${WINGMAN_YAML_CPP} ${WINGMAN_LQR_LIBRARIES} $<BUILD_INTERFACE:wingman_warnings>
           $<BUILD_INTERFACE:wingman_fp_policy>)
 

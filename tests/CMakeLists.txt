@@ -10,6 +10,7 @@ add_executable(wingman_tests
   unit/control_test.cpp
   unit/formation_test.cpp
   unit/handling_test.cpp
+  unit/lanes_test.cpp
   unit/linalg_test.cpp
   unit/trace_test.cpp
   integration/apf_scenarios_test.cpp
@@ -47,3 +48,6 @@ add_test(NAME Browser.LivePage
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/browser/live_browser_test.py
                  $<TARGET_FILE:wingman> ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/browser)
 set_tests_properties(Browser.LivePage PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 150)
+# No libm in the simulation library, no shared inline code in the SIMD kernels (the script says why).
+add_test(NAME Build.NoLibmAndSeparateSimdKernels
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/build/objects_test.sh $<TARGET_FILE:wingman_core>)

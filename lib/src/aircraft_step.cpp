@@ -1,49 +1,207 @@
-// One aircraft-step of the simulator's hot loop (sim.h, StepAircraft). The laws come inline
-// from step_laws.h so that the whole step is one body.
+// The aircraft stage (sim.h, AircraftStage): its aircraft gathered into LaneData blocks, stepped
+// by the kernel of the SIMD path in use (step_kernel.h, one source for every path), scattered
+// back. StepAircraft is the stage with one aircraft on the scalar path.
 
-#include <cmath>
+#include <algorithm>
+#include <memory>
+#include <vector>
 
-#include "step_laws.h"
+#include "plant.h"
+#include "step_kernel.h"
 #include "wingman/sim.h"
 
 namespace wingman {
+
+namespace lane {
+void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advance) {
+  StepLanes<double>(c, d, count, advance);
+}
+}  // namespace lane
+
+namespace {
+
+using lane::LaneData;
+
+void GatherGains(const AutopilotGains& g, int l, LaneData& d) {
+  const PidGains* pid[3] = {&g.altitude, &g.vertical_speed, &g.heading};
+  for (int k = 0; k < 3; ++k) {
+    const PidGains& p = *pid[k];
+    const double gv[6] = {p.kp, p.ki, p.kd, p.derivative_filter_s, p.out_min, p.out_max};
+    for (int i = 0; i < 6; ++i) d.v[lane::kGain0 + 6 * k + i][l] = gv[i];
+  }
+  d.v[lane::kGain0 + 18][l] = g.speed_limit_mps;
+}
+
+/// What changes from step to step outside the stage: the targets, the bank offset, the drift.
+void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
+  const AutopilotTargets& t = *a.targets;
+  const double tv[6] = {t.hold_altitude ? 1.0 : 0.0,
+                        t.altitude_m,
+                        t.vertical_speed_mps,
+                        t.heading_rad,
+                        t.sideslip_rad,
+                        t.speed_mps};
+  for (int i = 0; i < 6; ++i) d.v[lane::kTarget0 + i][l] = tv[i];
+  d.v[lane::kBankOffset][l] = a.bank_offset_rad;
+  for (int i = 0; i < 3; ++i) d.v[lane::kDrift0 + i][l] = a.drift_ned_mps[i];
+}
+
+/// The loop's state and memories, at Bind.
+void GatherLoop(const AircraftLoop& c, int l, LaneData& d) {
+  auto put = [&](int row, double v) { d.v[row][l] = v; };
+  for (int i = 0; i < 4; ++i) put(lane::kLon0 + i, c.x.lon[i]);
+  for (int i = 0; i < 5; ++i) put(lane::kLat0 + i, c.x.lat[i]);
+  for (int i = 0; i < 3; ++i) put(lane::kPos0 + i, c.x.pos_ned_m[i]);
+  const FlightCondition& f = c.f;
+  const double cond[13] = {f.speed_mps, f.alpha_rad,      f.theta_rad,      f.gamma_rad,
+                           f.phi_rad,   f.psi_rad,        f.beta_rad,       f.course_rad,
+                           f.cos_gamma, f.vel_ned_mps[0], f.vel_ned_mps[1], f.vel_ned_mps[2],
+                           f.altitude_m};
+  for (int i = 0; i < 13; ++i) put(lane::kCond0 + i, cond[i]);
+  const PidMemory* mem[3] = {&c.autopilot.altitude, &c.autopilot.vertical_speed,
+                             &c.autopilot.heading};
+  for (int k = 0; k < 3; ++k) {
+    const int r = lane::kPidMem0 + 4 * k;
+    put(r, mem[k]->integral);
+    put(r + 1, mem[k]->filtered_derivative);
+    put(r + 2, mem[k]->last_error);
+    put(r + 3, mem[k]->primed ? 1.0 : 0.0);
+  }
+  const InnerLoopMemory& in = c.inner;
+  const double integ[4] = {in.int_theta, in.int_speed, in.int_beta, in.int_phi};
+  for (int i = 0; i < 4; ++i) put(lane::kInteg0 + i, integ[i]);
+}
+
+/// What the rest of the step reads: the state, its condition, the commands, the metrics.
+void ScatterStep(const LaneData& d, int l, bool advance, const AircraftLane& a) {
+  auto get = [&](int row) { return d.v[row][l]; };
+  AircraftLoop& c = *a.loop;
+  c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
+  c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
+  c.saturated = get(lane::kOutSaturated) == 1.0;
+  AircraftStepMetrics& m = *a.metrics;
+  m.bank_rad = get(lane::kOutBank);
+  m.load_factor = get(lane::kOutLoad);
+  m.saturated = c.saturated;
+  m.inside = true;
+  if (!advance) return;
+  m.inside = get(lane::kOutInside) == 1.0;
+  for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
+  for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
+  for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
+  FlightCondition& f = c.f;
+  double* cond[13] = {&f.speed_mps, &f.alpha_rad,      &f.theta_rad,      &f.gamma_rad,
+                      &f.phi_rad,   &f.psi_rad,        &f.beta_rad,       &f.course_rad,
+                      &f.cos_gamma, &f.vel_ned_mps[0], &f.vel_ned_mps[1], &f.vel_ned_mps[2],
+                      &f.altitude_m};
+  for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
+}
+
+/// The memories the stage keeps between steps, back into the loop (Sync).
+void ScatterMemory(const LaneData& d, int l, AircraftLoop* loop) {
+  auto get = [&](int row) { return d.v[row][l]; };
+  AircraftLoop& c = *loop;
+  PidMemory* mem[3] = {&c.autopilot.altitude, &c.autopilot.vertical_speed, &c.autopilot.heading};
+  for (int k = 0; k < 3; ++k) {
+    const int r = lane::kPidMem0 + 4 * k;
+    *mem[k] = {get(r), get(r + 1), get(r + 2), get(r + 3) == 1.0};
+  }
+  c.inner = {get(lane::kInteg0), get(lane::kInteg0 + 1), get(lane::kInteg0 + 2),
+             get(lane::kInteg0 + 3)};
+}
+
+using Kernel = void (*)(const lane::StageConstants&, LaneData&, int, bool);
+
+Kernel KernelOf(SimdPath p) {
+  switch (p) {
+    case SimdPath::kScalar:
+      return lane::StepLanesScalar;
+    case SimdPath::kSse2:
+      return lane::StepLanesSse2;
+    case SimdPath::kAvx2:
+      return lane::StepLanesAvx2;
+    case SimdPath::kAvx512:
+      return lane::StepLanesAvx512;
+  }
+  return lane::StepLanesScalar;
+}
+
+}  // namespace
+
+struct AircraftStage::Impl {
+  lane::StageConstants constants;
+  std::vector<LaneData> blocks;              // lanes l of block b: aircraft b * kMaxLanes + l
+  std::vector<const AutopilotGains*> gains;  // as gathered, per lane
+  std::span<const AircraftLane> lanes;
+  Kernel kernel;
+};
+
+AircraftStage::AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path)
+    : impl_(std::make_unique<Impl>()), path_(path) {
+  if (!SimdPathSupported(path)) SetSimdPath(path);  // throws with the message
+  Impl& m = *impl_;
+  m.constants.plant = laws::MakePlant(s.airframe, &plant.discrete, &plant.gains);
+  m.constants.dt_s = s.dt_s;
+  m.constants.envelope_speed_mps = s.envelope.speed_deviation_mps;
+  m.constants.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
+  m.constants.envelope_bank_rad = s.envelope.bank_rad;
+  m.constants.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
+  m.kernel = KernelOf(path);
+}
+
+AircraftStage::~AircraftStage() = default;
+AircraftStage::AircraftStage(AircraftStage&&) noexcept = default;
+
+void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
+  Impl& m = *impl_;
+  m.lanes = lanes;
+  const std::size_t n = lanes.size();
+  m.blocks.assign((n + lane::kMaxLanes - 1) / lane::kMaxLanes, LaneData{});
+  m.gains.assign(n, nullptr);
+  for (std::size_t i = 0; i < n; ++i) {
+    GatherLoop(*lanes[i].loop, static_cast<int>(i % lane::kMaxLanes),
+               m.blocks[i / lane::kMaxLanes]);
+  }
+}
+
+void AircraftStage::Step(bool advance) {
+  Impl& m = *impl_;
+  const std::size_t n = m.lanes.size();
+  for (std::size_t b = 0; b < m.blocks.size(); ++b) {
+    LaneData& d = m.blocks[b];
+    const std::size_t first = b * lane::kMaxLanes;
+    const int count = static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, n - first));
+    for (int l = 0; l < count; ++l) {
+      const AircraftLane& a = m.lanes[first + l];
+      if (a.autopilot != m.gains[first + l]) {
+        GatherGains(*a.autopilot, l, d);
+        m.gains[first + l] = a.autopilot;
+      }
+      GatherInputs(a, l, d);
+    }
+    m.kernel(m.constants, d, count, advance);
+    for (int l = 0; l < count; ++l) ScatterStep(d, l, advance, m.lanes[first + l]);
+  }
+}
+
+void AircraftStage::Sync() {
+  Impl& m = *impl_;
+  for (std::size_t i = 0; i < m.lanes.size(); ++i) {
+    ScatterMemory(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes),
+                  m.lanes[i].loop);
+  }
+}
 
 AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& plant,
                                  const AutopilotGains& autopilot, const AutopilotTargets& targets,
                                  double bank_offset_rad, const Vec3& drift_ned_mps, bool advance,
                                  AircraftLoop* a) {
-  const AirframeParams& p = s.airframe;
-  const double dt = s.dt_s;
-  AircraftLoop& c = *a;
-
-  // Controls from the state at t.
-  laws::StepAutopilot(p, autopilot, &c.autopilot, c.x, c.f, targets, dt, bank_offset_rad, &c.ap);
-  c.saturated = laws::StepInnerLoops(p, plant.gains, &c.inner, c.x, c.ap, dt, &c.u);
-
-  // Per-step metrics at t.
+  AircraftStage stage(s, plant, SimdPath::kScalar);
   AircraftStepMetrics m;
-  const FlightCondition& f = c.f;
-  m.bank_rad = std::abs(f.phi_rad);
-  Vec4 lon_dot;
-  Vec5 lat_dot;
-  laws::Derivatives(p, c.x, c.u, &lon_dot, &lat_dot);
-  const double gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
-  const double chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
-  const double cg = f.cos_gamma;
-  m.load_factor = std::hypot(f.speed_mps * chi_dot * cg, f.speed_mps * gamma_dot + kG0 * cg) / kG0;
-  m.saturated = c.saturated;
-  if (!advance) return m;
-
-  // Advance to t + dt.
-  laws::AdvanceAirframe(p, plant.discrete, c.u, &c.x, &c.f);
-  c.x.pos_ned_m += dt * drift_ned_mps;
-  c.f.altitude_m = -c.x.pos_ned_m.z();
-  const EnvelopeLimits& env = s.envelope;
-  m.inside = c.x.lon.allFinite() && c.x.lat.allFinite() && c.x.pos_ned_m.allFinite() &&
-             std::abs(c.x.lon[0]) <= env.speed_deviation_mps &&
-             std::abs(c.x.lon[1]) <= env.alpha_deviation_rad &&
-             std::abs(c.x.lat[3]) <= env.bank_rad &&
-             std::abs(c.x.lon[3]) <= env.pitch_deviation_rad;
+  const AircraftLane one{a, &autopilot, &targets, bank_offset_rad, drift_ned_mps, &m};
+  stage.Bind({&one, 1});
+  stage.Step(advance);
+  stage.Sync();
   return m;
 }
 

@@ -1,6 +1,6 @@
 #include "wingman/airframe.h"
 
-#include "step_laws.h"
+#include "plant.h"
 #include "wingman/linalg.h"
 
 namespace wingman {
@@ -78,7 +78,9 @@ AirframeParams DefaultAirframe() {
 }
 
 FlightCondition Condition(const AirframeParams& p, const AircraftState& s) {
-  return laws::Condition(p, s);
+  laws::Condition<double> f;
+  laws::ConditionOf(laws::MakePlant(p), laws::ToLane(s), &f);
+  return laws::FromLane(f);
 }
 
 DiscreteAirframe Discretise(const AirframeParams& p, double dt_s) {
@@ -88,32 +90,33 @@ DiscreteAirframe Discretise(const AirframeParams& p, double dt_s) {
 }
 
 ActuatorCommand Saturate(const AirframeParams& p, const ActuatorCommand& u, bool* saturated) {
-  return laws::Saturate(p, u, saturated);
+  laws::Command<double> o;
+  const bool clipped = laws::Saturate(laws::MakePlant(p), laws::ToLane(u), &o);
+  if (saturated) *saturated = clipped;
+  return laws::FromLane(o);
 }
 
 AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
                            const AircraftState& s, const ActuatorCommand& u) {
-  AircraftState n;
-  laws::ZohStep(d, s, u, &n);
-  const Vec3 v0 = laws::Condition(p, s).vel_ned_mps;
-  const Vec3 v1 = laws::Condition(p, n).vel_ned_mps;
-  n.pos_ned_m = s.pos_ned_m + 0.5 * d.dt_s * (v0 + v1);
-  return n;
+  return StepAirframe(p, d, s, Condition(p, s), u, nullptr);
 }
 
 AircraftState StepAirframe(const AirframeParams& p, const DiscreteAirframe& d,
                            const AircraftState& s, const FlightCondition& fs,
                            const ActuatorCommand& u, FlightCondition* fn) {
-  AircraftState n = s;
-  FlightCondition f = fs;  // fs and fn may be the same object
-  laws::AdvanceAirframe(p, d, u, &n, &f);
-  *fn = f;
-  return n;
+  laws::State<double> x = laws::ToLane(s);
+  laws::Condition<double> f = laws::ToLane(fs);  // fs and fn may be the same object
+  laws::AdvanceAirframe(laws::MakePlant(p, &d), laws::ToLane(u), &x, &f);
+  if (fn) *fn = laws::FromLane(f);
+  return laws::FromLane(x);
 }
 
 void Derivatives(const AirframeParams& p, const AircraftState& s, const ActuatorCommand& u,
                  Vec4* lon_dot, Vec5* lat_dot) {
-  laws::Derivatives(p, s, u, lon_dot, lat_dot);
+  double lon[4], lat[5];
+  laws::Derivatives(laws::MakePlant(p), laws::ToLane(s), laws::ToLane(u), lon, lat);
+  *lon_dot = Vec4(lon[0], lon[1], lon[2], lon[3]);
+  *lat_dot << lat[0], lat[1], lat[2], lat[3], lat[4];
 }
 
 }  // namespace wingman

@@ -415,7 +415,7 @@ double RepulsiveRadius(const RadiusLaw& law, double r_min_m, double r_max_m, dou
   // eq 20: R_rep = R_max (R_min / R_max)^((V - V_high) / (V_low - V_high)), V within the band.
   const double v = Clamp(speed_mps, law.speed_low_mps, law.speed_high_mps);
   const double exponent = (v - law.speed_high_mps) / (law.speed_low_mps - law.speed_high_mps);
-  return r_max_m * std::pow(r_min_m / r_max_m, exponent);
+  return r_max_m * math::Pow(r_min_m / r_max_m, exponent);
 }
 
 double ClosingSpeedRadius(double r_static_m, double r_body_m, const Vec3& dp_m, const Vec3& dv_mps,
@@ -437,10 +437,20 @@ double RMax(const RadiusLaw& law, bool leader, double min_figure_dist_m) {
 }
 
 Eigen::Matrix3d LeaderRotation(double psi, double theta, double phi, bool attitude) {
-  const Eigen::Matrix3d rz = Eigen::AngleAxisd(psi, Vec3::UnitZ()).toRotationMatrix();
+  // R = Rz(psi) Ry(theta) Rx(phi), the elementary rotations written out (Eigen's AngleAxis
+  // would call libm's sincos, outside wingman/math.h).
+  double s, c;
+  math::SinCos(psi, &s, &c);
+  Eigen::Matrix3d rz;
+  rz << c, -s, 0, s, c, 0, 0, 0, 1;
   if (!attitude) return rz;
-  return rz * Eigen::AngleAxisd(theta, Vec3::UnitY()).toRotationMatrix() *
-         Eigen::AngleAxisd(phi, Vec3::UnitX()).toRotationMatrix();
+  math::SinCos(theta, &s, &c);
+  Eigen::Matrix3d ry;
+  ry << c, 0, s, 0, 1, 0, -s, 0, c;
+  math::SinCos(phi, &s, &c);
+  Eigen::Matrix3d rx;
+  rx << 1, 0, 0, 0, c, -s, 0, s, c;
+  return rz * ry * rx;
 }
 
 bool AnyRepulsionActive(const Field& f, const Vec3& x_ned_m, bool aircraft) {

@@ -2,13 +2,17 @@
 
 #include <array>
 
-#include "step_laws.h"
+#include "plant.h"
 #include "wingman/linalg.h"
 
 namespace wingman {
 
 PidStep UpdatePid(const PidGains& g, const PidMemory& m, double error, double dt_s) {
-  return laws::UpdatePid(g, m, error, dt_s);
+  laws::PidMem<double> mem = laws::ToLane(m);
+  PidStep r;
+  r.output = laws::StepPid(laws::ToLane(g), &mem, error, dt_s, &r.saturated);
+  r.memory = laws::FromLane(mem);
+  return r;
 }
 
 namespace {
@@ -60,7 +64,14 @@ InnerLoopGains DesignInnerLoops(const AirframeParams& p, const InnerLoopWeights&
 InnerLoopStep UpdateInnerLoops(const AirframeParams& p, const InnerLoopGains& g,
                                const InnerLoopMemory& m, const AircraftState& s,
                                const AutopilotOutput& ap, double dt_s) {
-  return laws::UpdateInnerLoops(p, g, m, s, ap, dt_s);
+  double integ[4] = {m.int_theta, m.int_speed, m.int_beta, m.int_phi};
+  laws::Command<double> u;
+  InnerLoopStep r;
+  r.saturated = laws::StepInnerLoops(laws::MakePlant(p, nullptr, &g), integ, laws::ToLane(s),
+                                     laws::ToLane(ap), dt_s, &u);
+  r.command = laws::FromLane(u);
+  r.memory = {integ[0], integ[1], integ[2], integ[3]};
+  return r;
 }
 
 namespace {
@@ -166,7 +177,17 @@ AutopilotStep UpdateAutopilot(const AirframeParams& p, const AutopilotGains& g,
                               const AutopilotMemory& m, const AircraftState& s,
                               const FlightCondition& f, const AutopilotTargets& t, double dt_s,
                               double bank_offset_rad) {
-  return laws::UpdateAutopilot(p, g, m, s, f, t, dt_s, bank_offset_rad);
+  const laws::Pid<double> gains[3] = {laws::ToLane(g.altitude), laws::ToLane(g.vertical_speed),
+                                      laws::ToLane(g.heading)};
+  laws::PidMem<double> mem[3] = {laws::ToLane(m.altitude), laws::ToLane(m.vertical_speed),
+                                 laws::ToLane(m.heading)};
+  laws::ApOutput<double> out;
+  laws::StepAutopilot(laws::MakePlant(p), gains, g.speed_limit_mps, mem, laws::ToLane(s),
+                      laws::ToLane(f), laws::ToLane(t), dt_s, bank_offset_rad, &out);
+  AutopilotStep r;
+  r.output = laws::FromLane(out);
+  r.memory = {laws::FromLane(mem[0]), laws::FromLane(mem[1]), laws::FromLane(mem[2])};
+  return r;
 }
 
 }  // namespace wingman

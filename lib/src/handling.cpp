@@ -21,7 +21,7 @@ Mode MakeMode(const std::string& name, std::complex<double> l, const std::string
   if (l.real() < 0) {
     m.time_constant_s = -1.0 / l.real();
   } else if (l.real() > 0) {
-    m.time_constant_s = std::log(2.0) / l.real();  // time to double
+    m.time_constant_s = math::Log(2.0) / l.real();  // time to double
   }
   return m;
 }

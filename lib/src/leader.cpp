@@ -6,10 +6,10 @@
 namespace wingman {
 
 double WindCorrectedHeading(double course_rad, const Vec2& wind_ne_mps, double airspeed_mps) {
-  const Vec2 right(-std::sin(course_rad), std::cos(course_rad));
+  const Vec2 right(-math::Sin(course_rad), math::Cos(course_rad));
   const double across = wind_ne_mps.dot(right);
   if (airspeed_mps <= std::abs(across)) return course_rad;  // no heading makes the track good
-  return course_rad - std::asin(across / airspeed_mps);
+  return course_rad - math::Asin(across / airspeed_mps);
 }
 
 double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
@@ -18,7 +18,7 @@ double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_
   auto leg_from = [&](int k) { return k == 0 ? start_ne_m : g.waypoints_ne_m[k - 1]; };
   auto course_of = [&](int k) {
     const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
-    return std::atan2(d.y(), d.x());
+    return math::Atan2(d.y(), d.x());
   };
   const double ground_speed = v.ground_velocity_ne_mps.norm();
   // Fly-by waypoints: the pilot rolls into the turn where its arc meets the next leg.
@@ -27,16 +27,16 @@ double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_
     const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
     const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(d.normalized());
     const double turn = std::abs(WrapPi(course_of(k + 1) - course_of(k)));
-    const double radius = ground_speed * ground_speed / (kG0 * std::tan(bank_rad));
-    const double lead = radius * std::tan(0.5 * turn) + g.turn_lead_s * ground_speed;
+    const double radius = ground_speed * ground_speed / (kG0 * math::Tan(bank_rad));
+    const double lead = radius * math::Tan(0.5 * turn) + g.turn_lead_s * ground_speed;
     if (remaining > lead) break;
     ++mem->leg;
   }
   const int k = mem->leg;
   const double chi = course_of(k);
-  const Vec2 right(-std::sin(chi), std::cos(chi));
+  const Vec2 right(-math::Sin(chi), math::Cos(chi));
   const double cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
-  const double intercept = std::clamp(std::atan(cross_track / g.capture_distance_m),
+  const double intercept = std::clamp(math::Atan(cross_track / g.capture_distance_m),
                                       -g.max_intercept_rad, g.max_intercept_rad);
   return chi - intercept;
 }

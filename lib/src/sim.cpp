@@ -122,14 +122,14 @@ Kinematics KinematicsOf(const AirframeParams& p, const AircraftState& x) {
 
 Kinematics DeadReckoned(const Kinematics& k, double age_s, bool turning) {
   Kinematics out = k;
-  const double omega = turning && k.speed_mps > 0 ? kG0 * std::tan(k.phi_rad) / k.speed_mps : 0.0;
+  const double omega = turning && k.speed_mps > 0 ? kG0 * math::Tan(k.phi_rad) / k.speed_mps : 0.0;
   if (omega == 0.0) {
     out.pos_ned_m = k.pos_ned_m + age_s * k.vel_ned_mps;
     return out;
   }
   // A coordinated turn at constant bank and speed: the heading and the horizontal velocity
   // turn at omega = g tan(phi) / V; the position follows the arc.
-  const double a = omega * age_s, c = std::cos(a), sn = std::sin(a);
+  const double a = omega * age_s, c = math::Cos(a), sn = math::Sin(a);
   const Vec3& v = k.vel_ned_mps;
   const Vec3 jv(-v.y(), v.x(), 0.0);  // v turned 90 deg to the right (positive omega)
   const Vec3 vh(v.x(), v.y(), 0.0);
@@ -387,6 +387,16 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
   };
 
   std::vector<TraceSample> samples(trace ? n : 0);
+  AircraftStage stage(s, plant);
+  std::vector<AircraftStepMetrics> step_metrics(n);
+  std::vector<AircraftLane> lanes(n);
+  for (int i = 0; i < n; ++i) {
+    lanes[i].loop = &crafts[i].loop;
+    lanes[i].targets = &crafts[i].targets;
+    lanes[i].metrics = &step_metrics[i];
+    lanes[i].autopilot = &s.autopilot;
+  }
+  stage.Bind(lanes);
   double sat_steps_any = 0;
   long recorded = 0;  // instants whose metrics were recorded
   long step = 0;
@@ -619,7 +629,7 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
 
     // Turbulence: first-order Gauss-Markov gusts, drawn at their own rate.
     if (gust_every > 0 && step % gust_every == 0) {
-      const double a = std::exp(-gust_every * dt / dist.turbulence_time_s);
+      const double a = math::Exp(-gust_every * dt / dist.turbulence_time_s);
       const double b = dist.turbulence_sd_mps * std::sqrt(1.0 - a * a);
       for (Craft& c : crafts) {
         c.gust_ned_mps = a * c.gust_ned_mps + b * Vec3(wind.Normal(), wind.Normal(), wind.Normal());
@@ -715,6 +725,7 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
     bool all_in_slot = s.followers > 0;
     bool any_sat = false;
     int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+    // Guidance: every aircraft's targets from the state at t.
     for (int i = 0; i < n; ++i) {
       Craft& c = crafts[i];
       AircraftLoop& a = c.loop;
@@ -757,12 +768,20 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
         samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
                       f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
       }
-      const AircraftStepMetrics sm = StepAircraft(
-          s, plant,
-          in_formation ? formation_autopilot
-          : i == 0     ? leader_autopilot
-                       : s.autopilot,
-          c.targets, c.bank_offset_rad, dist.wind_mean_ned_mps + c.gust_ned_mps, advance, &a);
+      AircraftLane& al = lanes[i];
+      al.autopilot = in_formation ? &formation_autopilot
+                     : i == 0     ? &leader_autopilot
+                                  : &s.autopilot;
+      al.bank_offset_rad = c.bank_offset_rad;
+      al.drift_ned_mps = dist.wind_mean_ned_mps + c.gust_ned_mps;
+    }
+    // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
+    stage.Step(advance);
+    // Per-aircraft metrics and events of the step.
+    for (int i = 0; i < n; ++i) {
+      Craft& c = crafts[i];
+      const AircraftLoop& a = c.loop;
+      const AircraftStepMetrics& sm = step_metrics[i];
       if (tracing) {
         samples[i].ap = a.ap;
         samples[i].actuators = a.u;

@@ -1,209 +1,238 @@
 #pragma once
-/// Private to wingman_core: the per-step laws of the hot loop as inline functions. The public
-/// functions of airframe.h and control.h are thin wrappers around these, and StepAircraft
-/// (aircraft_step.cpp) compiles them into one body, so there is one definition of each
-/// formula and the hot loop pays for no calls, no returned structs and no temporaries.
-/// Changing an expression here changes the results (the reference test guards the bits).
+/// Private to wingman_core: the per-step laws of the hot loop, written once over a lane type V
+/// (lane.h: `double`, the one-lane case, or an xsimd batch). The public functions of
+/// airframe.h and control.h call them with V = double; the aircraft stage (step_kernel.h)
+/// calls them with the lane type of the path it runs, so every path executes the same IEEE
+/// operations in the same order. This header includes no Eigen: the SIMD translation units
+/// that include it are built for other targets and must not emit inline code shared with the
+/// rest of the program. Changing an expression here changes the results (the reference test
+/// guards the bits).
 
-#include <cmath>
-
-#include "wingman/airframe.h"
-#include "wingman/control.h"
+#include "lane.h"
 
 namespace wingman::laws {
 
 #define WINGMAN_HOT [[gnu::always_inline]] inline
 
-/// Writes the flight condition of `s` to `*out`.
-WINGMAN_HOT void ConditionOf(const AirframeParams& p, const AircraftState& s,
-                             FlightCondition* out) {
-  FlightCondition& f = *out;
-  f.speed_mps = p.trim.speed_mps + s.lon[0];
-  f.alpha_rad = p.trim.alpha_rad + s.lon[1];
-  f.theta_rad = p.trim.theta_rad + s.lon[3];
-  f.gamma_rad = f.theta_rad - f.alpha_rad;
-  f.beta_rad = s.lat[0];
-  f.phi_rad = s.lat[3];
-  f.psi_rad = s.lat[4];
-  f.course_rad = f.psi_rad + f.beta_rad;
-  const double cg = std::cos(f.gamma_rad);
+using lane::Abs;
+using lane::Clamp;
+using lane::Mask;
+using lane::Neg;
+using lane::Not;
+using lane::Select;
+
+inline constexpr double kGravity = 9.80665;  // kG0 of types.h, which this header cannot see
+
+/// The plant of one scenario, as the step reads it: plain row-major arrays.
+struct Plant {
+  double dt_s;
+  double trim_speed_mps, trim_alpha_rad, trim_theta_rad;
+  double command_min[4], command_max[4];  ///< elevator, throttle, aileron, rudder deviations
+  double phi_lon[16], gamma_lon[8], phi_lat[25], gamma_lat[10];  ///< ZOH (Discretise)
+  double a_lon[16], b_lon[8], a_lat[25], b_lat[10];              ///< continuous, for the metrics
+  double k_elevator[4], k_throttle[2], k_lateral[12];            ///< LQR gains
+  double envelope_speed_mps, envelope_alpha_rad, envelope_bank_rad, envelope_pitch_rad;
+};
+
+template <class V>
+struct Pid {
+  V kp, ki, kd, filter_s, out_min, out_max;
+};
+template <class V>
+struct PidMem {
+  V integral, filtered_derivative, last_error;
+  Mask<V> primed;
+};
+template <class V>
+struct Condition {
+  V speed, alpha, theta, gamma, phi, psi, beta, course, cos_gamma, vel[3], altitude;
+};
+template <class V>
+struct State {
+  V lon[4], lat[5], pos[3];
+};
+template <class V>
+struct Command {
+  V u[4];  ///< elevator, throttle, aileron, rudder (deviations from trim)
+};
+template <class V>
+struct Targets {
+  Mask<V> hold_altitude;
+  V altitude, vertical_speed, heading, sideslip, speed;
+};
+template <class V>
+struct ApOutput {
+  V theta, phi, beta, speed;
+};
+
+/// `*f` from the state: speed, angles, the NED velocity (two sincos), the altitude.
+template <class V>
+WINGMAN_HOT void ConditionOf(const Plant& p, const State<V>& s, Condition<V>* out) {
+  Condition<V>& f = *out;
+  f.speed = V(p.trim_speed_mps) + s.lon[0];
+  f.alpha = V(p.trim_alpha_rad) + s.lon[1];
+  f.theta = V(p.trim_theta_rad) + s.lon[3];
+  f.gamma = f.theta - f.alpha;
+  f.beta = s.lat[0];
+  f.phi = s.lat[3];
+  f.psi = s.lat[4];
+  f.course = f.psi + f.beta;
+  V sg, cg, sc, cc;
+  lane::SinCos(f.gamma, &sg, &cg);
+  lane::SinCos(f.course, &sc, &cc);
   f.cos_gamma = cg;
-  f.vel_ned_mps = {f.speed_mps * cg * std::cos(f.course_rad),
-                   f.speed_mps * cg * std::sin(f.course_rad), -f.speed_mps * std::sin(f.gamma_rad)};
-  f.altitude_m = -s.pos_ned_m.z();
+  f.vel[0] = f.speed * cg * cc;
+  f.vel[1] = f.speed * cg * sc;
+  f.vel[2] = Neg(f.speed) * sg;
+  f.altitude = Neg(s.pos[2]);
 }
 
-WINGMAN_HOT FlightCondition Condition(const AirframeParams& p, const AircraftState& s) {
-  FlightCondition f;
-  ConditionOf(p, s, &f);
-  return f;
-}
-
-WINGMAN_HOT ActuatorCommand Saturate(const AirframeParams& p, const ActuatorCommand& u,
-                                     bool* saturated) {
-  const Trim& t = p.trim;
-  const ActuatorLimits& l = p.limits;
-  ActuatorCommand o;
-  o.elevator_rad = Clamp(u.elevator_rad, l.elevator_min_rad - t.elevator_rad,
-                         l.elevator_max_rad - t.elevator_rad);
-  o.throttle =
-      Clamp(u.throttle, l.throttle_min - p.throttle_trim, l.throttle_max - p.throttle_trim);
-  o.aileron_rad =
-      Clamp(u.aileron_rad, l.aileron_min_rad - t.aileron_rad, l.aileron_max_rad - t.aileron_rad);
-  o.rudder_rad =
-      Clamp(u.rudder_rad, l.rudder_min_rad - t.rudder_rad, l.rudder_max_rad - t.rudder_rad);
-  if (saturated) {
-    *saturated = o.elevator_rad != u.elevator_rad || o.throttle != u.throttle ||
-                 o.aileron_rad != u.aileron_rad || o.rudder_rad != u.rudder_rad;
+/// Clamps the command to the actuator limits; returns whether any was clipped.
+template <class V>
+WINGMAN_HOT Mask<V> Saturate(const Plant& p, const Command<V>& u, Command<V>* o) {
+  Mask<V> clipped(false);
+  for (int k = 0; k < 4; ++k) {
+    o->u[k] = Clamp(u.u[k], V(p.command_min[k]), V(p.command_max[k]));
+    clipped = clipped || Not(o->u[k] == u.u[k]);
   }
-  return o;
+  return clipped;
 }
 
-/// The linear part of the ZOH step: n.lon and n.lat from s and u (n.pos_ned_m untouched).
-WINGMAN_HOT void ZohStep(const DiscreteAirframe& d, const AircraftState& s,
-                         const ActuatorCommand& u, AircraftState* n) {
-  n->lon = d.phi_lon * s.lon + d.gamma_lon * Eigen::Vector2d(u.elevator_rad, u.throttle);
-  n->lat = d.phi_lat * s.lat + d.gamma_lat * Eigen::Vector2d(u.aileron_rad, u.rudder_rad);
+/// y = A x + B u for row-major A (rows x cols) and B (rows x 2), left to right.
+template <class V, int Rows>
+WINGMAN_HOT void Affine(const double* a, const double* b, const V* x, const V& u0, const V& u1,
+                        V* y) {
+  for (int i = 0; i < Rows; ++i) {
+    V ax = V(a[i * Rows]) * x[0];
+    for (int j = 1; j < Rows; ++j) ax = ax + V(a[i * Rows + j]) * x[j];
+    y[i] = ax + (V(b[2 * i]) * u0 + V(b[2 * i + 1]) * u1);
+  }
 }
 
-/// StepAirframe with the state's flight condition at hand, in place: advances `*x` and
-/// `*f` (the condition of `*x` on entry and on return).
-WINGMAN_HOT void AdvanceAirframe(const AirframeParams& p, const DiscreteAirframe& d,
-                                 const ActuatorCommand& u, AircraftState* x, FlightCondition* f) {
-  const Vec3 v0 = f->vel_ned_mps;
-  const Vec3 pos0 = x->pos_ned_m;
-  const AircraftState s0 = *x;
-  ZohStep(d, s0, u, x);
+/// The linear part of the ZOH step (Discretise): n.lon and n.lat from s and u.
+template <class V>
+WINGMAN_HOT void ZohStep(const Plant& p, const State<V>& s, const Command<V>& u, State<V>* n) {
+  Affine<V, 4>(p.phi_lon, p.gamma_lon, s.lon, u.u[0], u.u[1], n->lon);
+  Affine<V, 5>(p.phi_lat, p.gamma_lat, s.lat, u.u[2], u.u[3], n->lat);
+}
+
+/// One airframe step in place: the ZOH step, the condition of the new state, navigation by
+/// the trapezoid of the two velocities. `*f` is the condition of `*x` on entry and on return.
+template <class V>
+WINGMAN_HOT void AdvanceAirframe(const Plant& p, const Command<V>& u, State<V>* x,
+                                 Condition<V>* f) {
+  const State<V> s0 = *x;
+  const V v0[3] = {f->vel[0], f->vel[1], f->vel[2]};
+  ZohStep(p, s0, u, x);
   ConditionOf(p, *x, f);
-  x->pos_ned_m = pos0 + 0.5 * d.dt_s * (v0 + f->vel_ned_mps);
-  f->altitude_m = -x->pos_ned_m.z();
+  const V h = V(0.5 * p.dt_s);
+  for (int k = 0; k < 3; ++k) x->pos[k] = s0.pos[k] + h * (v0[k] + f->vel[k]);
+  f->altitude = Neg(x->pos[2]);
 }
 
-WINGMAN_HOT void Derivatives(const AirframeParams& p, const AircraftState& s,
-                             const ActuatorCommand& u, Vec4* lon_dot, Vec5* lat_dot) {
-  *lon_dot = p.a_lon * s.lon + p.b_lon * Eigen::Vector2d(u.elevator_rad, u.throttle);
-  *lat_dot = p.a_lat * s.lat + p.b_lat * Eigen::Vector2d(u.aileron_rad, u.rudder_rad);
+/// The state derivatives under the command: lon_dot = A_lon x + B_lon u, lat_dot likewise.
+template <class V>
+WINGMAN_HOT void Derivatives(const Plant& p, const State<V>& s, const Command<V>& u, V* lon_dot,
+                             V* lat_dot) {
+  Affine<V, 4>(p.a_lon, p.b_lon, s.lon, u.u[0], u.u[1], lon_dot);
+  Affine<V, 5>(p.a_lat, p.b_lat, s.lat, u.u[2], u.u[3], lat_dot);
 }
 
 /// One PID step in place: advances `*memory`, returns the output, sets `*saturated`.
-WINGMAN_HOT double StepPid(const PidGains& g, PidMemory* memory, double error, double dt_s,
-                           bool* saturated_out) {
-  const PidMemory m = *memory;
-  PidMemory& n = *memory;
-  double derivative = 0.0;
-  if (m.primed) {
-    const double raw = (error - m.last_error) / dt_s;
-    // Backward-Euler first-order filter on the derivative.
-    n.filtered_derivative += dt_s / (g.derivative_filter_s + dt_s) * (raw - m.filtered_derivative);
-    derivative = n.filtered_derivative;
-  } else {
-    n.filtered_derivative = 0.0;
-  }
+template <class V>
+WINGMAN_HOT V StepPid(const Pid<V>& g, PidMem<V>* memory, const V& error, const V& dt,
+                      Mask<V>* saturated_out) {
+  const PidMem<V> m = *memory;
+  PidMem<V>& n = *memory;
+  // Backward-Euler first-order filter on the derivative, from the second step on.
+  const V raw = (error - m.last_error) / dt;
+  const V filtered = m.filtered_derivative + dt / (g.filter_s + dt) * (raw - m.filtered_derivative);
+  n.filtered_derivative = Select(m.primed, filtered, V(0.0));
+  const V derivative = n.filtered_derivative;
   n.last_error = error;
-  n.primed = true;
-  const double candidate = m.integral + error * dt_s;
-  const double unsat = g.kp * error + g.ki * candidate + g.kd * derivative;
-  const double out = Clamp(unsat, g.out_min, g.out_max);
-  const bool saturated = out != unsat;
+  n.primed = Mask<V>(true);
+  const V candidate = m.integral + error * dt;
+  const V unsat = g.kp * error + g.ki * candidate + g.kd * derivative;
+  const V out = Clamp(unsat, g.out_min, g.out_max);
+  const Mask<V> saturated = Not(out == unsat);
   // Conditional integration: keep the integral only when it does not push further into the limit.
-  const bool winding = saturated && ((unsat > g.out_max && g.ki * error > 0.0) ||
-                                     (unsat < g.out_min && g.ki * error < 0.0));
-  n.integral = winding ? m.integral : candidate;
+  const V ki_e = g.ki * error;
+  const Mask<V> winding =
+      saturated && ((unsat > g.out_max && ki_e > V(0.0)) || (unsat < g.out_min && ki_e < V(0.0)));
+  n.integral = Select(winding, m.integral, candidate);
   *saturated_out = saturated;
-  return winding ? Clamp(g.kp * error + g.ki * m.integral + g.kd * derivative, g.out_min, g.out_max)
-                 : out;
+  const V held = Clamp(g.kp * error + g.ki * m.integral + g.kd * derivative, g.out_min, g.out_max);
+  return Select(winding, held, out);
 }
 
-WINGMAN_HOT PidStep UpdatePid(const PidGains& g, const PidMemory& m, double error, double dt_s) {
-  PidStep r;
-  r.memory = m;
-  r.output = StepPid(g, &r.memory, error, dt_s, &r.saturated);
-  return r;
-}
-
-/// The inner loops in place: advances `*memory`, writes the saturated command to `*command`,
-/// returns whether an actuator was clipped.
-WINGMAN_HOT bool StepInnerLoops(const AirframeParams& p, const InnerLoopGains& g,
-                                InnerLoopMemory* memory, const AircraftState& s,
-                                const AutopilotOutput& ap, double dt_s, ActuatorCommand* command) {
-  const InnerLoopMemory m = *memory;
-  const double e_theta = s.lon[3] - ap.theta_rad;
-  const double e_speed = s.lon[0] - ap.speed_mps;
-  const double e_beta = s.lat[0] - ap.beta_rad;
-  const double e_phi = s.lat[3] - ap.phi_rad;
-  const Eigen::Vector4d z_e(s.lon[1], s.lon[2], e_theta, m.int_theta);
-  const Eigen::Vector2d z_t(e_speed, m.int_speed);
-  Eigen::Matrix<double, 6, 1> z_l;
-  z_l << e_beta, s.lat[1], s.lat[2], e_phi, m.int_beta, m.int_phi;
-
-  ActuatorCommand raw;
-  raw.elevator_rad = -g.k_elevator.dot(z_e);
-  raw.throttle = -g.k_throttle.dot(z_t);
-  const Eigen::Vector2d lat = -g.k_lateral * z_l;
-  raw.aileron_rad = lat[0];
-  raw.rudder_rad = lat[1];
-  bool saturated = false;
-  const ActuatorCommand u = laws::Saturate(p, raw, &saturated);
-  *command = u;
+/// The inner loops in place (Sect. III): advances the integrators `integ` (theta, speed, beta,
+/// phi), writes the saturated command, returns whether an actuator was clipped.
+template <class V>
+WINGMAN_HOT Mask<V> StepInnerLoops(const Plant& p, V* integ, const State<V>& s,
+                                   const ApOutput<V>& ap, const V& dt, Command<V>* command) {
+  const V e_theta = s.lon[3] - ap.theta;
+  const V e_speed = s.lon[0] - ap.speed;
+  const V e_beta = s.lat[0] - ap.beta;
+  const V e_phi = s.lat[3] - ap.phi;
+  const V z_e[4] = {s.lon[1], s.lon[2], e_theta, integ[0]};
+  const V z_t[2] = {e_speed, integ[1]};
+  const V z_l[6] = {e_beta, s.lat[1], s.lat[2], e_phi, integ[2], integ[3]};
+  auto dot = [](const double* k, const V* z, int len) {
+    V acc = V(k[0]) * z[0];
+    for (int j = 1; j < len; ++j) acc = acc + V(k[j]) * z[j];
+    return acc;
+  };
+  Command<V> raw;
+  raw.u[0] = Neg(dot(p.k_elevator, z_e, 4));
+  raw.u[1] = Neg(dot(p.k_throttle, z_t, 2));
+  raw.u[2] = Neg(dot(p.k_lateral, z_l, 6));
+  raw.u[3] = Neg(dot(p.k_lateral + 6, z_l, 6));
+  const Mask<V> saturated = Saturate(p, raw, command);
 
   // Anti-windup: an integrator is frozen when its next increment would push a saturated
   // actuator further past its limit.
-  auto pushes = [](double du, double excess) { return excess != 0.0 && du * excess > 0.0; };
-  InnerLoopMemory& n = *memory;
-  const double ex_e = raw.elevator_rad - u.elevator_rad, ex_t = raw.throttle - u.throttle;
-  const double ex_a = raw.aileron_rad - u.aileron_rad, ex_r = raw.rudder_rad - u.rudder_rad;
-  if (!pushes(-g.k_elevator[3] * e_theta, ex_e)) n.int_theta += e_theta * dt_s;
-  if (!pushes(-g.k_throttle[1] * e_speed, ex_t)) n.int_speed += e_speed * dt_s;
-  if (!pushes(-g.k_lateral(0, 4) * e_beta, ex_a) && !pushes(-g.k_lateral(1, 4) * e_beta, ex_r)) {
-    n.int_beta += e_beta * dt_s;
-  }
-  if (!pushes(-g.k_lateral(0, 5) * e_phi, ex_a) && !pushes(-g.k_lateral(1, 5) * e_phi, ex_r)) {
-    n.int_phi += e_phi * dt_s;
-  }
+  auto pushes = [](const V& du, const V& excess) {
+    return Not(excess == V(0.0)) && du * excess > V(0.0);
+  };
+  V ex[4];
+  for (int k = 0; k < 4; ++k) ex[k] = raw.u[k] - command->u[k];
+  const Mask<V> hold_theta = pushes(V(-p.k_elevator[3]) * e_theta, ex[0]);
+  const Mask<V> hold_speed = pushes(V(-p.k_throttle[1]) * e_speed, ex[1]);
+  const Mask<V> hold_beta =
+      pushes(V(-p.k_lateral[4]) * e_beta, ex[2]) || pushes(V(-p.k_lateral[6 + 4]) * e_beta, ex[3]);
+  const Mask<V> hold_phi =
+      pushes(V(-p.k_lateral[5]) * e_phi, ex[2]) || pushes(V(-p.k_lateral[6 + 5]) * e_phi, ex[3]);
+  integ[0] = Select(hold_theta, integ[0], integ[0] + e_theta * dt);
+  integ[1] = Select(hold_speed, integ[1], integ[1] + e_speed * dt);
+  integ[2] = Select(hold_beta, integ[2], integ[2] + e_beta * dt);
+  integ[3] = Select(hold_phi, integ[3], integ[3] + e_phi * dt);
   return saturated;
 }
 
-WINGMAN_HOT InnerLoopStep UpdateInnerLoops(const AirframeParams& p, const InnerLoopGains& g,
-                                           const InnerLoopMemory& m, const AircraftState& s,
-                                           const AutopilotOutput& ap, double dt_s) {
-  InnerLoopStep r;
-  r.memory = m;
-  r.saturated = StepInnerLoops(p, g, &r.memory, s, ap, dt_s, &r.command);
-  return r;
-}
-
-/// The autopilots in place: advances `*memory`, writes the output to `*out`.
-WINGMAN_HOT void StepAutopilot(const AirframeParams& p, const AutopilotGains& g,
-                               AutopilotMemory* memory, const AircraftState& s,
-                               const FlightCondition& f, const AutopilotTargets& t, double dt_s,
-                               double bank_offset_rad, AutopilotOutput* out) {
-  bool saturated;  // the autopilots do not report it
-  const double hdot = -f.vel_ned_mps.z();
-  double hdot_cmd;
-  if (t.hold_altitude) {  // PD altitude -> desired vertical speed (Fig. 2a)
-    hdot_cmd =
-        StepPid(g.altitude, &memory->altitude, t.altitude_m - f.altitude_m, dt_s, &saturated);
-  } else {
-    hdot_cmd = Clamp(t.vertical_speed_mps, g.altitude.out_min, g.altitude.out_max);
-    memory->altitude = PidMemory{};  // a later altitude capture starts without history
-  }
-  out->theta_rad =
-      StepPid(g.vertical_speed, &memory->vertical_speed, hdot_cmd - hdot, dt_s, &saturated);
-  const double hd =
-      StepPid(g.heading, &memory->heading, t.heading_rad - s.lat[4], dt_s, &saturated);
-  out->phi_rad = Clamp(hd + bank_offset_rad, g.heading.out_min, g.heading.out_max);
-  out->beta_rad = t.sideslip_rad;
-  out->speed_mps = Clamp(t.speed_mps - p.trim.speed_mps, -g.speed_limit_mps, g.speed_limit_mps);
-}
-
-WINGMAN_HOT AutopilotStep UpdateAutopilot(const AirframeParams& p, const AutopilotGains& g,
-                                          const AutopilotMemory& m, const AircraftState& s,
-                                          const FlightCondition& f, const AutopilotTargets& t,
-                                          double dt_s, double bank_offset_rad) {
-  AutopilotStep r;
-  r.memory = m;
-  StepAutopilot(p, g, &r.memory, s, f, t, dt_s, bank_offset_rad, &r.output);
-  return r;
+/// The autopilots in place (Fig. 2): altitude or vertical speed, heading with the bank offset,
+/// sideslip and speed; advances the three PIDs' memory (altitude, vertical speed, heading).
+template <class V>
+WINGMAN_HOT void StepAutopilot(const Plant& p, const Pid<V>* gains, const V& speed_limit,
+                               PidMem<V>* memory, const State<V>& s, const Condition<V>& f,
+                               const Targets<V>& t, const V& dt, const V& bank_offset,
+                               ApOutput<V>* out) {
+  Mask<V> saturated;  // the autopilots do not report it
+  const V hdot = Neg(f.vel[2]);
+  // PD altitude -> desired vertical speed (Fig. 2a), or the commanded vertical speed; a later
+  // altitude capture starts without history.
+  PidMem<V> alt = memory[0];
+  const V hold_cmd = StepPid(gains[0], &alt, t.altitude - f.altitude, dt, &saturated);
+  const V free_cmd = Clamp(t.vertical_speed, gains[0].out_min, gains[0].out_max);
+  memory[0].integral = Select(t.hold_altitude, alt.integral, V(0.0));
+  memory[0].filtered_derivative = Select(t.hold_altitude, alt.filtered_derivative, V(0.0));
+  memory[0].last_error = Select(t.hold_altitude, alt.last_error, V(0.0));
+  memory[0].primed = t.hold_altitude;
+  const V hdot_cmd = Select(t.hold_altitude, hold_cmd, free_cmd);
+  out->theta = StepPid(gains[1], &memory[1], hdot_cmd - hdot, dt, &saturated);
+  const V hd = StepPid(gains[2], &memory[2], t.heading - s.lat[4], dt, &saturated);
+  out->phi = Clamp(hd + bank_offset, gains[2].out_min, gains[2].out_max);
+  out->beta = t.sideslip;
+  out->speed = Clamp(t.speed - V(p.trim_speed_mps), Neg(speed_limit), speed_limit);
 }
 
 #undef WINGMAN_HOT

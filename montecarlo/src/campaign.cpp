@@ -113,7 +113,7 @@ void ReadCount(Map& m, int* lo, int* hi) {
   *hi = static_cast<int>((*v)[1]);
 }
 
-double NormalCdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
+double NormalCdf(double x) { return 0.5 * math::Erfc(-x / std::sqrt(2.0)); }
 
 Dispersion ReadDispersion(Map m) {
   Dispersion d;
@@ -231,7 +231,7 @@ double Transform(const Dispersion& d, int i, double u) {
     case Distribution::kUniform:
       return d.p1[i] + (d.p2[i] - d.p1[i]) * u;
     case Distribution::kLogUniform:
-      return std::exp(std::log(d.p1[i]) + (std::log(d.p2[i]) - std::log(d.p1[i])) * u);
+      return math::Exp(math::Log(d.p1[i]) + (math::Log(d.p2[i]) - math::Log(d.p1[i])) * u);
     case Distribution::kNormal:
       return d.p2[i] == 0 ? d.p1[i] : d.p1[i] + d.p2[i] * NormalQuantile(u);
     case Distribution::kTruncatedNormal: {
@@ -828,8 +828,8 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       ob["tolerance_m"] = tol;
       if (moving) {
         YAML::Node v;
-        v.push_back(speed * std::cos(course));
-        v.push_back(speed * std::sin(course));
+        v.push_back(speed * math::Cos(course));
+        v.push_back(speed * math::Sin(course));
         v.push_back(0.0);
         ob["velocity_ned_mps"] = v;
       }

@@ -14,6 +14,7 @@
 
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
+#include "wingman/simd.h"
 
 namespace wingman::mc {
 namespace {
@@ -46,26 +47,35 @@ std::string Current() {
   return out;
 }
 
+// On every SIMD path this machine runs (wingman/simd.h): the paths must agree bit for bit.
 TEST(Reference, MetricsAreBitIdenticalToTheRecordedOnes) {
   const std::string path = std::string(WINGMAN_SOURCE_DIR) + "/tests/data/reference-metrics.txt";
-  const std::string now = Current();
+  const SimdPath active = ActiveSimdPath();
   if (std::getenv("WINGMAN_UPDATE_REFERENCE")) {
-    std::ofstream(path) << now;
+    SetSimdPath(SimdPath::kScalar);
+    std::ofstream(path) << Current();
     std::cout << "reference rewritten: " << path << "\n";
   }
   std::ifstream in(path);
   ASSERT_TRUE(in) << "missing " << path;
   std::stringstream want;
   want << in.rdbuf();
-  std::istringstream a(want.str()), b(now);
-  std::string la, lb;
-  int line = 0;
-  while (std::getline(a, la)) {
-    ++line;
-    ASSERT_TRUE(std::getline(b, lb)) << "fewer lines than the reference";
-    EXPECT_EQ(la, lb) << "line " << line;
+  ASSERT_GE(SupportedSimdPaths().size(), 2u);  // scalar and SSE2 at least (x86-64)
+  for (SimdPath simd : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(simd));
+    SetSimdPath(simd);
+    const std::string now = Current();
+    std::istringstream a(want.str()), b(now);
+    std::string la, lb;
+    int line = 0;
+    while (std::getline(a, la)) {
+      ++line;
+      ASSERT_TRUE(std::getline(b, lb)) << "fewer lines than the reference";
+      EXPECT_EQ(la, lb) << "line " << line;
+    }
+    EXPECT_FALSE(std::getline(b, lb)) << "more lines than the reference";
   }
-  EXPECT_FALSE(std::getline(b, lb)) << "more lines than the reference";
+  SetSimdPath(active);
 }
 
 }  // namespace

@@ -72,9 +72,9 @@ TEST(AircraftStep, IsBitIdenticalToItsParts) {
     Vec5 lat_dot;
     Derivatives(p, r.x, il.command, &lon_dot, &lat_dot);
     const FlightCondition f = Condition(p, r.x);
-    const double cg = std::cos(f.gamma_rad);
-    const double nz = std::hypot(f.speed_mps * (lat_dot[4] + lat_dot[0]) * cg,
-                                 f.speed_mps * (lon_dot[3] - lon_dot[1]) + kG0 * cg) /
+    const double cg = f.cos_gamma;
+    const double nz = math::Hypot(f.speed_mps * (lat_dot[4] + lat_dot[0]) * cg,
+                                  f.speed_mps * (lon_dot[3] - lon_dot[1]) + kG0 * cg) /
                       kG0;
     r.x = StepAirframe(p, plant.discrete, r.x, il.command);
     r.x.pos_ned_m += dt * drift;

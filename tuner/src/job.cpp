@@ -120,13 +120,13 @@ bool Disjoint(const std::vector<RunSet>& sets) {
 }
 
 double ToUnit(const Parameter& p, double value) {
-  if (p.scale == Scale::kLog) return std::log(value / p.min) / std::log(p.max / p.min);
+  if (p.scale == Scale::kLog) return math::Log(value / p.min) / math::Log(p.max / p.min);
   return (value - p.min) / (p.max - p.min);
 }
 
 double FromUnit(const Parameter& p, double u) {
   const double x =
-      p.scale == Scale::kLog ? p.min * std::pow(p.max / p.min, u) : p.min + u * (p.max - p.min);
+      p.scale == Scale::kLog ? p.min * math::Pow(p.max / p.min, u) : p.min + u * (p.max - p.min);
   return std::min(p.max, std::max(p.min, x));  // rounding must not leave the bounds
 }
 

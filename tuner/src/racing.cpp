@@ -30,7 +30,7 @@ std::string BaseStat(const std::string& stat, bool* has_interval) {
 double Violation(const mc::Requirement& q, double value) {
   const bool probability = mc::FindEventClass(q.metric) != nullptr || q.metric == "failed";
   auto one = [&](double bound, double sign) {  // sign +1: value must stay below bound
-    if (probability && bound > 0) return sign * std::log10(std::max(value, 1e-6) / bound);
+    if (probability && bound > 0) return sign * math::Log10(std::max(value, 1e-6) / bound);
     return sign * (value - bound) / std::max(std::abs(bound), 1e-9);
   };
   double v = -1;

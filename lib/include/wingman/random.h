@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "wingman/math.h"
+
 namespace wingman {
 
 /// Stored with every campaign so that a result names the generator that made it.
@@ -49,11 +51,11 @@ class RandomStream {
       has_spare_ = false;
       return spare_;
     }
-    const double r = std::sqrt(-2.0 * std::log(UniformOpen()));
+    const double r = std::sqrt(-2.0 * math::Log(UniformOpen()));
     const double a = 2.0 * 3.14159265358979323846 * Uniform();
-    spare_ = r * std::sin(a);
+    spare_ = r * math::Sin(a);
     has_spare_ = true;
-    return r * std::cos(a);
+    return r * math::Cos(a);
   }
 
  private:

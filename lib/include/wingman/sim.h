@@ -4,12 +4,15 @@
 
 #include <functional>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <ostream>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "wingman/scenario.h"
+#include "wingman/simd.h"
 
 namespace wingman {
 
@@ -47,11 +50,52 @@ struct AircraftStepMetrics {
 /// then, when `advance`, the exact ZOH step with navigation, the drift by the wind
 /// `drift_ned_mps` over the step and the envelope check. Updates `a` in place; `a->f` must
 /// be the condition of `a->x` (`Condition`). Uses `s.airframe`, `s.dt_s`, `s.envelope`.
+/// The scalar path of AircraftStage, for one aircraft (it builds a stage: in a loop, use one).
 [[nodiscard]] AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& plant,
                                                const AutopilotGains& autopilot,
                                                const AutopilotTargets& targets,
                                                double bank_offset_rad, const Vec3& drift_ned_mps,
                                                bool advance, AircraftLoop* a);
+
+/// One aircraft handed to the aircraft stage: StepAircraft's arguments, by pointer.
+struct AircraftLane {
+  AircraftLoop* loop{nullptr};
+  const AutopilotGains* autopilot{nullptr};
+  const AutopilotTargets* targets{nullptr};
+  double bank_offset_rad{0};
+  Vec3 drift_ned_mps{Vec3::Zero()};
+  AircraftStepMetrics* metrics{nullptr};  ///< written
+};
+
+/// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
+/// for any number of aircraft of one scenario's plant, stepped side by side in the SIMD lanes
+/// of `path` (8 with AVX-512). Each lane executes exactly the scalar path's operations, so
+/// the results are bit for bit those of StepAircraft on every path, whatever the lanes'
+/// neighbours. Build one per run (it holds the plant in the kernel's layout); not shared
+/// between threads.
+///
+/// The stage keeps its aircraft's state and memories in its own layout between steps. `Bind`
+/// takes them from the loops; each `Step` reads every lane's targets, bank offset and drift
+/// (and its autopilot gains when the pointer changed), and writes back the loop's state, its
+/// flight condition, the autopilot output, the command and the metrics. The autopilot and
+/// inner-loop memories are written back by `Sync` only. The span must outlive the binding.
+class AircraftStage {
+ public:
+  /// Throws std::invalid_argument when this CPU cannot run `path`.
+  AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant,
+                SimdPath path = ActiveSimdPath());
+  ~AircraftStage();
+  AircraftStage(AircraftStage&&) noexcept;
+  void Bind(std::span<const AircraftLane> lanes);
+  void Step(bool advance);
+  void Sync();
+  [[nodiscard]] SimdPath path() const { return path_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  SimdPath path_;
+};
 
 struct PairSeparation {
   int a{0}, b{0};  ///< aircraft indices: 0 leader, k follower Fk

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "wingman/math.h"
+
 namespace wingman {
 
 using Vec2 = Eigen::Vector2d;
@@ -32,20 +34,20 @@ inline constexpr double kRadToDeg = 180.0 / kPi;
 
 /// Rotation of a leader-frame (forward, right) vector into NED (north, east) by heading psi.
 [[nodiscard]] inline Vec2 RotateToNed(double psi_rad, const Vec2& fr) {
-  const double c = std::cos(psi_rad), s = std::sin(psi_rad);
+  const double c = math::Cos(psi_rad), s = math::Sin(psi_rad);
   return {c * fr.x() - s * fr.y(), s * fr.x() + c * fr.y()};
 }
 
 /// Rotation of an NED (north, east) vector into a body-heading frame (forward, right).
 [[nodiscard]] inline Vec2 RotateToHeading(double psi_rad, const Vec2& ne) {
-  const double c = std::cos(psi_rad), s = std::sin(psi_rad);
+  const double c = math::Cos(psi_rad), s = math::Sin(psi_rad);
   return {c * ne.x() + s * ne.y(), -s * ne.x() + c * ne.y()};
 }
 
 /// ISA troposphere density at a geometric altitude (valid below 11 km), kg/m^3.
 [[nodiscard]] inline double IsaDensity(double altitude_m) {
   const double t = 288.15 - 0.0065 * altitude_m;
-  return 1.225 * std::pow(t / 288.15, 4.2558797);
+  return 1.225 * math::Pow(t / 288.15, 4.2558797);
 }
 
 }  // namespace wingman

@@ -66,7 +66,7 @@ struct World {
                                             : 0.0;
   if (vertical <= 0.0) return radial;
   if (radial <= 0.0) return vertical;
-  return std::hypot(radial, vertical);
+  return math::Hypot(radial, vertical);
 }
 
 }  // namespace wingman

@@ -1,0 +1,35 @@
+#pragma once
+/// Which instruction set the aircraft stage steps its lanes with (docs/ARCHITECTURE.md, "The
+/// step in lanes"). Every path executes the same IEEE operations in each lane, so they all
+/// give the same bits (tested); the choice changes only the speed. The default is the widest
+/// path this CPU runs, or the one the environment variable WINGMAN_SIMD names.
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace wingman {
+
+enum class SimdPath { kScalar, kSse2, kAvx2, kAvx512 };
+
+/// scalar, sse2, avx2, avx512.
+[[nodiscard]] const char* SimdPathName(SimdPath p);
+/// The lanes a path steps at once: 1, 2, 4, 8.
+[[nodiscard]] int SimdLanes(SimdPath p);
+[[nodiscard]] std::optional<SimdPath> ParseSimdPath(std::string_view name);
+/// This CPU can run the path (scalar and sse2 always: baseline x86-64).
+[[nodiscard]] bool SimdPathSupported(SimdPath p);
+/// Every path this CPU can run, narrowest first.
+[[nodiscard]] std::vector<SimdPath> SupportedSimdPaths();
+
+/// The path in use. At first use: WINGMAN_SIMD when set, else the widest supported path.
+[[nodiscard]] SimdPath ActiveSimdPath();
+/// Makes `p` the path in use (every thread). Throws std::invalid_argument when this CPU
+/// cannot run it.
+void SetSimdPath(SimdPath p);
+/// Checks WINGMAN_SIMD: empty when unset or valid, else the message naming the variable, the
+/// value and what was expected (or that this CPU cannot run it).
+[[nodiscard]] std::string SimdEnvironmentError();
+
+}  // namespace wingman

@@ -1,0 +1,119 @@
+#pragma once
+/// Private to wingman_core: the lane types the per-aircraft step is written over
+/// (docs/ARCHITECTURE.md, "The step in lanes"). A lane type is `double` (one lane, the scalar
+/// path) or an xsimd batch of doubles (2 with SSE2, 4 with AVX2, 8 with AVX-512). The step
+/// uses only the operations below, so that every lane executes exactly the IEEE operations
+/// of the scalar path, in its order, and a run's bits depend neither on the lane width nor on
+/// its neighbours:
+///   + - * / and Neg, never unary minus (no FMA anywhere: -ffp-contract=off, SLEEF's no-FMA `cinz`
+///   functions),
+///   <, >, <=, == (ordered compares; `!=` is written Not(a == b), because SSE2's cmpneq and
+///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch, Abs, and SinCos and Hypot
+///   from SLEEF, which return the same bits at every width.
+
+#include <cmath>
+
+#include "wingman/math.h"
+
+#if defined(WINGMAN_LANE_SIMD)
+#include <xsimd/xsimd.hpp>
+#endif
+
+namespace wingman::lane {
+
+#define WINGMAN_LANE [[gnu::always_inline]] inline
+
+// ---- one lane: double ---------------------------------------------------------------------
+template <class V>
+struct Traits;
+template <>
+struct Traits<double> {
+  using Mask = bool;
+  static constexpr int kWidth = 1;
+};
+
+WINGMAN_LANE double Select(bool c, double a, double b) { return c ? a : b; }
+WINGMAN_LANE double Abs(double x) { return std::fabs(x); }
+WINGMAN_LANE bool Not(bool m) { return !m; }
+WINGMAN_LANE double Neg(double x) { return -x; }
+WINGMAN_LANE void SinCos(double x, double* s, double* c) { math::SinCos(x, s, c); }
+WINGMAN_LANE double Hypot(double x, double y) { return math::Hypot(x, y); }
+
+#if defined(WINGMAN_LANE_SIMD)
+// ---- W lanes: xsimd batches (each SIMD translation unit is built for its own target) --------
+template <class A>
+struct Traits<xsimd::batch<double, A>> {
+  using Mask = xsimd::batch_bool<double, A>;
+  static constexpr int kWidth = static_cast<int>(xsimd::batch<double, A>::size);
+};
+
+template <class A>
+WINGMAN_LANE xsimd::batch<double, A> Select(const xsimd::batch_bool<double, A>& c,
+                                            const xsimd::batch<double, A>& a,
+                                            const xsimd::batch<double, A>& b) {
+  return xsimd::select(c, a, b);
+}
+template <class A>
+WINGMAN_LANE xsimd::batch<double, A> Abs(const xsimd::batch<double, A>& x) {
+  return xsimd::abs(x);
+}
+template <class A>
+WINGMAN_LANE xsimd::batch_bool<double, A> Not(const xsimd::batch_bool<double, A>& m) {
+  return ~m;
+}
+/// The sign bit flipped, as scalar negation does. (xsimd's AVX-512 negation computes 0 - x,
+/// which gives +0 for +0 where the scalar path gives -0: Lanes.EveryPathStepsTheScalarPathsBits
+/// caught it.)
+template <class A>
+WINGMAN_LANE xsimd::batch<double, A> Neg(const xsimd::batch<double, A>& x) {
+  return x ^ xsimd::batch<double, A>(-0.0);
+}
+
+#if defined(__AVX512F__)
+using Batch = xsimd::batch<double, xsimd::avx512f>;
+WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
+  const Sleef___m512d_2 r = Sleef_cinz_sincosd8_u35avx512fnofma(x);
+  *s = r.x;
+  *c = r.y;
+}
+WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
+  return Sleef_cinz_hypotd8_u35avx512fnofma(x, y);
+}
+#elif defined(__AVX2__)
+using Batch = xsimd::batch<double, xsimd::avx2>;
+WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
+  const Sleef___m256d_2 r = Sleef_cinz_sincosd4_u35avx(x);
+  *s = r.x;
+  *c = r.y;
+}
+WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) { return Sleef_cinz_hypotd4_u35avx(x, y); }
+#else
+using Batch = xsimd::batch<double, xsimd::sse2>;
+WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
+  const Sleef___m128d_2 r = Sleef_cinz_sincosd2_u35sse2(x);
+  *s = r.x;
+  *c = r.y;
+}
+WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
+  return Sleef_cinz_hypotd2_u35sse2(x, y);
+}
+#endif
+#endif  // WINGMAN_LANE_SIMD
+
+template <class V>
+using Mask = typename Traits<V>::Mask;
+
+/// v < lo ? lo : (v > hi ? hi : v), the scalar Clamp (types.h) in every lane.
+template <class V>
+WINGMAN_LANE V Clamp(const V& v, const V& lo, const V& hi) {
+  return Select(v < lo, lo, Select(v > hi, hi, v));
+}
+/// x finite (not NaN, not infinite): x - x is 0 exactly then, NaN otherwise.
+template <class V>
+WINGMAN_LANE Mask<V> Finite(const V& x) {
+  return (x - x) == V(0.0);
+}
+
+#undef WINGMAN_LANE
+
+}  // namespace wingman::lane

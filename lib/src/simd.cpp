@@ -1,0 +1,119 @@
+#include "wingman/simd.h"
+
+#include <atomic>
+#include <cstdlib>
+#include <stdexcept>
+
+namespace wingman {
+namespace {
+
+constexpr SimdPath kAll[] = {SimdPath::kScalar, SimdPath::kSse2, SimdPath::kAvx2,
+                             SimdPath::kAvx512};
+
+SimdPath Widest() {
+  SimdPath best = SimdPath::kSse2;
+  for (SimdPath p : kAll) {
+    if (SimdPathSupported(p)) best = p;
+  }
+  return best;
+}
+
+SimdPath FromEnvironment() {
+  const char* env = std::getenv("WINGMAN_SIMD");
+  if (env && *env) {
+    const std::optional<SimdPath> p = ParseSimdPath(env);
+    if (p && SimdPathSupported(*p)) return *p;
+  }
+  return Widest();  // a bad value is reported by SimdEnvironmentError (the CLI refuses it)
+}
+
+std::atomic<int>& Active() {
+  static std::atomic<int> active{static_cast<int>(FromEnvironment())};
+  return active;
+}
+
+}  // namespace
+
+const char* SimdPathName(SimdPath p) {
+  switch (p) {
+    case SimdPath::kScalar:
+      return "scalar";
+    case SimdPath::kSse2:
+      return "sse2";
+    case SimdPath::kAvx2:
+      return "avx2";
+    case SimdPath::kAvx512:
+      return "avx512";
+  }
+  return "?";
+}
+
+int SimdLanes(SimdPath p) {
+  switch (p) {
+    case SimdPath::kScalar:
+      return 1;
+    case SimdPath::kSse2:
+      return 2;
+    case SimdPath::kAvx2:
+      return 4;
+    case SimdPath::kAvx512:
+      return 8;
+  }
+  return 1;
+}
+
+std::optional<SimdPath> ParseSimdPath(std::string_view name) {
+  for (SimdPath p : kAll) {
+    if (name == SimdPathName(p)) return p;
+  }
+  return std::nullopt;
+}
+
+bool SimdPathSupported(SimdPath p) {
+  switch (p) {
+    case SimdPath::kScalar:
+    case SimdPath::kSse2:
+      return true;
+    case SimdPath::kAvx2:
+      return __builtin_cpu_supports("avx2");
+    case SimdPath::kAvx512:
+      return __builtin_cpu_supports("avx512f");
+  }
+  return false;
+}
+
+std::vector<SimdPath> SupportedSimdPaths() {
+  std::vector<SimdPath> out;
+  for (SimdPath p : kAll) {
+    if (SimdPathSupported(p)) out.push_back(p);
+  }
+  return out;
+}
+
+SimdPath ActiveSimdPath() {
+  return static_cast<SimdPath>(Active().load(std::memory_order_relaxed));
+}
+
+void SetSimdPath(SimdPath p) {
+  if (!SimdPathSupported(p)) {
+    throw std::invalid_argument(std::string("SIMD path ") + SimdPathName(p) +
+                                " is not supported by this CPU");
+  }
+  Active().store(static_cast<int>(p), std::memory_order_relaxed);
+}
+
+std::string SimdEnvironmentError() {
+  const char* env = std::getenv("WINGMAN_SIMD");
+  if (!env || !*env) return {};
+  const std::optional<SimdPath> p = ParseSimdPath(env);
+  if (!p) {
+    return std::string("WINGMAN_SIMD: expected scalar, sse2, avx2 or avx512, got '") + env + "'";
+  }
+  if (!SimdPathSupported(*p)) {
+    return std::string("WINGMAN_SIMD: ") + env + ": this CPU cannot run it (it runs up to " +
+           SimdPathName(Widest()) + ")";
+  }
+  return {};
+}
+
+}  // namespace wingman

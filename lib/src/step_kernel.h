@@ -1,0 +1,169 @@
+#pragma once
+/// Private to wingman_core: the aircraft stage's kernel, one source for every path. The stage
+/// gathers its aircraft into a LaneData block (structure of arrays, one column per lane),
+/// the kernel steps W lanes at a time with the laws of step_laws.h over the lane type of its
+/// path, and the stage scatters the block back (aircraft_step.cpp). No Eigen here (step_laws.h).
+
+#include "step_laws.h"
+
+namespace wingman::lane {
+
+inline constexpr int kMaxLanes = 8;  ///< the widest path: AVX-512, 8 doubles
+
+/// The rows of a LaneData block: one lane's inputs, state and outputs.
+enum Row : int {
+  kLon0 = 0,                // state: lon[4], lat[5], pos[3]
+  kLat0 = kLon0 + 4,        //
+  kPos0 = kLat0 + 5,        //
+  kCond0 = kPos0 + 3,       // condition: speed .. course, cos_gamma, vel[3], altitude (13)
+  kPidMem0 = kCond0 + 13,   // altitude, vertical speed, heading: integral, filtered, last, primed
+  kInteg0 = kPidMem0 + 12,  // inner-loop integrators: theta, speed, beta, phi
+  kAp0 = kInteg0 + 4,       // the autopilot output: theta, phi, beta, speed
+  kU0 = kAp0 + 4,           // the saturated command: elevator, throttle, aileron, rudder
+  kGain0 = kU0 + 4,         // altitude, vertical speed, heading PIDs (6 each), speed limit
+  kTarget0 = kGain0 + 19,   // hold_altitude, altitude, vertical speed, heading, sideslip, speed
+  kBankOffset = kTarget0 + 6,
+  kDrift0 = kBankOffset + 1,  // NED wind drift over the step
+  kOutBank = kDrift0 + 3,     // outputs: |phi|, load factor, saturated, inside the envelope
+  kOutLoad,
+  kOutSaturated,
+  kOutInside,
+  kRows
+};
+
+struct alignas(64) LaneData {
+  double v[kRows][kMaxLanes];
+};
+
+/// What every lane of a block shares: one scenario's plant, step and envelope.
+struct StageConstants {
+  laws::Plant plant;
+  double dt_s;
+  double envelope_speed_mps, envelope_alpha_rad, envelope_bank_rad, envelope_pitch_rad;
+};
+
+#define WINGMAN_HOT [[gnu::always_inline]] inline
+
+template <class V>
+WINGMAN_HOT V Load(const LaneData& d, int row, int lane0) {
+  if constexpr (Traits<V>::kWidth == 1) {
+    return d.v[row][lane0];
+  } else {
+    return V::load_aligned(&d.v[row][lane0]);
+  }
+}
+template <class V>
+WINGMAN_HOT void Store(LaneData& d, int row, int lane0, const V& x) {
+  if constexpr (Traits<V>::kWidth == 1) {
+    d.v[row][lane0] = x;
+  } else {
+    x.store_aligned(&d.v[row][lane0]);
+  }
+}
+template <class V>
+WINGMAN_HOT Mask<V> LoadMask(const LaneData& d, int row, int lane0) {
+  return Load<V>(d, row, lane0) == V(1.0);
+}
+template <class V>
+WINGMAN_HOT void StoreMask(LaneData& d, int row, int lane0, const Mask<V>& m) {
+  Store<V>(d, row, lane0, Select(m, V(1.0), V(0.0)));
+}
+
+/// One aircraft-step of lanes lane0 .. lane0 + W - 1 (StepAircraft, sim.h): the autopilots,
+/// the LQR inner loops and the per-step metrics from the state at t; then, when `advance`,
+/// the ZOH step with navigation, the drift and the envelope check.
+template <class V>
+WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool advance) {
+  const laws::Plant& p = c.plant;
+  const V dt(c.dt_s);
+  laws::State<V> x;
+  for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
+  for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
+  for (int i = 0; i < 3; ++i) x.pos[i] = Load<V>(d, kPos0 + i, l);
+  laws::Condition<V> f;
+  V* fv[13] = {&f.speed,  &f.alpha,     &f.theta,  &f.gamma,  &f.phi,    &f.psi,     &f.beta,
+               &f.course, &f.cos_gamma, &f.vel[0], &f.vel[1], &f.vel[2], &f.altitude};
+  for (int i = 0; i < 13; ++i) *fv[i] = Load<V>(d, kCond0 + i, l);
+  laws::PidMem<V> mem[3];
+  laws::Pid<V> gains[3];
+  for (int k = 0; k < 3; ++k) {
+    const int r = kPidMem0 + 4 * k;
+    mem[k] = {Load<V>(d, r, l), Load<V>(d, r + 1, l), Load<V>(d, r + 2, l),
+              LoadMask<V>(d, r + 3, l)};
+    const int g = kGain0 + 6 * k;
+    gains[k] = {Load<V>(d, g, l),     Load<V>(d, g + 1, l), Load<V>(d, g + 2, l),
+                Load<V>(d, g + 3, l), Load<V>(d, g + 4, l), Load<V>(d, g + 5, l)};
+  }
+  const V speed_limit = Load<V>(d, kGain0 + 18, l);
+  const laws::Targets<V> t{LoadMask<V>(d, kTarget0, l), Load<V>(d, kTarget0 + 1, l),
+                           Load<V>(d, kTarget0 + 2, l), Load<V>(d, kTarget0 + 3, l),
+                           Load<V>(d, kTarget0 + 4, l), Load<V>(d, kTarget0 + 5, l)};
+  V integ[4];
+  for (int i = 0; i < 4; ++i) integ[i] = Load<V>(d, kInteg0 + i, l);
+
+  // Controls from the state at t.
+  laws::ApOutput<V> ap;
+  laws::StepAutopilot(p, gains, speed_limit, mem, x, f, t, dt, Load<V>(d, kBankOffset, l), &ap);
+  laws::Command<V> u;
+  const Mask<V> saturated = laws::StepInnerLoops(p, integ, x, ap, dt, &u);
+
+  // Per-step metrics at t: the bank and the normal load factor under the command.
+  Store<V>(d, kOutBank, l, Abs(f.phi));
+  V lon_dot[4], lat_dot[5];
+  laws::Derivatives(p, x, u, lon_dot, lat_dot);
+  const V gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
+  const V chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
+  const V g0(laws::kGravity);
+  const V cg = f.cos_gamma;
+  Store<V>(d, kOutLoad, l, Hypot(f.speed * chi_dot * cg, f.speed * gamma_dot + g0 * cg) / g0);
+  StoreMask<V>(d, kOutSaturated, l, saturated);
+
+  for (int k = 0; k < 3; ++k) {
+    const int r = kPidMem0 + 4 * k;
+    Store<V>(d, r, l, mem[k].integral);
+    Store<V>(d, r + 1, l, mem[k].filtered_derivative);
+    Store<V>(d, r + 2, l, mem[k].last_error);
+    StoreMask<V>(d, r + 3, l, mem[k].primed);
+  }
+  for (int i = 0; i < 4; ++i) Store<V>(d, kInteg0 + i, l, integ[i]);
+  const V apv[4] = {ap.theta, ap.phi, ap.beta, ap.speed};
+  for (int i = 0; i < 4; ++i) Store<V>(d, kAp0 + i, l, apv[i]);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kU0 + i, l, u.u[i]);
+  if (!advance) return;
+
+  // Advance to t + dt, drift with the wind, check the envelope.
+  laws::AdvanceAirframe(p, u, &x, &f);
+  for (int i = 0; i < 3; ++i) x.pos[i] = x.pos[i] + dt * Load<V>(d, kDrift0 + i, l);
+  f.altitude = Neg(x.pos[2]);
+  Mask<V> inside(true);
+  for (int i = 0; i < 4; ++i) inside = inside && Finite(x.lon[i]);
+  for (int i = 0; i < 5; ++i) inside = inside && Finite(x.lat[i]);
+  for (int i = 0; i < 3; ++i) inside = inside && Finite(x.pos[i]);
+  inside = inside && Abs(x.lon[0]) <= V(c.envelope_speed_mps) &&
+           Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
+           Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
+  StoreMask<V>(d, kOutInside, l, inside);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
+  for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
+  for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);
+  for (int i = 0; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);
+}
+
+/// Steps lanes 0 .. count - 1 of `d`, W at a time (a last, partial block steps lanes past
+/// `count` too: their results are not read).
+template <class V>
+inline void StepLanes(const StageConstants& c, LaneData& d, int count, bool advance) {
+  constexpr int w = Traits<V>::kWidth;
+  for (int l = 0; l < count; l += w) StepBlock<V>(c, d, l, advance);
+}
+
+#undef WINGMAN_HOT
+
+/// The kernels of the paths (simd.cpp dispatches): scalar in aircraft_step.cpp, the others in
+/// lanes_<path>.cpp, each built for its own target.
+void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advance);
+void StepLanesSse2(const StageConstants& c, LaneData& d, int count, bool advance);
+void StepLanesAvx2(const StageConstants& c, LaneData& d, int count, bool advance);
+void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advance);
+
+}  // namespace wingman::lane

@@ -1,0 +1,168 @@
+// The aircraft stage on every SIMD path this machine runs (wingman/simd.h) against the scalar
+// path, bit for bit at every step: eleven aircraft with different manoeuvres, gains, bank
+// offsets and drifts (so that every width has a partial block, and AVX-512 two blocks), one
+// of them non-finite from the start, which must not disturb its neighbours.
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "wingman/config.h"
+#include "wingman/sim.h"
+#include "wingman/simd.h"
+
+namespace wingman {
+namespace {
+
+constexpr int kAircraft = 11;
+constexpr int kSteps = 3000;
+
+// Same bits, or both NaN (a NaN's payload is not a result).
+bool Same(double a, double b) {
+  return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b) ||
+         (std::isnan(a) && std::isnan(b));
+}
+
+struct Flight {
+  std::vector<AircraftLoop> loops;
+  std::vector<std::vector<double>> trace;  // per step: every lane's state, condition, outputs
+};
+
+Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path) {
+  const AirframeParams& p = s.airframe;
+  std::vector<AircraftLoop> a(kAircraft);
+  std::vector<AutopilotTargets> t(kAircraft);
+  std::vector<AutopilotGains> gains(kAircraft, s.autopilot);
+  std::vector<AircraftStepMetrics> m(kAircraft);
+  std::vector<AircraftLane> lanes(kAircraft);
+  for (int i = 0; i < kAircraft; ++i) {
+    a[i].x.pos_ned_m = Vec3(50.0 * i, -20.0 * i, -3048 - 10.0 * i);
+    a[i].x.lat[4] = Deg(15 * i);
+    a[i].x.lon[0] = 0.5 * i - 2;
+    if (i == 7) a[i].x.lon[1] = std::numeric_limits<double>::quiet_NaN();
+    a[i].f = Condition(p, a[i].x);
+    t[i] = HoldCurrent(p, a[i].x);
+    gains[i].heading.out_max = Deg(20 + 3 * i);
+    gains[i].heading.out_min = -gains[i].heading.out_max;
+    lanes[i] = {&a[i], &gains[i], &t[i], 0.0, Vec3(0.3 * i, -0.2 * i, 0.05 * i), &m[i]};
+  }
+  AircraftStage stage(s, plant, path);
+  stage.Bind(lanes);
+  Flight out;
+  for (int k = 0; k < kSteps; ++k) {
+    for (int i = 0; i < kAircraft; ++i) {
+      ManoeuvreCommand c;
+      if (k == 10 * i) {  // a turn, alternately climbing and descending
+        c.mode = FlightMode::kHeadingVariableAltitude;
+        c.heading_rad = Deg(40.0 * i - 180);
+        c.turn = i % 2 ? TurnDirection::kLeft : TurnDirection::kRight;
+        c.vertical_speed_mps = i % 2 ? 5.0 : -4.0;
+        t[i] = ApplyCommand(p, a[i].x, t[i], c);
+      } else if (k == 1200 + 50 * i) {  // an altitude capture
+        c.mode = FlightMode::kReachAltitude;
+        c.altitude_m = 3000 + 20.0 * i;
+        t[i] = ApplyCommand(p, a[i].x, t[i], c);
+      } else if (k == 2000 + 30 * i) {  // a speed change, then a sideslip
+        c.mode = FlightMode::kSpeedConstantAltitude;
+        c.speed_mps = p.trim.speed_mps + (i % 3 - 1) * 10.0;
+        t[i] = ApplyCommand(p, a[i].x, t[i], c);
+      } else if (k == 2500 + 20 * i && i % 2 == 0) {
+        c.mode = FlightMode::kSideslipConstantAltitude;
+        c.sideslip_rad = Deg(3);
+        t[i] = ApplyCommand(p, a[i].x, t[i], c);
+      }
+      lanes[i].bank_offset_rad = k > 500 ? Deg(2) * std::sin(0.01 * k + i) : 0.0;
+    }
+    stage.Step(k + 1 < kSteps);
+    std::vector<double> row;
+    for (int i = 0; i < kAircraft; ++i) {
+      const AircraftLoop& c = a[i];
+      for (int j = 0; j < 4; ++j) row.push_back(c.x.lon[j]);
+      for (int j = 0; j < 5; ++j) row.push_back(c.x.lat[j]);
+      for (int j = 0; j < 3; ++j) row.push_back(c.x.pos_ned_m[j]);
+      for (double v :
+           {c.f.speed_mps, c.f.gamma_rad, c.f.course_rad, c.f.cos_gamma, c.f.vel_ned_mps[0],
+            c.f.vel_ned_mps[1], c.f.vel_ned_mps[2], c.f.altitude_m, c.ap.theta_rad, c.ap.phi_rad,
+            c.ap.beta_rad, c.ap.speed_mps, c.u.elevator_rad, c.u.throttle, c.u.aileron_rad,
+            c.u.rudder_rad, m[i].bank_rad, m[i].load_factor}) {
+        row.push_back(v);
+      }
+      row.push_back(m[i].saturated);
+      row.push_back(m[i].inside);
+    }
+    out.trace.push_back(std::move(row));
+  }
+  stage.Sync();
+  out.loops = a;
+  return out;
+}
+
+TEST(Lanes, EveryPathStepsTheScalarPathsBits) {
+  const ScenarioSpec s =
+      LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/pid-formation.yaml");
+  const PreparedPlant plant = Prepare(s);
+  const Flight scalar = Fly(s, plant, SimdPath::kScalar);
+  // The flight must exercise what the lanes select between.
+  int saturated = 0, finite_at_end = 0;
+  for (const std::vector<double>& row : scalar.trace) {
+    for (int i = 0; i < kAircraft; ++i) saturated += row[i * 32 + 30] == 1.0;
+  }
+  for (const AircraftLoop& c : scalar.loops) finite_at_end += std::isfinite(c.x.pos_ned_m.x());
+  EXPECT_GT(saturated, 100);
+  EXPECT_EQ(finite_at_end, kAircraft - 1);  // the NaN aircraft stays NaN, the others fly
+  ASSERT_EQ(scalar.trace.front().size(), 32u * kAircraft);
+
+  std::vector<SimdPath> paths = SupportedSimdPaths();
+  ASSERT_GE(paths.size(), 2u);
+  for (SimdPath path : paths) {
+    if (path == SimdPath::kScalar) continue;
+    SCOPED_TRACE(SimdPathName(path));
+    const Flight f = Fly(s, plant, path);
+    for (int k = 0; k < kSteps; ++k) {
+      for (std::size_t j = 0; j < f.trace[k].size(); ++j) {
+        ASSERT_TRUE(Same(f.trace[k][j], scalar.trace[k][j]))
+            << "step " << k << ", aircraft " << j / 32 << ", value " << j % 32 << ": "
+            << f.trace[k][j] << " vs " << scalar.trace[k][j];
+      }
+    }
+    for (int i = 0; i < kAircraft; ++i) {
+      const AircraftLoop &a = f.loops[i], &b = scalar.loops[i];
+      for (const auto& [x, y] :
+           {std::pair{&a.autopilot.altitude, &b.autopilot.altitude},
+            std::pair{&a.autopilot.vertical_speed, &b.autopilot.vertical_speed},
+            std::pair{&a.autopilot.heading, &b.autopilot.heading}}) {
+        EXPECT_TRUE(Same(x->integral, y->integral));
+        EXPECT_TRUE(Same(x->filtered_derivative, y->filtered_derivative));
+        EXPECT_TRUE(Same(x->last_error, y->last_error));
+        EXPECT_EQ(x->primed, y->primed);
+      }
+      EXPECT_TRUE(Same(a.inner.int_theta, b.inner.int_theta));
+      EXPECT_TRUE(Same(a.inner.int_speed, b.inner.int_speed));
+      EXPECT_TRUE(Same(a.inner.int_beta, b.inner.int_beta));
+      EXPECT_TRUE(Same(a.inner.int_phi, b.inner.int_phi));
+    }
+  }
+}
+
+TEST(Lanes, SimdPathsParseAndRefuseWhatTheyCannotRun) {
+  EXPECT_EQ(ParseSimdPath("avx2"), SimdPath::kAvx2);
+  EXPECT_EQ(ParseSimdPath("scalar"), SimdPath::kScalar);
+  EXPECT_FALSE(ParseSimdPath("avx"));
+  EXPECT_FALSE(ParseSimdPath(""));
+  EXPECT_TRUE(SimdPathSupported(SimdPath::kSse2));
+  EXPECT_EQ(SimdLanes(SimdPath::kAvx512), 8);
+  const SimdPath active = ActiveSimdPath();
+  EXPECT_TRUE(SimdPathSupported(active));
+  if (!SimdPathSupported(SimdPath::kAvx512)) {
+    EXPECT_THROW(SetSimdPath(SimdPath::kAvx512), std::invalid_argument);
+  }
+  SetSimdPath(SimdPath::kScalar);
+  EXPECT_EQ(ActiveSimdPath(), SimdPath::kScalar);
+  SetSimdPath(active);
+}
+
+}  // namespace
+}  // namespace wingman
