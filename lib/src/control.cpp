@@ -8,11 +8,7 @@
 namespace wingman {
 
 PidStep UpdatePid(const PidGains& g, const PidMemory& m, double error, double dt_s) {
-  laws::PidMem<double> mem = laws::ToLane(m);
-  PidStep r;
-  r.output = laws::StepPid(laws::ToLane(g), &mem, error, dt_s, &r.saturated);
-  r.memory = laws::FromLane(mem);
-  return r;
+  return laws::UpdatePid(g, m, error, dt_s);
 }
 
 namespace {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <limits>
 
-#include "wingman/control.h"
+#include "plant.h"
 
 namespace wingman {
 
@@ -97,9 +97,9 @@ FormationPidStep UpdatePidFormation(const FormationPidGains& g, const FormationP
                                     const FormationErrors& e, const LeaderData& leader,
                                     double follower_heading_rad, double dt_s) {
   FormationPidStep out;
-  const PidStep lat = UpdatePid(g.lateral, m.lateral, e.lateral_m, dt_s);
-  const PidStep fwd = UpdatePid(g.forward, m.forward, e.forward_m, dt_s);
-  const PidStep hgt = UpdatePid(g.height, m.height, e.height_m, dt_s);
+  const PidStep lat = laws::UpdatePid(g.lateral, m.lateral, e.lateral_m, dt_s);
+  const PidStep fwd = laws::UpdatePid(g.forward, m.forward, e.forward_m, dt_s);
+  const PidStep hgt = laws::UpdatePid(g.height, m.height, e.height_m, dt_s);
   out.memory = {lat.memory, fwd.memory, hgt.memory};
   AutopilotTargets& t = out.targets;
   // Heading target kept within half a turn of the follower's own heading.
@@ -125,8 +125,8 @@ ApfControlStep UpdateApfControl(const ApfControlGains& g, const ApfControlMemory
   // eq 26: velocity errors against the APF commands.
   const double f_dot_error = cmd.forward_mps - dv.x();
   const double l_dot_error = cmd.lateral_mps - dv.y();
-  const PidStep lat = UpdatePid(g.lateral, m.lateral, l_dot_error, dt_s);
-  const PidStep fwd = UpdatePid(g.forward, m.forward, f_dot_error, dt_s);
+  const PidStep lat = laws::UpdatePid(g.lateral, m.lateral, l_dot_error, dt_s);
+  const PidStep fwd = laws::UpdatePid(g.forward, m.forward, f_dot_error, dt_s);
   out.memory.lateral = lat.memory;
   out.memory.forward = fwd.memory;
   out.bank_offset_rad = lat.output;
@@ -139,7 +139,7 @@ ApfControlStep UpdateApfControl(const ApfControlGains& g, const ApfControlMemory
   if (planar) {
     // eqs 25-26: dh = h_F - h_L, h_error = h_APF - dh.
     const double h_error = slot_height_m - (leader.pos_ned_m.z() - follower_pos_ned_m.z());
-    const PidStep h = UpdatePid(g.height, m.height, h_error, dt_s);
+    const PidStep h = laws::UpdatePid(g.height, m.height, h_error, dt_s);
     out.memory.height = h.memory;
     vs = leader.vertical_speed_mps + h.output;
   } else {

@@ -118,4 +118,14 @@ inline AutopilotOutput FromLane(const ApOutput<double>& o) {
   return {o.theta, o.phi, o.beta, o.speed};
 }
 
+/// UpdatePid (control.h) inline, for the laws that run it every step (formation.cpp).
+[[gnu::always_inline]] inline PidStep UpdatePid(const PidGains& g, const PidMemory& m, double error,
+                                                double dt_s) {
+  PidMem<double> mem = ToLane(m);
+  PidStep r;
+  r.output = StepPid(ToLane(g), &mem, error, dt_s, &r.saturated);
+  r.memory = FromLane(mem);
+  return r;
+}
+
 }  // namespace wingman::laws
