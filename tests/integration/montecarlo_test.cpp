@@ -19,6 +19,7 @@
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
 #include "wingman/mc/stats.h"
+#include "wingman/simd.h"
 
 namespace wingman::mc {
 namespace {
@@ -304,6 +305,25 @@ TEST(Runner, OneAndTwoThreadsGiveTheSameBits) {
   const RunnerSummary again = RunCampaign(c, Options(two, 2));
   EXPECT_EQ(again.executed, 0);
   EXPECT_EQ(again.skipped, c.runs);
+}
+
+// The store of a campaign flown on each SIMD path this CPU runs, at 2 threads: the same rows.
+TEST(Runner, EverySimdPathStoresTheSameBits) {
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const SimdPath active = ActiveSimdPath();
+  SetSimdPath(SimdPath::kScalar);
+  const std::string scalar = Temp("simd-scalar.db");
+  ASSERT_EQ(RunCampaign(c, Options(scalar, 2)).executed, c.runs);
+  const auto want = Rows(scalar);
+  for (SimdPath p : SupportedSimdPaths()) {
+    if (p == SimdPath::kScalar) continue;
+    SCOPED_TRACE(SimdPathName(p));
+    SetSimdPath(p);
+    const std::string db = Temp(std::string("simd-") + SimdPathName(p) + ".db");
+    ASSERT_EQ(RunCampaign(c, Options(db, 2)).executed, c.runs);
+    ExpectSameRows(want, Rows(db));
+  }
+  SetSimdPath(active);
 }
 
 TEST(Runner, ShardsMergedEqualTheWholeCampaign) {

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "wingman/config.h"
+#include "wingman/simd.h"
 #include "wingman/tune/tuner.h"
 
 namespace wingman::tune {
@@ -388,6 +389,26 @@ TEST(Evaluator, BitIdenticalAtAnyThreadCountAndPerCandidate) {
   // The gains reach the simulation: different candidates, different objectives.
   EXPECT_NE(one[0].objective, one[1].objective);
   EXPECT_NE(one[1].objective, one[2].objective);
+}
+
+// A tuning batch (three candidates, common random numbers) on each SIMD path: the same bits.
+TEST(Evaluator, BitIdenticalOnEverySimdPath) {
+  const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
+  const std::vector<std::vector<double>> cands = {{0.5, 20000}, {4, 5000}, {8, 150000}};
+  const SimdPath active = ActiveSimdPath();
+  SetSimdPath(SimdPath::kScalar);
+  const std::vector<BatchResult> want = Evaluator(j, 2).Evaluate(cands, 0, 6);
+  for (SimdPath p : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(p));
+    SetSimdPath(p);
+    const std::vector<BatchResult> got = Evaluator(j, 2).Evaluate(cands, 0, 6);
+    ASSERT_EQ(got.size(), want.size());
+    for (std::size_t c = 0; c < want.size(); ++c) {
+      EXPECT_EQ(got[c].objective, want[c].objective);
+      EXPECT_EQ(got[c].residuals, want[c].residuals);
+    }
+  }
+  SetSimdPath(active);
 }
 
 void ExpectTunedWithinBounds(const TuningJob& j, const TuneResult& r) {
