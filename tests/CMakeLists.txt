@@ -50,4 +50,4 @@ add_test(NAME Browser.LivePage
 set_tests_properties(Browser.LivePage PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 150)
 # No libm in the simulation library, no shared inline code in the SIMD kernels (the script says why).
 add_test(NAME Build.NoLibmAndSeparateSimdKernels
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/build/objects_test.sh $<TARGET_FILE:wingman_core>)
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/objects/objects_test.sh $<TARGET_FILE:wingman_core>)

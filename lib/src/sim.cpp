@@ -225,113 +225,84 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
   return f;
 }
 
-RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
-                   const TraceSink& trace, const CommandSource& commands) {
+namespace {
+
+/// One run in flight (`Simulate`): what the run carries from step to step, and the stages of
+/// a step in their order (docs/ARCHITECTURE.md, "Rules" 2). Each stage reads what the ones
+/// before it wrote at this step: the entries due at t; sensing (every aircraft's kinematics,
+/// the leader's data and frame, its pilot); the link tick (shared data, fields, solves, the
+/// stall watch); the gusts; the budget; the world metrics and events at t; guidance (every
+/// aircraft's targets); the aircraft stage (control and dynamics, in SIMD lanes); the
+/// aircraft metrics; the envelope.
+class Flight {
+ public:
+  Flight(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& options,
+         const TraceSink& sink, const CommandSource& source);
+  Flight(const Flight&) = delete;
+  Flight& operator=(const Flight&) = delete;
+  /// Flies the step at hand; false when the run ends at it (its last instant, a stop, a probe).
+  bool Step();
+  /// The run's result, once Step has returned false.
+  RunResult Finish();
+
+ private:
+  // The stages of a step.
+  void ApplyDueEntries();
+  void Sense();
+  bool Probe();     ///< the field probe: true when it ends the run
+  bool LinkTick();  ///< false when a stall ends the run
+  void Gusts();
+  bool OverBudget();  ///< true when the step or wall-clock budget ends the run
+  void WorldMetrics();
+  void Guidance();
+  void AircraftMetrics();
+  void EnvelopeExit();
+  // Entries and events.
+  void Apply(const ScheduleEntry& e);
+  void GrowObjects();
+  void CloseEvent(OpenEvent* o, double t_end);
+  void Place(Event* ev, const Vec3& where) const;
+  Event StartEvent(EventKind k, int a, int b, int object, double t0) const;
+  void Track(OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a, int b,
+             int object);
+
+  const SimOptions& opt;
+  const TraceSink& trace;
+  const CommandSource& commands;
   // Obstacles dropped by schedule entries or commands join the world as the run goes: the
   // run flies its own copy of the scenario (one copy per run, nothing per step).
-  ScenarioSpec grown = spec;
+  ScenarioSpec grown;
   const ScenarioSpec& s = grown;
   const AirframeParams& p = s.airframe;
   const int n = s.followers + 1;
   const double dt = s.dt_s;
   const long steps = std::lround(s.duration_s / dt);
-
-  std::vector<Craft> crafts(n);
-  auto init_craft = [&](Craft& c, const AircraftInit& init) {
-    AircraftState& x = c.loop.x;
-    x.pos_ned_m = init.pos_ned_m;
-    x.lat[4] = init.heading_rad;
-    x.lon[0] = init.speed_mps.value_or(p.trim.speed_mps) - p.trim.speed_mps;
-    c.targets = HoldCurrent(p, x);
-    c.loop.f = Condition(p, x);
-    c.mode = s.follower_mode;
-  };
-  init_craft(crafts[0], s.leader);
-  for (int k = 1; k < n; ++k) init_craft(crafts[k], s.follower_init[k - 1]);
-
+  std::vector<Craft> crafts = std::vector<Craft>(n);
   RunResult result;
   Metrics& m = result.metrics;
-  for (int a = 0; a < n; ++a) {
-    for (int b = a + 1; b < n; ++b) {
-      m.pairs.push_back({a, b, std::numeric_limits<double>::infinity(), 0.0});
-    }
-  }
   FormationShape shape = s.initial_shape;
-  m.formations.push_back({shape.name, 0.0, std::nullopt, {}});
   std::optional<double> in_slot_since;
-
   // The leader's pilot (track and route modes); heading mode leaves the targets to the schedule.
   const LeaderGuidance& guidance = s.leader_guidance;
   const bool guided = guidance.mode != LeaderGuidanceMode::kHeading;
   LeaderPilotMemory pilot;
-  pilot.course_rad = s.leader.heading_rad;
   AutopilotGains leader_autopilot = s.autopilot;
-  if (guided && guidance.bank_rad > 0) {
-    leader_autopilot.heading.out_min = -guidance.bank_rad;
-    leader_autopilot.heading.out_max = guidance.bank_rad;
-  }
-  const double pilot_bank_rad = leader_autopilot.heading.out_max;
+  double pilot_bank_rad = 0;
   const Vec2 route_start_ne_m = s.leader.pos_ned_m.head<2>();
   const Vec2 known_wind_ne_mps = s.disturbances.wind_mean_ned_mps.head<2>();
-
   std::size_t next_entry = 0;
   std::optional<ScheduleEntry> pending;
   bool source_done = !commands;
-  auto apply = [&](const ScheduleEntry& e, double t) {
-    if (e.manoeuvre) {
-      for (int i = 0; i < n; ++i) {
-        // The leader always, autonomous followers too: they fly the manoeuvre on their own.
-        if (i == 0 || crafts[i].mode == FollowerMode::kAutonomous) {
-          crafts[i].targets = ApplyCommand(p, crafts[i].loop.x, crafts[i].targets, *e.manoeuvre);
-        }
-      }
-      const bool heading_mode = e.manoeuvre->mode == FlightMode::kHeadingConstantAltitude ||
-                                e.manoeuvre->mode == FlightMode::kHeadingVariableAltitude;
-      // Track mode: the ordered heading is a ground track (unwrapped, with the turn's direction).
-      if (heading_mode) pilot.course_rad = crafts[0].targets.heading_rad;
-    }
-    if (e.follower_mode) {
-      for (int i = 1; i < n; ++i) {
-        if (crafts[i].mode != *e.follower_mode) {
-          crafts[i].mode = *e.follower_mode;
-          crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
-          crafts[i].formation = {};
-          crafts[i].apf_control = {};
-          crafts[i].apf = {};
-        }
-      }
-    }
-    if (e.shape) {
-      shape = *e.shape;
-      m.formations.push_back({shape.name, t, std::nullopt, {}});
-      if (s.law == FormationLaw::kApf && s.apf.slot_assignment) {
-        // Law variant: the followers take the new slots that minimise the total squared
-        // travel from where they are now (state at t); the shape's list is reordered so that
-        // slot k - 1 is follower k's, which every slot error, event and metric then uses.
-        std::vector<Kinematics> now(n);
-        for (int i = 0; i < n; ++i) now[i] = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
-        const std::vector<int> slot_of = AssignShapeSlots(s, now, shape);
-        FormationShape ordered = shape;
-        for (int k = 0; k < s.followers; ++k) ordered.slots[k] = shape.slots[slot_of[k]];
-        shape = std::move(ordered);
-        m.formations.back().assignment = slot_of;
-      }
-      in_slot_since.reset();
-    }
-    if (e.obstacle) grown.world.obstacles.push_back(*e.obstacle);
-  };
-
   AutopilotGains formation_autopilot = s.autopilot;
-  formation_autopilot.heading.out_min = -s.formation_pid.bank_limit_rad;
-  formation_autopilot.heading.out_max = s.formation_pid.bank_limit_rad;
-
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
-  std::vector<Kinematics> kinematics(n);
+  std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
+  std::vector<Kinematics>& kins = kinematics;
+  const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
   const Disturbances& dist = s.disturbances;
-  RandomStream noise(s.random_seed, s.random_run, kStreamPositionNoise);
-  RandomStream dropout(s.random_seed, s.random_run, kStreamDropout);
-  RandomStream wind(s.random_seed, s.random_run, kStreamWind);
+  RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
+  RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
+  RandomStream wind{s.random_seed, s.random_run, kStreamWind};
   // The link that carries the shared data: the APF's ticks, or, when a link effect is set, the
   // same link (rate, noise, latency, dropouts) carrying the leader's state to the PID law.
   const bool pid_link =
@@ -345,51 +316,68 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
                               : 0;
-  const auto deadline = std::chrono::steady_clock::now() +
-                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                            std::chrono::duration<double>(opt.wall_budget_s));
-  m.obstacle_clearance.resize(s.world.obstacles.size());
-  m.no_fly_clearance.resize(s.world.no_fly_zones.size());
-  std::vector<char> touched(s.world.obstacles.size() * n, 0);
-
+  const std::chrono::steady_clock::time_point deadline =
+      std::chrono::steady_clock::now() +
+      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+          std::chrono::duration<double>(opt.wall_budget_s));
+  std::vector<char> touched = std::vector<char>(s.world.obstacles.size() * n, 0);
   // Events while they last: per pair (collision, separation) and per aircraft and object.
   // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
   // that an obstacle joining the world mid-run appends its rows.
   const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
   int n_objects = 0;
-  std::vector<OpenEvent> open_collision(m.pairs.size()), open_separation(m.pairs.size());
-  std::vector<OpenEvent> open_object;
+  std::vector<OpenEvent> open_collision, open_separation, open_object;
   std::vector<AircraftClearance> clearance;  // [q * n + i]
-  auto grow_objects = [&] {
-    const int now = n_zones + static_cast<int>(s.world.obstacles.size());
-    for (int q = n_objects; q < now; ++q) {
-      for (int i = 0; i < n; ++i) {
-        AircraftClearance ac;
-        ac.aircraft = i;
-        ac.zone = q < n_zones;
-        ac.object = ac.zone ? q : q - n_zones;
-        clearance.push_back(ac);
-        open_object.emplace_back();
-      }
-    }
-    n_objects = now;
-  };
-  grow_objects();
-  const double link_period_s = link_every > 0 ? link_every * dt : 0.0;
+  const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
-  auto close_event = [&](OpenEvent* o, double t_end) {
-    o->e.duration_s = t_end - o->e.start_s;
-    if (o->e.kind == EventKind::kNoFlyEntry || o->e.kind == EventKind::kObstacleContact) {
-      o->e.worst = -o->e.worst;  // tracked as the least clearance, reported as the depth
-    }
-    m.events.push_back(o->e);
-    o->on = false;
-  };
+  std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
+  AircraftStage stage;
+  std::vector<AircraftStepMetrics> step_metrics = std::vector<AircraftStepMetrics>(n);
+  std::vector<AircraftLane> lanes = std::vector<AircraftLane>(n);
+  double sat_steps_any = 0;
+  long recorded = 0;  // instants whose metrics were recorded
+  long step = 0;
+  // The step at hand.
+  double t = 0;
+  LeaderData leader;
+  Eigen::Matrix3d leader_rotation;
+  bool tracing = false, advance = false, all_in_slot = false, any_sat = false;
+  int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+};
 
-  std::vector<TraceSample> samples(trace ? n : 0);
-  AircraftStage stage(s, plant);
-  std::vector<AircraftStepMetrics> step_metrics(n);
-  std::vector<AircraftLane> lanes(n);
+Flight::Flight(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& options,
+               const TraceSink& sink, const CommandSource& source)
+    : opt(options), trace(sink), commands(source), grown(spec), stage(grown, plant) {
+  auto init_craft = [&](Craft& c, const AircraftInit& init) {
+    AircraftState& x = c.loop.x;
+    x.pos_ned_m = init.pos_ned_m;
+    x.lat[4] = init.heading_rad;
+    x.lon[0] = init.speed_mps.value_or(p.trim.speed_mps) - p.trim.speed_mps;
+    c.targets = HoldCurrent(p, x);
+    c.loop.f = Condition(p, x);
+    c.mode = s.follower_mode;
+  };
+  init_craft(crafts[0], s.leader);
+  for (int k = 1; k < n; ++k) init_craft(crafts[k], s.follower_init[k - 1]);
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      m.pairs.push_back({a, b, std::numeric_limits<double>::infinity(), 0.0});
+    }
+  }
+  m.formations.push_back({shape.name, 0.0, std::nullopt, {}});
+  pilot.course_rad = s.leader.heading_rad;
+  if (guided && guidance.bank_rad > 0) {
+    leader_autopilot.heading.out_min = -guidance.bank_rad;
+    leader_autopilot.heading.out_max = guidance.bank_rad;
+  }
+  pilot_bank_rad = leader_autopilot.heading.out_max;
+  formation_autopilot.heading.out_min = -s.formation_pid.bank_limit_rad;
+  formation_autopilot.heading.out_max = s.formation_pid.bank_limit_rad;
+  m.obstacle_clearance.resize(s.world.obstacles.size());
+  m.no_fly_clearance.resize(s.world.no_fly_zones.size());
+  open_collision.resize(m.pairs.size());
+  open_separation.resize(m.pairs.size());
+  GrowObjects();
   for (int i = 0; i < n; ++i) {
     lanes[i].loop = &crafts[i].loop;
     lanes[i].targets = &crafts[i].targets;
@@ -397,469 +385,569 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
     lanes[i].autopilot = &s.autopilot;
   }
   stage.Bind(lanes);
-  double sat_steps_any = 0;
-  long recorded = 0;  // instants whose metrics were recorded
-  long step = 0;
-  for (; step <= steps; ++step) {
-    const double t = step * dt;
-    // Schedule entries and run-time commands due at or before t.
-    while (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= t + 1e-9) {
-      apply(s.schedule[next_entry++], t);
-    }
-    for (;;) {
-      if (!pending && !source_done) {
-        pending = commands();
-        if (!pending) source_done = true;
-      }
-      if (!pending || pending->time_s > t + 1e-9) break;
-      apply(*pending, t);
-      pending.reset();
-    }
+}
 
-    std::vector<Kinematics>& kins = kinematics;
+bool Flight::Step() {
+  t = step * dt;
+  ApplyDueEntries();
+  Sense();
+  if (Probe()) return false;
+  if (!LinkTick()) return false;
+  Gusts();
+  if (OverBudget()) return false;
+  WorldMetrics();
+  Guidance();
+  // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
+  stage.Step(advance);
+  AircraftMetrics();
+  if (tracing) trace(t, samples);
+  if (!advance) return false;
+  EnvelopeExit();
+  ++step;
+  return result.status == RunStatus::kOk;
+}
+
+// Schedule entries and run-time commands due at or before t.
+void Flight::ApplyDueEntries() {
+  while (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= t + 1e-9) {
+    Apply(s.schedule[next_entry++]);
+  }
+  for (;;) {
+    if (!pending && !source_done) {
+      pending = commands();
+      if (!pending) source_done = true;
+    }
+    if (!pending || pending->time_s > t + 1e-9) break;
+    Apply(*pending);
+    pending.reset();
+  }
+}
+
+void Flight::Apply(const ScheduleEntry& e) {
+  if (e.manoeuvre) {
     for (int i = 0; i < n; ++i) {
-      crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
-      crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
-      kins[i] = crafts[i].kin;
-    }
-    const Kinematics& lk = kins[0];
-    const LeaderData leader{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(),
-                            lk.vel_ned_mps};
-    const Eigen::Matrix3d leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
-    if (guided) {
-      const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(),
-                            crafts[0].loop.x.lat[4], lk.speed_mps};
-      crafts[0].targets.heading_rad = LeaderHeadingTarget(
-          guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot);
-    }
-
-    // An event's place, phase and circumstances, from the state at t (docs/MONTECARLO.md).
-    auto place = [&](Event* ev, const Vec3& where) {
-      ev->where_ned_m = where;
-      ev->where_leader_m = leader_rotation.transpose() * (where - lk.pos_ned_m);
-    };
-    auto start_event = [&](EventKind k, int a, int b, int object, double t0) {
-      Event ev;
-      ev.kind = k;
-      ev.a = a;
-      ev.b = b;
-      ev.object = object;
-      ev.start_s = t0;
-      int followers_of[2];
-      int nf = 0;
-      if (a > 0) followers_of[nf++] = a;
-      if (b > 0) followers_of[nf++] = b;
-      if (s.law == FormationLaw::kApf) {
-        double deepest = 0.0;
-        for (int j = 0; j < nf; ++j) {
-          const Craft& c = crafts[followers_of[j]];
-          if (c.mode != FollowerMode::kFormation) continue;
-          const Vec3& pos = c.loop.x.pos_ned_m;
-          for (int q = 0; q < n_objects; ++q) {
-            // Within the repulsive radius: the repulsion acts on the follower.
-            double within;
-            if (q >= n_zones) {
-              const Obstacle& ob = s.world.obstacles[q - n_zones];
-              // With the time-to-contact variant, that radius at the follower's state now.
-              const double r0 = s.apf.time_to_contact_s > 0
-                                    ? ClosingSpeedRadius(ob.repulsive_radius_m, ob.radius_m,
-                                                         CentreAt(ob, t) - c.kin.pos_ned_m,
-                                                         ob.velocity_ned_mps - c.kin.vel_ned_mps,
-                                                         s.apf.time_to_contact_s, s.apf.planar)
-                                    : ob.repulsive_radius_m;
-              within = Clearance(ob, t, pos) - (r0 - ob.radius_m);
-            } else {
-              const NoFlyZone& z = s.world.no_fly_zones[q];
-              within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
-            }
-            if (within < deepest) {
-              deepest = within;
-              ev.phase = Phase::kAvoidance;
-              ev.phase_zone = q < n_zones;
-              ev.phase_object = ev.phase_zone ? q : q - n_zones;
-            }
-          }
-        }
-      }
-      const bool turning =
-          std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
-          std::abs(lk.phi_rad) > Deg(5);
-      ev.at_start.leader_turning = turning;
-      if (ev.phase != Phase::kAvoidance) {
-        const FormationReach& reach = m.formations.back();
-        if (!reach.reached_after_s) {
-          ev.phase = m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
-        } else if (turning) {
-          ev.phase = Phase::kLeaderTurn;
-        } else {
-          ev.phase = Phase::kSteady;
-        }
-      }
-      auto inside = [&](const Vec3& pos) {
-        if (k == EventKind::kNoFlyEntry) return Clearance(s.world.no_fly_zones[object], pos) < 0;
-        for (const NoFlyZone& z : s.world.no_fly_zones) {
-          if (Clearance(z, pos) < 0) return true;
-        }
-        return false;
-      };
-      EventCircumstances& at = ev.at_start;
-      at.leader_inside = inside(crafts[0].loop.x.pos_ned_m);
-      for (int j = 0; j < nf; ++j) {
-        const int f = followers_of[j];
-        const Craft& c = crafts[f];
-        if (c.mode != FollowerMode::kFormation) continue;
-        at.slot_inside = at.slot_inside || inside(SlotAt(lk, leader_rotation, shape.slots[f - 1]));
-        if (link_period_s > 0) {
-          const double age = t - c.data_time_s;
-          at.link_age_s = std::max(at.link_age_s, age);
-          at.link_stale = at.link_stale || age >= link_period_s - 1e-9;
-          at.link_dropped = at.link_dropped || c.dropped;
-        }
-      }
-      for (int x : {a, b}) {
-        if (x >= 0 && t - crafts[x].last_saturated_s <= 1.0 + 1e-9) at.saturated = true;
-      }
-      return ev;
-    };
-    auto track = [&](OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a,
-                     int b, int object) {
-      if (active) {
-        if (!o->on) {
-          o->on = true;
-          o->e = start_event(k, a, b, object, t);
-          o->e.worst = std::numeric_limits<double>::infinity();
-        }
-        if (value < o->e.worst) {
-          o->e.worst = value;
-          o->e.worst_time_s = t;
-          place(&o->e, where);
-        }
-      } else if (o->on) {
-        close_event(o, t);
-      }
-    };
-
-    if (opt.probe && t >= opt.probe->time_s - 1e-9) {
-      const FieldProbe& pr = *opt.probe;
-      const Field field = BuildFollowerField(s, kins, pr.follower, t, shape);
-      const ApfCommand cmd = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity,
-                                      kins[pr.follower].pos_ned_m, kins[pr.follower].psi_rad);
-      pr.sink(t, field, cmd, kins[pr.follower].pos_ned_m);
-      break;
-    }
-
-    // Link tick; for the APF (Sect. VII.A) the leader builds every follower's field from the
-    // shared data and the follower solves it.
-    if (link_every > 0 && step % link_every == 0) {
-      // The shared data: this tick's positions with link noise, delivered `latency` ticks late.
-      std::vector<Kinematics> shared = kins;
-      if (dist.position_noise_m > 0) {
-        const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
-        for (Kinematics& k : shared) {
-          k.pos_ned_m += dist.position_noise_m *
-                         Vec3(noise.Normal(), noise.Normal(), planar ? 0.0 : noise.Normal());
-        }
-      }
-      link.push_back(std::move(shared));
-      while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
-      const double seen_time_s = t - static_cast<double>(link.size() - 1) * link_every * dt;
-      // Law variant (off at 0): the APF's shared data dead-reckoned by (a fraction of) its
-      // age, every state of the instant alike, so that the field stays one consistent instant.
-      reckoned.clear();  // capacity kept from tick to tick
-      if (!pid_link && s.apf.latency_compensation > 0 && seen_time_s < t) {
-        const double age_s = s.apf.latency_compensation * (t - seen_time_s);
-        for (const Kinematics& k : link.front()) {
-          reckoned.push_back(DeadReckoned(k, age_s, s.apf.latency_compensation_turn));
-        }
-      }
-      const std::vector<Kinematics>& seen = reckoned.empty() ? link.front() : reckoned;
-      for (int i = 1; pid_link && i < n; ++i) {
-        Craft& c = crafts[i];
-        if (step == 0) c.leader_packet = seen[0];  // what it starts with, in any case
-        if (c.mode != FollowerMode::kFormation) continue;
-        if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
-          c.dropped = true;
-          continue;  // lost: the follower keeps extrapolating the last packet
-        }
-        c.dropped = false;
-        c.data_time_s = seen_time_s;
-        c.leader_packet = seen[0];
-      }
-      for (int i = 1; !pid_link && i < n; ++i) {
-        Craft& c = crafts[i];
-        if (c.mode != FollowerMode::kFormation) continue;
-        if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
-          c.dropped = true;
-          continue;  // this tick's message is lost: the last command stays
-        }
-        c.dropped = false;
-        c.data_time_s = seen_time_s;
-        // The whole field is built and solved from one instant's shared data (the follower's
-        // own report included), so that with latency the answer is old but consistent.
-        const Field field = BuildFollowerField(s, seen, i, t, shape);
-        c.apf = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
-                         seen[i].psi_rad);
-        // Local-minimum watch: far from the slot with the attraction cancelled.
-        const double e = (SlotPositionNed(s, kins[0], shape.slots[i - 1]) - c.kin.pos_ned_m).norm();
-        // The exact force at the follower's position: the grid's nearest-point answer hops
-        // between cells around an equilibrium.
-        const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
-        const bool stuck =
-            far && AnalyticGradient(
-                       field, field.rotation.transpose() * (seen[i].pos_ned_m - field.origin_ned_m))
-                           .norm() < s.stall.force_ratio * s.apf.k_a * e;
-        c.stalled_s = stuck ? c.stalled_s + apf_every * dt : 0.0;
-        if (s.stall.enabled && c.stalled_s >= s.stall.time_s - 1e-9 &&
-            result.status == RunStatus::kOk) {
-          result.status = RunStatus::kStalled;
-          Event ev = start_event(EventKind::kStall, i, -1, -1, t - c.stalled_s);
-          ev.duration_s = c.stalled_s;
-          ev.worst = e;
-          ev.worst_time_s = t;
-          place(&ev, c.kin.pos_ned_m);
-          m.events.push_back(ev);
-          std::ostringstream why;
-          why << std::setprecision(4) << Label(i) << " stalled in a local minimum " << e
-              << " m from its slot for " << c.stalled_s << " s at t=" << t << " s";
-          result.message = why.str();
-        }
-      }
-      if (result.status != RunStatus::kOk) break;
-    }
-
-    // Turbulence: first-order Gauss-Markov gusts, drawn at their own rate.
-    if (gust_every > 0 && step % gust_every == 0) {
-      const double a = math::Exp(-gust_every * dt / dist.turbulence_time_s);
-      const double b = dist.turbulence_sd_mps * std::sqrt(1.0 - a * a);
-      for (Craft& c : crafts) {
-        c.gust_ned_mps = a * c.gust_ned_mps + b * Vec3(wind.Normal(), wind.Normal(), wind.Normal());
+      // The leader always, autonomous followers too: they fly the manoeuvre on their own.
+      if (i == 0 || crafts[i].mode == FollowerMode::kAutonomous) {
+        crafts[i].targets = ApplyCommand(p, crafts[i].loop.x, crafts[i].targets, *e.manoeuvre);
       }
     }
-
-    if ((opt.max_steps > 0 && step >= opt.max_steps) ||
-        (opt.wall_budget_s > 0 && step % 1000 == 0 &&
-         std::chrono::steady_clock::now() > deadline)) {
-      const bool steps_out = opt.max_steps > 0 && step >= opt.max_steps;
-      result.status = steps_out ? RunStatus::kStepBudget : RunStatus::kTimeout;
-      std::ostringstream why;
-      why << std::setprecision(6) << "run exceeded its "
-          << (steps_out ? "step budget of " + std::to_string(opt.max_steps) + " steps"
-                        : "wall-clock budget of " + std::to_string(opt.wall_budget_s) + " s")
-          << " at t=" << t << " s";
-      result.message = why.str();
-      break;
-    }
-
-    // Metrics at t that involve more than one aircraft or the world, from the positions at t
-    // (before any aircraft advances).
-    for (std::size_t q = 0; q < m.pairs.size(); ++q) {
-      PairSeparation& pr = m.pairs[q];
-      const Vec3& pa = crafts[pr.a].loop.x.pos_ned_m;
-      const Vec3& pb = crafts[pr.b].loop.x.pos_ned_m;
-      const double d = (pa - pb).norm();
-      if (d < pr.min_m) {
-        pr.min_m = d;
-        pr.time_s = t;
+    const bool heading_mode = e.manoeuvre->mode == FlightMode::kHeadingConstantAltitude ||
+                              e.manoeuvre->mode == FlightMode::kHeadingVariableAltitude;
+    // Track mode: the ordered heading is a ground track (unwrapped, with the turn's direction).
+    if (heading_mode) pilot.course_rad = crafts[0].targets.heading_rad;
+  }
+  if (e.follower_mode) {
+    for (int i = 1; i < n; ++i) {
+      if (crafts[i].mode != *e.follower_mode) {
+        crafts[i].mode = *e.follower_mode;
+        crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
+        crafts[i].formation = {};
+        crafts[i].apf_control = {};
+        crafts[i].apf = {};
       }
-      const bool within = d < s.metrics.separation_distance_m;
-      if (within || open_separation[q].on) {
-        const Vec3 mid = 0.5 * (pa + pb);
-        track(&open_separation[q], within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
-        const bool hit = d < s.metrics.collision_distance_m;
-        if (hit || open_collision[q].on) {
-          track(&open_collision[q], hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
-        }
-      }
-    }
-    // Every aircraft's clearances, the leader's included (its own events). The run's
-    // obstacle and no-fly metrics are the followers' business: the manned leader flies its
-    // schedule and avoids nothing.
-    bool any_inside = false;
-    const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-    if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
-      // Obstacles dropped during the run join at the end.
-      grow_objects();
-      m.obstacle_clearance.resize(s.world.obstacles.size());
-      touched.resize(s.world.obstacles.size() * n, 0);
-    }
-    for (int q = 0; q < n_objects; ++q) {
-      const bool zone = q < n_zones;
-      const int o = zone ? q : q - n_zones;  // index among its kind
-      for (int i = 0; i < n; ++i) {
-        const Vec3& pos = crafts[i].loop.x.pos_ned_m;
-        AircraftClearance& ac = clearance[static_cast<std::size_t>(q) * n + i];
-        OpenEvent& oe = open_object[static_cast<std::size_t>(q) * n + i];
-        const double c = zone ? Clearance(s.world.no_fly_zones[o], pos)
-                              : Clearance(s.world.obstacles[o], t, pos);
-        if (c < ac.min_m) {
-          ac.min_m = c;
-          ac.time_s = t;
-        }
-        if (c < 0.0 && interval) ac.inside_s += dt;
-        if (c < 0.0 || oe.on) {
-          track(&oe, c < 0.0, c, pos, zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact,
-                i, -1, o);
-        }
-        if (i == 0) continue;
-        if (!zone) {
-          if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
-          if (c < 0.0) touched[o * n + i] = 1;
-        } else {
-          if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
-          if (c < 0.0) {
-            any_inside = true;
-            if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
-          }
-        }
-      }
-    }
-    if (any_inside && interval) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
-    ++recorded;
-    last_recorded_s = t;
-
-    // Every aircraft: its controls from the state at t, its per-step metrics at t and, unless
-    // this is the last instant, its advance to t + dt. Nothing here reads another aircraft's
-    // state (the leader's comes from `kins`), so the update stays synchronous.
-    const bool tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
-    const bool advance = step < steps;
-    bool all_in_slot = s.followers > 0;
-    bool any_sat = false;
-    int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
-    // Guidance: every aircraft's targets from the state at t.
-    for (int i = 0; i < n; ++i) {
-      Craft& c = crafts[i];
-      AircraftLoop& a = c.loop;
-      c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
-      c.bank_offset_rad = 0.0;
-      const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
-      if (in_formation) {
-        const Vec3& slot = shape.slots[i - 1];
-        if (s.law == FormationLaw::kPid) {
-          LeaderData seen_leader = leader;
-          if (pid_link) {
-            // The last packet, dead-reckoned by its age at its own velocity: the least a
-            // position law needs to fly on a link of one packet per second.
-            const Kinematics k = DeadReckoned(c.leader_packet, t - c.data_time_s);
-            seen_leader = {k.pos_ned_m, k.psi_rad, k.speed_mps, -k.vel_ned_mps.z(), k.vel_ned_mps};
-          }
-          const FormationErrors e =
-              PidFormationErrors(seen_leader, slot, a.x.pos_ned_m, a.x.lat[4]);
-          const FormationPidStep fs =
-              UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
-          c.formation = fs.memory;
-          c.targets = fs.targets;
-        } else {
-          const ApfControlStep as =
-              UpdateApfControl(s.apf.control, c.apf_control, c.apf, leader, c.kin.pos_ned_m,
-                               c.kin.vel_ned_mps, c.kin.psi_rad, slot.z(), s.apf.planar, dt);
-          c.apf_control = as.memory;
-          c.targets = as.targets;
-          c.bank_offset_rad = as.bank_offset_rad;
-        }
-        c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
-        c.sq_error_sum += c.slot_error_m * c.slot_error_m;
-        ++c.error_samples;
-        all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
-      } else if (i > 0) {
-        all_in_slot = false;
-      }
-      if (tracing) {
-        const FlightCondition& f = a.f;
-        samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
-                      f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
-      }
-      AircraftLane& al = lanes[i];
-      al.autopilot = in_formation ? &formation_autopilot
-                     : i == 0     ? &leader_autopilot
-                                  : &s.autopilot;
-      al.bank_offset_rad = c.bank_offset_rad;
-      al.drift_ned_mps = dist.wind_mean_ned_mps + c.gust_ned_mps;
-    }
-    // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
-    stage.Step(advance);
-    // Per-aircraft metrics and events of the step.
-    for (int i = 0; i < n; ++i) {
-      Craft& c = crafts[i];
-      const AircraftLoop& a = c.loop;
-      const AircraftStepMetrics& sm = step_metrics[i];
-      if (tracing) {
-        samples[i].ap = a.ap;
-        samples[i].actuators = a.u;
-      }
-      if (sm.bank_rad > m.peak_bank_rad) {
-        m.peak_bank_rad = sm.bank_rad;
-        m.peak_bank_aircraft = i;
-        m.peak_bank_time_s = t;
-      }
-      if (sm.load_factor > m.peak_load_factor) {
-        m.peak_load_factor = sm.load_factor;
-        m.peak_load_factor_aircraft = i;
-        m.peak_load_factor_time_s = t;
-      }
-      if (sm.saturated) {
-        ++c.saturated_steps;
-        any_sat = true;
-        c.last_saturated_s = t;
-      }
-      if (!sm.inside && left_envelope < 0) left_envelope = i;
-    }
-    if (any_sat) ++sat_steps_any;
-    FormationReach& reach = m.formations.back();
-    if (!reach.reached_after_s) {
-      if (all_in_slot) {
-        if (!in_slot_since) in_slot_since = t;
-        if (t - *in_slot_since >= s.metrics.formation_hold_s - 1e-9) {
-          reach.reached_after_s = *in_slot_since - reach.commanded_s;
-        }
-      } else {
-        in_slot_since.reset();
-      }
-    }
-    if (tracing) trace(t, samples);
-    if (!advance) break;
-
-    if (left_envelope >= 0 && result.status == RunStatus::kOk) {
-      // Only a run that ends here pays for its message.
-      const int i = left_envelope;
-      const AircraftState& x = crafts[i].loop.x;
-      const EnvelopeLimits& env = s.envelope;
-      std::ostringstream why;
-      why << std::setprecision(4) << Label(i);
-      result.status = RunStatus::kEnvelope;
-      if (!Finite(x)) {
-        result.status = RunStatus::kNonFinite;
-        why << " state became non-finite at t=" << t + dt << " s (step " << step + 1 << ")";
-      } else if (std::abs(x.lon[0]) > env.speed_deviation_mps) {
-        why << " speed deviation " << x.lon[0] << " m/s exceeds " << env.speed_deviation_mps
-            << " at t=" << t + dt << " s";
-      } else if (std::abs(x.lon[1]) > env.alpha_deviation_rad) {
-        why << " alpha deviation " << ToDeg(x.lon[1]) << " deg exceeds "
-            << ToDeg(env.alpha_deviation_rad) << " at t=" << t + dt << " s";
-      } else if (std::abs(x.lat[3]) > env.bank_rad) {
-        why << " bank " << ToDeg(x.lat[3]) << " deg exceeds " << ToDeg(env.bank_rad)
-            << " at t=" << t + dt << " s";
-      } else {
-        why << " pitch deviation " << ToDeg(x.lon[3]) << " deg exceeds "
-            << ToDeg(env.pitch_deviation_rad) << " at t=" << t + dt << " s";
-      }
-      result.message = why.str();
-      Event ev = start_event(
-          result.status == RunStatus::kNonFinite ? EventKind::kNonFinite : EventKind::kEnvelopeExit,
-          i, -1, -1, t + dt);
-      ev.worst = std::numeric_limits<double>::quiet_NaN();
-      ev.worst_time_s = t + dt;
-      place(&ev, crafts[i].kin.pos_ned_m);
-      m.events.push_back(ev);
-    }
-    if (result.status != RunStatus::kOk) {
-      ++step;
-      break;
     }
   }
+  if (e.shape) {
+    shape = *e.shape;
+    m.formations.push_back({shape.name, t, std::nullopt, {}});
+    if (s.law == FormationLaw::kApf && s.apf.slot_assignment) {
+      // Law variant: the followers take the new slots that minimise the total squared
+      // travel from where they are now (state at t); the shape's list is reordered so that
+      // slot k - 1 is follower k's, which every slot error, event and metric then uses.
+      std::vector<Kinematics> now(n);
+      for (int i = 0; i < n; ++i) now[i] = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
+      const std::vector<int> slot_of = AssignShapeSlots(s, now, shape);
+      FormationShape ordered = shape;
+      for (int k = 0; k < s.followers; ++k) ordered.slots[k] = shape.slots[slot_of[k]];
+      shape = std::move(ordered);
+      m.formations.back().assignment = slot_of;
+    }
+    in_slot_since.reset();
+  }
+  if (e.obstacle) grown.world.obstacles.push_back(*e.obstacle);
+}
 
+void Flight::GrowObjects() {
+  const int now = n_zones + static_cast<int>(s.world.obstacles.size());
+  for (int q = n_objects; q < now; ++q) {
+    for (int i = 0; i < n; ++i) {
+      AircraftClearance ac;
+      ac.aircraft = i;
+      ac.zone = q < n_zones;
+      ac.object = ac.zone ? q : q - n_zones;
+      clearance.push_back(ac);
+      open_object.emplace_back();
+    }
+  }
+  n_objects = now;
+}
+
+void Flight::CloseEvent(OpenEvent* o, double t_end) {
+  o->e.duration_s = t_end - o->e.start_s;
+  if (o->e.kind == EventKind::kNoFlyEntry || o->e.kind == EventKind::kObstacleContact) {
+    o->e.worst = -o->e.worst;  // tracked as the least clearance, reported as the depth
+  }
+  m.events.push_back(o->e);
+  o->on = false;
+}
+
+// Every aircraft's kinematics at t (ground velocity), the leader's data and frame, its pilot.
+void Flight::Sense() {
+  for (int i = 0; i < n; ++i) {
+    crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
+    crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
+    kins[i] = crafts[i].kin;
+  }
+  leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
+  leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
+  if (guided) {
+    const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), crafts[0].loop.x.lat[4],
+                          lk.speed_mps};
+    crafts[0].targets.heading_rad = LeaderHeadingTarget(guidance, route_start_ne_m, pilot_bank_rad,
+                                                        known_wind_ne_mps, view, &pilot);
+  }
+}
+
+// An event's place, phase and circumstances, from the state at t (docs/MONTECARLO.md).
+void Flight::Place(Event* ev, const Vec3& where) const {
+  ev->where_ned_m = where;
+  ev->where_leader_m = leader_rotation.transpose() * (where - lk.pos_ned_m);
+}
+
+Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const {
+  Event ev;
+  ev.kind = k;
+  ev.a = a;
+  ev.b = b;
+  ev.object = object;
+  ev.start_s = t0;
+  int followers_of[2];
+  int nf = 0;
+  if (a > 0) followers_of[nf++] = a;
+  if (b > 0) followers_of[nf++] = b;
+  if (s.law == FormationLaw::kApf) {
+    double deepest = 0.0;
+    for (int j = 0; j < nf; ++j) {
+      const Craft& c = crafts[followers_of[j]];
+      if (c.mode != FollowerMode::kFormation) continue;
+      const Vec3& pos = c.loop.x.pos_ned_m;
+      for (int q = 0; q < n_objects; ++q) {
+        // Within the repulsive radius: the repulsion acts on the follower.
+        double within;
+        if (q >= n_zones) {
+          const Obstacle& ob = s.world.obstacles[q - n_zones];
+          // With the time-to-contact variant, that radius at the follower's state now.
+          const double r0 = s.apf.time_to_contact_s > 0
+                                ? ClosingSpeedRadius(ob.repulsive_radius_m, ob.radius_m,
+                                                     CentreAt(ob, t) - c.kin.pos_ned_m,
+                                                     ob.velocity_ned_mps - c.kin.vel_ned_mps,
+                                                     s.apf.time_to_contact_s, s.apf.planar)
+                                : ob.repulsive_radius_m;
+          within = Clearance(ob, t, pos) - (r0 - ob.radius_m);
+        } else {
+          const NoFlyZone& z = s.world.no_fly_zones[q];
+          within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
+        }
+        if (within < deepest) {
+          deepest = within;
+          ev.phase = Phase::kAvoidance;
+          ev.phase_zone = q < n_zones;
+          ev.phase_object = ev.phase_zone ? q : q - n_zones;
+        }
+      }
+    }
+  }
+  const bool turning = std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
+                       std::abs(lk.phi_rad) > Deg(5);
+  ev.at_start.leader_turning = turning;
+  if (ev.phase != Phase::kAvoidance) {
+    const FormationReach& reach = m.formations.back();
+    if (!reach.reached_after_s) {
+      ev.phase = m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
+    } else if (turning) {
+      ev.phase = Phase::kLeaderTurn;
+    } else {
+      ev.phase = Phase::kSteady;
+    }
+  }
+  auto inside = [&](const Vec3& pos) {
+    if (k == EventKind::kNoFlyEntry) return Clearance(s.world.no_fly_zones[object], pos) < 0;
+    for (const NoFlyZone& z : s.world.no_fly_zones) {
+      if (Clearance(z, pos) < 0) return true;
+    }
+    return false;
+  };
+  EventCircumstances& at = ev.at_start;
+  at.leader_inside = inside(crafts[0].loop.x.pos_ned_m);
+  for (int j = 0; j < nf; ++j) {
+    const int f = followers_of[j];
+    const Craft& c = crafts[f];
+    if (c.mode != FollowerMode::kFormation) continue;
+    at.slot_inside = at.slot_inside || inside(SlotAt(lk, leader_rotation, shape.slots[f - 1]));
+    if (link_period_s > 0) {
+      const double age = t - c.data_time_s;
+      at.link_age_s = std::max(at.link_age_s, age);
+      at.link_stale = at.link_stale || age >= link_period_s - 1e-9;
+      at.link_dropped = at.link_dropped || c.dropped;
+    }
+  }
+  for (int x : {a, b}) {
+    if (x >= 0 && t - crafts[x].last_saturated_s <= 1.0 + 1e-9) at.saturated = true;
+  }
+  return ev;
+}
+
+void Flight::Track(OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a,
+                   int b, int object) {
+  if (active) {
+    if (!o->on) {
+      o->on = true;
+      o->e = StartEvent(k, a, b, object, t);
+      o->e.worst = std::numeric_limits<double>::infinity();
+    }
+    if (value < o->e.worst) {
+      o->e.worst = value;
+      o->e.worst_time_s = t;
+      Place(&o->e, where);
+    }
+  } else if (o->on) {
+    CloseEvent(o, t);
+  }
+}
+
+bool Flight::Probe() {
+  if (opt.probe && t >= opt.probe->time_s - 1e-9) {
+    const FieldProbe& pr = *opt.probe;
+    const Field field = BuildFollowerField(s, kins, pr.follower, t, shape);
+    const ApfCommand cmd = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity,
+                                    kins[pr.follower].pos_ned_m, kins[pr.follower].psi_rad);
+    pr.sink(t, field, cmd, kins[pr.follower].pos_ned_m);
+    return true;
+  }
+  return false;
+}
+
+bool Flight::LinkTick() {
+  // Link tick; for the APF (Sect. VII.A) the leader builds every follower's field
+  // from the shared data and the follower solves it.
+  if (link_every > 0 && step % link_every == 0) {
+    // The shared data: this tick's positions with link noise, delivered `latency`
+    // ticks late.
+    std::vector<Kinematics> shared = kins;
+    if (dist.position_noise_m > 0) {
+      const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
+      for (Kinematics& k : shared) {
+        k.pos_ned_m += dist.position_noise_m *
+                       Vec3(noise.Normal(), noise.Normal(), planar ? 0.0 : noise.Normal());
+      }
+    }
+    link.push_back(std::move(shared));
+    while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
+    const double seen_time_s = t - static_cast<double>(link.size() - 1) * link_every * dt;
+    // Law variant (off at 0): the APF's shared data dead-reckoned by (a fraction
+    // of) its age, every state of the instant alike, so that the field stays one
+    // consistent instant.
+    reckoned.clear();  // capacity kept from tick to tick
+    if (!pid_link && s.apf.latency_compensation > 0 && seen_time_s < t) {
+      const double age_s = s.apf.latency_compensation * (t - seen_time_s);
+      for (const Kinematics& k : link.front()) {
+        reckoned.push_back(DeadReckoned(k, age_s, s.apf.latency_compensation_turn));
+      }
+    }
+    const std::vector<Kinematics>& seen = reckoned.empty() ? link.front() : reckoned;
+    for (int i = 1; pid_link && i < n; ++i) {
+      Craft& c = crafts[i];
+      if (step == 0) c.leader_packet = seen[0];  // what it starts with, in any case
+      if (c.mode != FollowerMode::kFormation) continue;
+      if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
+        c.dropped = true;
+        continue;  // lost: the follower keeps extrapolating the last packet
+      }
+      c.dropped = false;
+      c.data_time_s = seen_time_s;
+      c.leader_packet = seen[0];
+    }
+    for (int i = 1; !pid_link && i < n; ++i) {
+      Craft& c = crafts[i];
+      if (c.mode != FollowerMode::kFormation) continue;
+      if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
+        c.dropped = true;
+        continue;  // this tick's message is lost: the last command stays
+      }
+      c.dropped = false;
+      c.data_time_s = seen_time_s;
+      // The whole field is built and solved from one instant's shared data (the
+      // follower's own report included), so that with latency the answer is old
+      // but consistent.
+      const Field field = BuildFollowerField(s, seen, i, t, shape);
+      c.apf = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
+                       seen[i].psi_rad);
+      // Local-minimum watch: far from the slot with the attraction cancelled.
+      const double e = (SlotPositionNed(s, kins[0], shape.slots[i - 1]) - c.kin.pos_ned_m).norm();
+      // The exact force at the follower's position: the grid's nearest-point
+      // answer hops between cells around an equilibrium.
+      const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
+      const bool stuck =
+          far && AnalyticGradient(
+                     field, field.rotation.transpose() * (seen[i].pos_ned_m - field.origin_ned_m))
+                         .norm() < s.stall.force_ratio * s.apf.k_a * e;
+      c.stalled_s = stuck ? c.stalled_s + apf_every * dt : 0.0;
+      if (s.stall.enabled && c.stalled_s >= s.stall.time_s - 1e-9 &&
+          result.status == RunStatus::kOk) {
+        result.status = RunStatus::kStalled;
+        Event ev = StartEvent(EventKind::kStall, i, -1, -1, t - c.stalled_s);
+        ev.duration_s = c.stalled_s;
+        ev.worst = e;
+        ev.worst_time_s = t;
+        Place(&ev, c.kin.pos_ned_m);
+        m.events.push_back(ev);
+        std::ostringstream why;
+        why << std::setprecision(4) << Label(i) << " stalled in a local minimum " << e
+            << " m from its slot for " << c.stalled_s << " s at t=" << t << " s";
+        result.message = why.str();
+      }
+    }
+    if (result.status != RunStatus::kOk) return false;
+  }
+  return true;
+}
+
+void Flight::Gusts() {
+  // Turbulence: first-order Gauss-Markov gusts, drawn at their own rate.
+  if (gust_every > 0 && step % gust_every == 0) {
+    const double a = math::Exp(-gust_every * dt / dist.turbulence_time_s);
+    const double b = dist.turbulence_sd_mps * std::sqrt(1.0 - a * a);
+    for (Craft& c : crafts) {
+      c.gust_ned_mps = a * c.gust_ned_mps + b * Vec3(wind.Normal(), wind.Normal(), wind.Normal());
+    }
+  }
+}
+
+bool Flight::OverBudget() {
+  if ((opt.max_steps > 0 && step >= opt.max_steps) ||
+      (opt.wall_budget_s > 0 && step % 1000 == 0 && std::chrono::steady_clock::now() > deadline)) {
+    const bool steps_out = opt.max_steps > 0 && step >= opt.max_steps;
+    result.status = steps_out ? RunStatus::kStepBudget : RunStatus::kTimeout;
+    std::ostringstream why;
+    why << std::setprecision(6) << "run exceeded its "
+        << (steps_out ? "step budget of " + std::to_string(opt.max_steps) + " steps"
+                      : "wall-clock budget of " + std::to_string(opt.wall_budget_s) + " s")
+        << " at t=" << t << " s";
+    result.message = why.str();
+    return true;
+  }
+  return false;
+}
+
+void Flight::WorldMetrics() {
+  // Metrics at t that involve more than one aircraft or the world, from the
+  // positions at t (before any aircraft advances).
+  for (std::size_t q = 0; q < m.pairs.size(); ++q) {
+    PairSeparation& pr = m.pairs[q];
+    const Vec3& pa = crafts[pr.a].loop.x.pos_ned_m;
+    const Vec3& pb = crafts[pr.b].loop.x.pos_ned_m;
+    const double d = (pa - pb).norm();
+    if (d < pr.min_m) {
+      pr.min_m = d;
+      pr.time_s = t;
+    }
+    const bool within = d < s.metrics.separation_distance_m;
+    if (within || open_separation[q].on) {
+      const Vec3 mid = 0.5 * (pa + pb);
+      Track(&open_separation[q], within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
+      const bool hit = d < s.metrics.collision_distance_m;
+      if (hit || open_collision[q].on) {
+        Track(&open_collision[q], hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
+      }
+    }
+  }
+  // Every aircraft's clearances, the leader's included (its own events). The run's
+  // obstacle and no-fly metrics are the followers' business: the manned leader
+  // flies its schedule and avoids nothing.
+  bool any_inside = false;
+  const bool interval = step < steps;  // the clearances hold over [t, t + dt)
+  if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
+    // Obstacles dropped during the run join at the end.
+    GrowObjects();
+    m.obstacle_clearance.resize(s.world.obstacles.size());
+    touched.resize(s.world.obstacles.size() * n, 0);
+  }
+  for (int q = 0; q < n_objects; ++q) {
+    const bool zone = q < n_zones;
+    const int o = zone ? q : q - n_zones;  // index among its kind
+    for (int i = 0; i < n; ++i) {
+      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
+      AircraftClearance& ac = clearance[static_cast<std::size_t>(q) * n + i];
+      OpenEvent& oe = open_object[static_cast<std::size_t>(q) * n + i];
+      const double c =
+          zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
+      if (c < ac.min_m) {
+        ac.min_m = c;
+        ac.time_s = t;
+      }
+      if (c < 0.0 && interval) ac.inside_s += dt;
+      if (c < 0.0 || oe.on) {
+        Track(&oe, c < 0.0, c, pos, zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i,
+              -1, o);
+      }
+      if (i == 0) continue;
+      if (!zone) {
+        if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
+        if (c < 0.0) touched[o * n + i] = 1;
+      } else {
+        if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
+        if (c < 0.0) {
+          any_inside = true;
+          if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
+        }
+      }
+    }
+  }
+  if (any_inside && interval) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
+  ++recorded;
+  last_recorded_s = t;
+}
+
+void Flight::Guidance() {
+  // Every aircraft: its controls from the state at t, its per-step metrics at t
+  // and, unless this is the last instant, its advance to t + dt. Nothing here
+  // reads another aircraft's state (the leader's comes from `kins`), so the update
+  // stays synchronous.
+  tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
+  advance = step < steps;
+  all_in_slot = s.followers > 0;
+  any_sat = false;
+  left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+  // Guidance: every aircraft's targets from the state at t.
+  for (int i = 0; i < n; ++i) {
+    Craft& c = crafts[i];
+    AircraftLoop& a = c.loop;
+    c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
+    c.bank_offset_rad = 0.0;
+    const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
+    if (in_formation) {
+      const Vec3& slot = shape.slots[i - 1];
+      if (s.law == FormationLaw::kPid) {
+        LeaderData seen_leader = leader;
+        if (pid_link) {
+          // The last packet, dead-reckoned by its age at its own velocity: the
+          // least a position law needs to fly on a link of one packet per second.
+          const Kinematics k = DeadReckoned(c.leader_packet, t - c.data_time_s);
+          seen_leader = {k.pos_ned_m, k.psi_rad, k.speed_mps, -k.vel_ned_mps.z(), k.vel_ned_mps};
+        }
+        const FormationErrors e = PidFormationErrors(seen_leader, slot, a.x.pos_ned_m, a.x.lat[4]);
+        const FormationPidStep fs =
+            UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
+        c.formation = fs.memory;
+        c.targets = fs.targets;
+      } else {
+        const ApfControlStep as =
+            UpdateApfControl(s.apf.control, c.apf_control, c.apf, leader, c.kin.pos_ned_m,
+                             c.kin.vel_ned_mps, c.kin.psi_rad, slot.z(), s.apf.planar, dt);
+        c.apf_control = as.memory;
+        c.targets = as.targets;
+        c.bank_offset_rad = as.bank_offset_rad;
+      }
+      c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
+      c.sq_error_sum += c.slot_error_m * c.slot_error_m;
+      ++c.error_samples;
+      all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
+    } else if (i > 0) {
+      all_in_slot = false;
+    }
+    if (tracing) {
+      const FlightCondition& f = a.f;
+      samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
+                    f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
+    }
+    AircraftLane& al = lanes[i];
+    al.autopilot = in_formation ? &formation_autopilot : i == 0 ? &leader_autopilot : &s.autopilot;
+    al.bank_offset_rad = c.bank_offset_rad;
+    al.drift_ned_mps = dist.wind_mean_ned_mps + c.gust_ned_mps;
+  }
+}
+
+void Flight::AircraftMetrics() {
+  // Per-aircraft metrics and events of the step.
+  for (int i = 0; i < n; ++i) {
+    Craft& c = crafts[i];
+    const AircraftLoop& a = c.loop;
+    const AircraftStepMetrics& sm = step_metrics[i];
+    if (tracing) {
+      samples[i].ap = a.ap;
+      samples[i].actuators = a.u;
+    }
+    if (sm.bank_rad > m.peak_bank_rad) {
+      m.peak_bank_rad = sm.bank_rad;
+      m.peak_bank_aircraft = i;
+      m.peak_bank_time_s = t;
+    }
+    if (sm.load_factor > m.peak_load_factor) {
+      m.peak_load_factor = sm.load_factor;
+      m.peak_load_factor_aircraft = i;
+      m.peak_load_factor_time_s = t;
+    }
+    if (sm.saturated) {
+      ++c.saturated_steps;
+      any_sat = true;
+      c.last_saturated_s = t;
+    }
+    if (!sm.inside && left_envelope < 0) left_envelope = i;
+  }
+  if (any_sat) ++sat_steps_any;
+  FormationReach& reach = m.formations.back();
+  if (!reach.reached_after_s) {
+    if (all_in_slot) {
+      if (!in_slot_since) in_slot_since = t;
+      if (t - *in_slot_since >= s.metrics.formation_hold_s - 1e-9) {
+        reach.reached_after_s = *in_slot_since - reach.commanded_s;
+      }
+    } else {
+      in_slot_since.reset();
+    }
+  }
+}
+
+void Flight::EnvelopeExit() {
+  if (left_envelope >= 0 && result.status == RunStatus::kOk) {
+    // Only a run that ends here pays for its message.
+    const int i = left_envelope;
+    const AircraftState& x = crafts[i].loop.x;
+    const EnvelopeLimits& env = s.envelope;
+    std::ostringstream why;
+    why << std::setprecision(4) << Label(i);
+    result.status = RunStatus::kEnvelope;
+    if (!Finite(x)) {
+      result.status = RunStatus::kNonFinite;
+      why << " state became non-finite at t=" << t + dt << " s (step " << step + 1 << ")";
+    } else if (std::abs(x.lon[0]) > env.speed_deviation_mps) {
+      why << " speed deviation " << x.lon[0] << " m/s exceeds " << env.speed_deviation_mps
+          << " at t=" << t + dt << " s";
+    } else if (std::abs(x.lon[1]) > env.alpha_deviation_rad) {
+      why << " alpha deviation " << ToDeg(x.lon[1]) << " deg exceeds "
+          << ToDeg(env.alpha_deviation_rad) << " at t=" << t + dt << " s";
+    } else if (std::abs(x.lat[3]) > env.bank_rad) {
+      why << " bank " << ToDeg(x.lat[3]) << " deg exceeds " << ToDeg(env.bank_rad)
+          << " at t=" << t + dt << " s";
+    } else {
+      why << " pitch deviation " << ToDeg(x.lon[3]) << " deg exceeds "
+          << ToDeg(env.pitch_deviation_rad) << " at t=" << t + dt << " s";
+    }
+    result.message = why.str();
+    Event ev = StartEvent(
+        result.status == RunStatus::kNonFinite ? EventKind::kNonFinite : EventKind::kEnvelopeExit,
+        i, -1, -1, t + dt);
+    ev.worst = std::numeric_limits<double>::quiet_NaN();
+    ev.worst_time_s = t + dt;
+    Place(&ev, crafts[i].kin.pos_ned_m);
+    m.events.push_back(ev);
+  }
+}
+
+RunResult Flight::Finish() {
   for (auto* open : {&open_collision, &open_separation, &open_object}) {
     for (OpenEvent& o : *open) {
-      if (o.on) close_event(&o, last_recorded_s);
+      if (o.on) CloseEvent(&o, last_recorded_s);
     }
   }
   // Clearances aircraft-major, obstacles then zones.
@@ -892,7 +980,17 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
       samples_n ? std::sqrt(sq / samples_n) : std::numeric_limits<double>::quiet_NaN();
   m.saturation_fraction = sat_steps_any / counted;
   for (char c : touched) m.obstacle_collisions += c;
-  return result;
+  return std::move(result);
+}
+
+}  // namespace
+
+RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
+                   const TraceSink& trace, const CommandSource& commands) {
+  Flight flight(spec, plant, opt, trace, commands);
+  while (flight.Step()) {
+  }
+  return flight.Finish();
 }
 
 TraceCsvWriter::TraceCsvWriter(std::ostream& out, int aircraft_count) : out_(out) {

@@ -7,8 +7,16 @@
 namespace wingman {
 namespace {
 
+struct PathInfo {
+  const char* name;
+  int lanes;
+};
+constexpr PathInfo kPaths[] = {
+    {"scalar", 1}, {"sse2", 2}, {"avx2", 4}, {"avx512", 8}};  // by SimdPath
 constexpr SimdPath kAll[] = {SimdPath::kScalar, SimdPath::kSse2, SimdPath::kAvx2,
                              SimdPath::kAvx512};
+
+const PathInfo& Info(SimdPath p) { return kPaths[static_cast<int>(p)]; }
 
 SimdPath Widest() {
   SimdPath best = SimdPath::kSse2;
@@ -34,33 +42,9 @@ std::atomic<int>& Active() {
 
 }  // namespace
 
-const char* SimdPathName(SimdPath p) {
-  switch (p) {
-    case SimdPath::kScalar:
-      return "scalar";
-    case SimdPath::kSse2:
-      return "sse2";
-    case SimdPath::kAvx2:
-      return "avx2";
-    case SimdPath::kAvx512:
-      return "avx512";
-  }
-  return "?";
-}
+const char* SimdPathName(SimdPath p) { return Info(p).name; }
 
-int SimdLanes(SimdPath p) {
-  switch (p) {
-    case SimdPath::kScalar:
-      return 1;
-    case SimdPath::kSse2:
-      return 2;
-    case SimdPath::kAvx2:
-      return 4;
-    case SimdPath::kAvx512:
-      return 8;
-  }
-  return 1;
-}
+int SimdLanes(SimdPath p) { return Info(p).lanes; }
 
 std::optional<SimdPath> ParseSimdPath(std::string_view name) {
   for (SimdPath p : kAll) {
