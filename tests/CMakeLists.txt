@@ -24,7 +24,7 @@ add_executable(wingman_tests
   integration/tuner_test.cpp
   integration/bad_inputs_test.cpp
   integration/law_variants_test.cpp)
-target_include_directories(wingman_tests PRIVATE support)
+target_include_directories(wingman_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
 target_link_libraries(wingman_tests PRIVATE wingman::core wingman::montecarlo wingman::tuner GTest::gtest_main
                       nlohmann_json::nlohmann_json PkgConfig::HTTPLIB wingman_warnings
                       wingman_fp_policy)

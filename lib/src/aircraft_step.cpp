@@ -6,6 +6,7 @@
 #include <memory>
 #include <vector>
 
+#include "guidance_stage.h"
 #include "plant.h"
 #include "step_kernel.h"
 #include "wingman/sim.h"
@@ -16,6 +17,7 @@ namespace lane {
 void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advance) {
   StepLanes<double>(c, d, count, advance);
 }
+void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count) { ApfLanes<double>(c, d, count); }
 }  // namespace lane
 
 namespace {
@@ -189,6 +191,87 @@ void AircraftStage::Sync() {
   for (std::size_t i = 0; i < m.lanes.size(); ++i) {
     ScatterMemory(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes),
                   m.lanes[i].loop);
+  }
+}
+
+using ApfKernel = void (*)(const lane::ApfConstants&, lane::ApfData&, int);
+
+struct ApfControlStage::Impl {
+  ApfKernel kernel = lane::ApfLanesScalar;
+  lane::ApfData data{};
+};
+
+ApfControlStage::ApfControlStage(SimdPath path) : impl_(std::make_unique<Impl>()) {
+  if (!SimdPathSupported(path)) SetSimdPath(path);  // throws with the message
+  switch (path) {
+    case SimdPath::kScalar:
+      break;
+    case SimdPath::kSse2:
+      impl_->kernel = lane::ApfLanesSse2;
+      break;
+    case SimdPath::kAvx2:
+      impl_->kernel = lane::ApfLanesAvx2;
+      break;
+    case SimdPath::kAvx512:
+      impl_->kernel = lane::ApfLanesAvx512;
+      break;
+  }
+}
+
+ApfControlStage::~ApfControlStage() = default;
+
+void ApfControlStage::Step(const ApfControlGains& g, const LeaderData& leader, bool planar,
+                           double dt_s, std::span<const ApfControlLane> lanes) {
+  const ApfKernel kernel = impl_->kernel;
+  lane::ApfData& d = impl_->data;
+  lane::ApfConstants c{};
+  const PidGains* pid[3] = {&g.lateral, &g.forward, &g.height};
+  for (int k = 0; k < 3; ++k) {
+    const PidGains& q = *pid[k];
+    const double v[6] = {q.kp, q.ki, q.kd, q.derivative_filter_s, q.out_min, q.out_max};
+    for (int i = 0; i < 6; ++i) c.gains[k][i] = v[i];
+  }
+  c.planar = planar;
+  c.dt_s = dt_s;
+  for (std::size_t first = 0; first < lanes.size(); first += lane::kMaxLanes) {
+    const int count =
+        static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, lanes.size() - first));
+    for (int l = 0; l < count; ++l) {
+      const ApfControlLane& a = lanes[first + l];
+      const Kinematics& f = *a.follower;
+      const double in[14] = {
+          f.vel_ned_mps.x(),      f.vel_ned_mps.y(),      f.psi_rad,
+          f.pos_ned_m.z(),        leader.vel_ned_mps.x(), leader.vel_ned_mps.y(),
+          leader.heading_rad,     leader.speed_mps,       leader.vertical_speed_mps,
+          leader.pos_ned_m.z(),   a.slot_height_m,        a.command->forward_mps,
+          a.command->lateral_mps, a.command->up_mps};
+      for (int i = 0; i < 14; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
+      const PidMemory* m[3] = {&a.memory->lateral, &a.memory->forward, &a.memory->height};
+      for (int k = 0; k < 3; ++k) {
+        const int r = lane::kApfMem0 + 4 * k;
+        d.v[r][l] = m[k]->integral;
+        d.v[r + 1][l] = m[k]->filtered_derivative;
+        d.v[r + 2][l] = m[k]->last_error;
+        d.v[r + 3][l] = m[k]->primed ? 1.0 : 0.0;
+      }
+    }
+    kernel(c, d, count);
+    for (int l = 0; l < count; ++l) {
+      const ApfControlLane& a = lanes[first + l];
+      PidMemory* m[3] = {&a.memory->lateral, &a.memory->forward, &a.memory->height};
+      for (int k = 0; k < 3; ++k) {
+        const int r = lane::kApfMem0 + 4 * k;
+        *m[k] = {d.v[r][l], d.v[r + 1][l], d.v[r + 2][l], d.v[r + 3][l] == 1.0};
+      }
+      AutopilotTargets& t = *a.targets;
+      t = AutopilotTargets{};
+      t.heading_rad = d.v[lane::kApfOut0][l];
+      t.speed_mps = d.v[lane::kApfOut0 + 1][l];
+      t.vertical_speed_mps = d.v[lane::kApfOut0 + 2][l];
+      t.hold_altitude = false;
+      t.sideslip_rad = 0.0;
+      *a.bank_offset_rad = d.v[lane::kApfOut0 + 3][l];
+    }
   }
 }
 

@@ -118,35 +118,34 @@ ApfControlStep UpdateApfControl(const ApfControlGains& g, const ApfControlMemory
                                 const Vec3& follower_pos_ned_m, const Vec3& follower_vel_ned_mps,
                                 double follower_heading_rad, double slot_height_m, bool planar,
                                 double dt_s) {
+  // The law is laws::ApfControl (step_laws.h), which the guidance stage runs in lanes.
+  const laws::Pid<double> gains[3] = {laws::ToLane(g.lateral), laws::ToLane(g.forward),
+                                      laws::ToLane(g.height)};
+  laws::PidMem<double> mem[3] = {laws::ToLane(m.lateral), laws::ToLane(m.forward),
+                                 laws::ToLane(m.height)};
+  const laws::ApfControlInput<double> in{{follower_vel_ned_mps.x(), follower_vel_ned_mps.y()},
+                                         follower_heading_rad,
+                                         follower_pos_ned_m.z(),
+                                         {leader.vel_ned_mps.x(), leader.vel_ned_mps.y()},
+                                         leader.heading_rad,
+                                         leader.speed_mps,
+                                         leader.vertical_speed_mps,
+                                         leader.pos_ned_m.z(),
+                                         slot_height_m,
+                                         cmd.forward_mps,
+                                         cmd.lateral_mps,
+                                         cmd.up_mps};
+  laws::ApfControlOutput<double> o;
+  laws::ApfControl(gains, planar, dt_s, in, mem, &o);
   ApfControlStep out;
-  // eq 24: [dV_N, dV_E] in the follower frame = R(psi_F) (V_F - V_L).
-  const Vec2 dv =
-      RotateToHeading(follower_heading_rad, (follower_vel_ned_mps - leader.vel_ned_mps).head<2>());
-  // eq 26: velocity errors against the APF commands.
-  const double f_dot_error = cmd.forward_mps - dv.x();
-  const double l_dot_error = cmd.lateral_mps - dv.y();
-  const PidStep lat = laws::UpdatePid(g.lateral, m.lateral, l_dot_error, dt_s);
-  const PidStep fwd = laws::UpdatePid(g.forward, m.forward, f_dot_error, dt_s);
-  out.memory.lateral = lat.memory;
-  out.memory.forward = fwd.memory;
-  out.bank_offset_rad = lat.output;
+  out.memory = {laws::FromLane(mem[0]), laws::FromLane(mem[1]), laws::FromLane(mem[2])};
+  out.bank_offset_rad = o.bank_offset;
   AutopilotTargets& t = out.targets;
-  t.heading_rad = follower_heading_rad + WrapPi(leader.heading_rad - follower_heading_rad);
-  t.speed_mps = leader.speed_mps + cmd.forward_mps + fwd.output;
+  t.heading_rad = o.heading;
+  t.speed_mps = o.speed;
   t.hold_altitude = false;
   t.sideslip_rad = 0.0;
-  double vs;
-  if (planar) {
-    // eqs 25-26: dh = h_F - h_L, h_error = h_APF - dh.
-    const double h_error = slot_height_m - (leader.pos_ned_m.z() - follower_pos_ned_m.z());
-    const PidStep h = laws::UpdatePid(g.height, m.height, h_error, dt_s);
-    out.memory.height = h.memory;
-    vs = leader.vertical_speed_mps + h.output;
-  } else {
-    out.memory.height = m.height;
-    vs = leader.vertical_speed_mps + cmd.up_mps;  // h_Vclear
-  }
-  t.vertical_speed_mps = Clamp(vs, g.height.out_min, g.height.out_max);
+  t.vertical_speed_mps = o.vertical_speed;
   return out;
 }
 

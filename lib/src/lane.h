@@ -12,6 +12,7 @@
 ///   from SLEEF, which return the same bits at every width.
 
 #include <cmath>
+#include <numbers>
 
 #include "wingman/math.h"
 
@@ -37,6 +38,9 @@ WINGMAN_LANE double Abs(double x) { return std::fabs(x); }
 WINGMAN_LANE bool Not(bool m) { return !m; }
 WINGMAN_LANE double Neg(double x) { return -x; }
 WINGMAN_LANE void SinCos(double x, double* s, double* c) { math::SinCos(x, s, c); }
+WINGMAN_LANE double Sin(double x) { return math::Sin(x); }
+WINGMAN_LANE double Cos(double x) { return math::Cos(x); }
+WINGMAN_LANE double WrapPi(double a) { return math::WrapPi(a); }
 WINGMAN_LANE double Hypot(double x, double y) { return math::Hypot(x, y); }
 
 #if defined(WINGMAN_LANE_SIMD)
@@ -79,6 +83,8 @@ WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
   return Sleef_cinz_hypotd8_u35avx512fnofma(x, y);
 }
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind8_u35avx512fnofma(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd8_u35avx512fnofma(x); }
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -87,6 +93,8 @@ WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
   *c = r.y;
 }
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) { return Sleef_cinz_hypotd4_u35avx(x, y); }
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind4_u35avx(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd4_u35avx(x); }
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -97,7 +105,18 @@ WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
   return Sleef_cinz_hypotd2_u35sse2(x, y);
 }
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind2_u35sse2(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd2_u35sse2(x); }
 #endif
+/// WrapPi in every lane: the lanes already in (-pi, pi) are themselves (math::WrapPi's
+/// common case); the others take the scalar function one by one.
+WINGMAN_LANE Batch WrapPi(const Batch& a) {
+  if (xsimd::all(xsimd::abs(a) < Batch(std::numbers::pi))) return a;
+  alignas(64) double x[Batch::size];
+  a.store_aligned(x);
+  for (double& v : x) v = math::WrapPi(v);
+  return Batch::load_aligned(x);
+}
 #endif  // WINGMAN_LANE_SIMD
 
 template <class V>

@@ -10,4 +10,6 @@ void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advan
   StepLanes<Batch>(c, d, count, advance);
 }
 
+void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count) { ApfLanes<Batch>(c, d, count); }
+
 }  // namespace wingman::lane

@@ -1,5 +1,7 @@
 #include "wingman/sim.h"
 
+#include "guidance_stage.h"
+
 #include "wingman/leader.h"
 #include "wingman/random.h"
 
@@ -334,6 +336,8 @@ class Flight {
   AircraftStage stage;
   std::vector<AircraftStepMetrics> step_metrics = std::vector<AircraftStepMetrics>(n);
   std::vector<AircraftLane> lanes = std::vector<AircraftLane>(n);
+  std::vector<ApfControlLane> apf_lanes;  // the guidance stage's, rebuilt every step
+  ApfControlStage apf_stage{stage.path()};
   double sat_steps_any = 0;
   long recorded = 0;  // instants whose metrics were recorded
   long step = 0;
@@ -818,12 +822,24 @@ void Flight::Guidance() {
   all_in_slot = s.followers > 0;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
-  // Guidance: every aircraft's targets from the state at t.
+  // Guidance: every aircraft's targets from the state at t. The APF followers' formation
+  // control first, side by side in SIMD lanes (guidance_stage.h).
+  apf_lanes.clear();
+  for (int i = 0; i < n; ++i) {
+    Craft& c = crafts[i];
+    c.bank_offset_rad = 0.0;
+    if (s.law == FormationLaw::kApf && i > 0 && c.mode == FollowerMode::kFormation) {
+      apf_lanes.push_back(
+          {&c.apf, &c.kin, shape.slots[i - 1].z(), &c.apf_control, &c.targets, &c.bank_offset_rad});
+    }
+  }
+  if (!apf_lanes.empty()) {
+    apf_stage.Step(s.apf.control, leader, s.apf.planar, dt, apf_lanes);
+  }
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     AircraftLoop& a = c.loop;
     c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
-    c.bank_offset_rad = 0.0;
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
     if (in_formation) {
       const Vec3& slot = shape.slots[i - 1];
@@ -840,14 +856,7 @@ void Flight::Guidance() {
             UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
         c.formation = fs.memory;
         c.targets = fs.targets;
-      } else {
-        const ApfControlStep as =
-            UpdateApfControl(s.apf.control, c.apf_control, c.apf, leader, c.kin.pos_ned_m,
-                             c.kin.vel_ned_mps, c.kin.psi_rad, slot.z(), s.apf.planar, dt);
-        c.apf_control = as.memory;
-        c.targets = as.targets;
-        c.bank_offset_rad = as.bank_offset_rad;
-      }
+      }  // the APF law's targets and bank offset came from the lanes above
       c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;

@@ -44,28 +44,28 @@ struct StageConstants {
 
 #define WINGMAN_HOT [[gnu::always_inline]] inline
 
-template <class V>
-WINGMAN_HOT V Load(const LaneData& d, int row, int lane0) {
+template <class V, class Block>
+WINGMAN_HOT V Load(const Block& d, int row, int lane0) {
   if constexpr (Traits<V>::kWidth == 1) {
     return d.v[row][lane0];
   } else {
     return V::load_aligned(&d.v[row][lane0]);
   }
 }
-template <class V>
-WINGMAN_HOT void Store(LaneData& d, int row, int lane0, const V& x) {
+template <class V, class Block>
+WINGMAN_HOT void Store(Block& d, int row, int lane0, const V& x) {
   if constexpr (Traits<V>::kWidth == 1) {
     d.v[row][lane0] = x;
   } else {
     x.store_aligned(&d.v[row][lane0]);
   }
 }
-template <class V>
-WINGMAN_HOT Mask<V> LoadMask(const LaneData& d, int row, int lane0) {
+template <class V, class Block>
+WINGMAN_HOT Mask<V> LoadMask(const Block& d, int row, int lane0) {
   return Load<V>(d, row, lane0) == V(1.0);
 }
-template <class V>
-WINGMAN_HOT void StoreMask(LaneData& d, int row, int lane0, const Mask<V>& m) {
+template <class V, class Block>
+WINGMAN_HOT void StoreMask(Block& d, int row, int lane0, const Mask<V>& m) {
   Store<V>(d, row, lane0, Select(m, V(1.0), V(0.0)));
 }
 
@@ -157,6 +157,61 @@ inline void StepLanes(const StageConstants& c, LaneData& d, int count, bool adva
   for (int l = 0; l < count; l += w) StepBlock<V>(c, d, l, advance);
 }
 
+// ---- the APF formation control of the guidance stage, W followers at a time -------------
+enum ApfRow : int {
+  kApfIn0 = 0,               // ApfControlInput's 14 values, in its order
+  kApfMem0 = kApfIn0 + 14,   // lateral, forward, height: integral, filtered, last, primed
+  kApfOut0 = kApfMem0 + 12,  // heading, speed, vertical speed, bank offset
+  kApfRows = kApfOut0 + 4
+};
+
+struct alignas(64) ApfData {
+  double v[kApfRows][kMaxLanes];
+};
+
+struct ApfConstants {
+  double gains[3][6];  ///< lateral, forward, height: kp, ki, kd, filter, min, max
+  bool planar;
+  double dt_s;
+};
+
+/// UpdateApfControl for lanes l .. l + W - 1 of `d`.
+template <class V>
+WINGMAN_HOT void ApfBlock(const ApfConstants& c, ApfData& d, int l) {
+  laws::ApfControlInput<V> x;
+  V* in[14] = {&x.follower_vel[0],       &x.follower_vel[1], &x.follower_psi,   &x.follower_down,
+               &x.leader_vel[0],         &x.leader_vel[1],   &x.leader_heading, &x.leader_speed,
+               &x.leader_vertical_speed, &x.leader_down,     &x.slot_height,    &x.cmd_forward,
+               &x.cmd_lateral,           &x.cmd_up};
+  for (int i = 0; i < 14; ++i) *in[i] = Load<V>(d, kApfIn0 + i, l);
+  laws::Pid<V> gains[3];
+  laws::PidMem<V> mem[3];
+  for (int k = 0; k < 3; ++k) {
+    const double* g = c.gains[k];
+    gains[k] = {V(g[0]), V(g[1]), V(g[2]), V(g[3]), V(g[4]), V(g[5])};
+    const int r = kApfMem0 + 4 * k;
+    mem[k] = {Load<V>(d, r, l), Load<V>(d, r + 1, l), Load<V>(d, r + 2, l),
+              LoadMask<V>(d, r + 3, l)};
+  }
+  laws::ApfControlOutput<V> out;
+  laws::ApfControl(gains, c.planar, V(c.dt_s), x, mem, &out);
+  for (int k = 0; k < 3; ++k) {
+    const int r = kApfMem0 + 4 * k;
+    Store<V>(d, r, l, mem[k].integral);
+    Store<V>(d, r + 1, l, mem[k].filtered_derivative);
+    Store<V>(d, r + 2, l, mem[k].last_error);
+    StoreMask<V>(d, r + 3, l, mem[k].primed);
+  }
+  const V o[4] = {out.heading, out.speed, out.vertical_speed, out.bank_offset};
+  for (int i = 0; i < 4; ++i) Store<V>(d, kApfOut0 + i, l, o[i]);
+}
+
+template <class V>
+inline void ApfLanes(const ApfConstants& c, ApfData& d, int count) {
+  constexpr int w = Traits<V>::kWidth;
+  for (int l = 0; l < count; l += w) ApfBlock<V>(c, d, l);
+}
+
 #undef WINGMAN_HOT
 
 /// The kernels of the paths (simd.cpp dispatches): scalar in aircraft_step.cpp, the others in
@@ -165,5 +220,9 @@ void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advan
 void StepLanesSse2(const StageConstants& c, LaneData& d, int count, bool advance);
 void StepLanesAvx2(const StageConstants& c, LaneData& d, int count, bool advance);
 void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advance);
+void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count);
+void ApfLanesSse2(const ApfConstants& c, ApfData& d, int count);
+void ApfLanesAvx2(const ApfConstants& c, ApfData& d, int count);
+void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count);
 
 }  // namespace wingman::lane

@@ -235,6 +235,54 @@ WINGMAN_HOT void StepAutopilot(const Plant& p, const Pid<V>* gains, const V& spe
   out->speed = Clamp(t.speed - V(p.trim_speed_mps), Neg(speed_limit), speed_limit);
 }
 
+/// One follower's inputs to the APF formation control at t (UpdateApfControl, formation.h).
+template <class V>
+struct ApfControlInput {
+  V follower_vel[2];  ///< ground velocity, north and east
+  V follower_psi, follower_down;
+  V leader_vel[2];
+  V leader_heading, leader_speed, leader_vertical_speed, leader_down;
+  V slot_height;
+  V cmd_forward, cmd_lateral, cmd_up;  ///< the APF's velocity commands (eq 23)
+};
+template <class V>
+struct ApfControlOutput {
+  V heading, speed, vertical_speed, bank_offset;
+};
+
+/// The APF formation-control block (UpdateApfControl): eq 24, the velocity difference in the
+/// follower's heading frame; eqs 25-26, the velocity and (2D) height errors through their
+/// PIDs (`gains`, `memory`: lateral, forward, height).
+template <class V>
+WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
+                            const ApfControlInput<V>& in, PidMem<V>* memory,
+                            ApfControlOutput<V>* out) {
+  // eq 24: [dV_N, dV_E] in the follower frame = R(psi_F) (V_F - V_L).
+  const V dn = in.follower_vel[0] - in.leader_vel[0];
+  const V de = in.follower_vel[1] - in.leader_vel[1];
+  const V c = lane::Cos(in.follower_psi), s = lane::Sin(in.follower_psi);
+  const V dv_x = c * dn + s * de;
+  const V dv_y = Neg(s) * dn + c * de;
+  // eq 26: velocity errors against the APF commands.
+  const V f_dot_error = in.cmd_forward - dv_x;
+  const V l_dot_error = in.cmd_lateral - dv_y;
+  Mask<V> saturated;  // not reported
+  const V lateral = StepPid(gains[0], &memory[0], l_dot_error, dt, &saturated);
+  const V forward = StepPid(gains[1], &memory[1], f_dot_error, dt, &saturated);
+  out->bank_offset = lateral;
+  out->heading = in.follower_psi + lane::WrapPi(in.leader_heading - in.follower_psi);
+  out->speed = in.leader_speed + in.cmd_forward + forward;
+  V vs;
+  if (planar) {
+    // eqs 25-26: dh = h_F - h_L, h_error = h_APF - dh.
+    const V h_error = in.slot_height - (in.leader_down - in.follower_down);
+    vs = in.leader_vertical_speed + StepPid(gains[2], &memory[2], h_error, dt, &saturated);
+  } else {
+    vs = in.leader_vertical_speed + in.cmd_up;  // h_Vclear
+  }
+  out->vertical_speed = Clamp(vs, gains[2].out_min, gains[2].out_max);
+}
+
 #undef WINGMAN_HOT
 
 }  // namespace wingman::laws

@@ -10,7 +10,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "guidance_stage.h"  // lib/src: the guidance stage is private
 #include "wingman/config.h"
+#include "wingman/formation.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
 
@@ -162,6 +164,73 @@ TEST(Lanes, SimdPathsParseAndRefuseWhatTheyCannotRun) {
   SetSimdPath(SimdPath::kScalar);
   EXPECT_EQ(ActiveSimdPath(), SimdPath::kScalar);
   SetSimdPath(active);
+}
+
+}  // namespace
+}  // namespace wingman
+
+namespace wingman {
+namespace {
+
+// The guidance stage's APF control in lanes (lib/src/guidance_stage.h) against UpdateApfControl
+// called follower by follower, on every path: eleven followers with headings and leader
+// headings far apart (WrapPi's out-of-range lanes), both the 2D (height PID) and 3D forms.
+TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
+  const ApfControlGains g;
+  constexpr int kFollowers = 11;
+  for (bool planar : {true, false}) {
+    for (SimdPath path : SupportedSimdPaths()) {
+      SCOPED_TRACE(std::string(SimdPathName(path)) + (planar ? " 2D" : " 3D"));
+      std::vector<ApfCommand> cmd(kFollowers);
+      std::vector<Kinematics> f(kFollowers);
+      std::vector<ApfControlMemory> mem(kFollowers), ref(kFollowers);
+      std::vector<AutopilotTargets> targets(kFollowers);
+      std::vector<double> bank(kFollowers);
+      std::vector<ApfControlLane> lanes(kFollowers);
+      for (int k = 0; k < kFollowers; ++k) {
+        lanes[k] = {&cmd[k], &f[k], 5.0 * k - 20, &mem[k], &targets[k], &bank[k]};
+      }
+      LeaderData leader;
+      ApfControlStage stage(path);
+      for (int step = 0; step < 300; ++step) {
+        leader.heading_rad = 0.05 * step - 4;  // through +-pi and beyond
+        leader.speed_mps = 80 + 0.01 * step;
+        leader.vertical_speed_mps = 0.5 * std::sin(0.1 * step);
+        leader.pos_ned_m = Vec3(step, 2.0 * step, -3000 - 0.1 * step);
+        leader.vel_ned_mps = Vec3(80, 3, -0.5);
+        for (int k = 0; k < kFollowers; ++k) {
+          f[k].psi_rad = 1.1 * k - 6 + 0.01 * step;
+          f[k].pos_ned_m = Vec3(10.0 * k, -5.0 * k, -2990 - k);
+          f[k].vel_ned_mps = Vec3(78 + k, -2 + 0.3 * k, 0.1 * k);
+          cmd[k].forward_mps = std::sin(0.07 * step + k);
+          cmd[k].lateral_mps = std::cos(0.05 * step - k);
+          cmd[k].up_mps = 0.2 * k;
+        }
+        stage.Step(g, leader, planar, 0.01, lanes);
+        for (int k = 0; k < kFollowers; ++k) {
+          const ApfControlStep r =
+              UpdateApfControl(g, ref[k], cmd[k], leader, f[k].pos_ned_m, f[k].vel_ned_mps,
+                               f[k].psi_rad, 5.0 * k - 20, planar, 0.01);
+          ref[k] = r.memory;
+          ASSERT_TRUE(Same(targets[k].heading_rad, r.targets.heading_rad)) << step << " " << k;
+          ASSERT_TRUE(Same(targets[k].speed_mps, r.targets.speed_mps)) << step << " " << k;
+          ASSERT_TRUE(Same(targets[k].vertical_speed_mps, r.targets.vertical_speed_mps));
+          ASSERT_EQ(targets[k].hold_altitude, r.targets.hold_altitude);
+          ASSERT_TRUE(Same(bank[k], r.bank_offset_rad)) << step << " " << k;
+          for (const auto& [x, y] : {std::pair{&mem[k].lateral, &r.memory.lateral},
+                                     std::pair{&mem[k].forward, &r.memory.forward},
+                                     std::pair{&mem[k].height, &r.memory.height}}) {
+            ASSERT_TRUE(Same(x->integral, y->integral));
+            ASSERT_TRUE(Same(x->filtered_derivative, y->filtered_derivative));
+            ASSERT_TRUE(Same(x->last_error, y->last_error));
+            ASSERT_EQ(x->primed, y->primed);
+          }
+        }
+      }
+      // The wrap was exercised: some heading target differs from the leader's by 2 pi.
+      EXPECT_LT(std::abs(targets[0].heading_rad - f[0].psi_rad), 3.2);
+    }
+  }
 }
 
 }  // namespace

@@ -13,6 +13,9 @@
 #include <emmintrin.h>  // SSE2: baseline x86-64
 #include <sleef.h>
 
+#include <cmath>
+#include <numbers>
+
 namespace wingman::math {
 
 /// One double through SLEEF's SSE2 function (lane 0 of 2): the same bits as its scalar
@@ -63,5 +66,17 @@ inline void SinCos(double x, double* s, double* c) {
 }
 
 #undef WINGMAN_SLEEF1
+
+/// Wraps an angle to (-pi, pi] (exact: remainder is). Inlined everywhere, so that the SIMD
+/// kernels, which call it for their out-of-range lanes, emit no copy of their own.
+[[nodiscard, gnu::always_inline]] inline double WrapPi(double a_rad) {
+  constexpr double kPi = std::numbers::pi;
+  // remainder(a, 2 pi) is a itself for |a| <= pi: the common case skips libm's slow remainder
+  // (same bits: remainder is exact).
+  if (std::fabs(a_rad) < kPi) return a_rad;
+  double w = std::remainder(a_rad, 2.0 * kPi);
+  if (w <= -kPi) w += 2.0 * kPi;
+  return w;
+}
 
 }  // namespace wingman::math

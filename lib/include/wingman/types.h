@@ -22,14 +22,7 @@ inline constexpr double kRadToDeg = 180.0 / kPi;
 [[nodiscard]] constexpr double ToDeg(double rad) { return rad * kRadToDeg; }
 
 /// Wraps an angle to (-pi, pi].
-[[nodiscard]] inline double WrapPi(double a_rad) {
-  // remainder(a, 2 pi) is a itself for |a| <= pi: the common case skips libm's slow remainder
-  // (same bits: remainder is exact).
-  if (std::abs(a_rad) < kPi) return a_rad;
-  double w = std::remainder(a_rad, 2.0 * kPi);
-  if (w <= -kPi) w += 2.0 * kPi;
-  return w;
-}
+[[nodiscard]] inline double WrapPi(double a_rad) { return math::WrapPi(a_rad); }
 
 [[nodiscard]] inline double Clamp(double v, double lo, double hi) {
   return v < lo ? lo : (v > hi ? hi : v);
