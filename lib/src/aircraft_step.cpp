@@ -3,6 +3,7 @@
 // back. StepAircraft is the stage with one aircraft on the scalar path.
 
 #include <algorithm>
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -24,12 +25,38 @@ namespace {
 
 using lane::LaneData;
 
+/// A PID's memory to and from four rows of a block (step_kernel.h, LoadPidMem).
+template <class Block>
+void PutPid(const PidMemory& m, int row, int l, Block& d) {
+  d.v[row][l] = m.integral;
+  d.v[row + 1][l] = m.filtered_derivative;
+  d.v[row + 2][l] = m.last_error;
+  d.v[row + 3][l] = m.primed ? 1.0 : 0.0;
+}
+template <class Block>
+PidMemory GetPid(const Block& d, int row, int l) {
+  return {d.v[row][l], d.v[row + 1][l], d.v[row + 2][l], d.v[row + 3][l] == 1.0};
+}
+
+/// A PID's gains in the kernel's order: kp, ki, kd, filter, min, max.
+void PutGains(const PidGains& g, double* out) {
+  const double v[6] = {g.kp, g.ki, g.kd, g.derivative_filter_s, g.out_min, g.out_max};
+  std::copy(v, v + 6, out);
+}
+
+/// The flight condition's fields in the rows' order (kCond0 ..).
+std::array<double*, 13> ConditionFields(FlightCondition& f) {
+  return {&f.speed_mps,      &f.alpha_rad,      &f.theta_rad,  &f.gamma_rad, &f.phi_rad,
+          &f.psi_rad,        &f.beta_rad,       &f.course_rad, &f.cos_gamma, &f.vel_ned_mps[0],
+          &f.vel_ned_mps[1], &f.vel_ned_mps[2], &f.altitude_m};
+}
+
 void GatherGains(const AutopilotGains& g, int l, LaneData& d) {
   const PidGains* pid[3] = {&g.altitude, &g.vertical_speed, &g.heading};
   for (int k = 0; k < 3; ++k) {
-    const PidGains& p = *pid[k];
-    const double gv[6] = {p.kp, p.ki, p.kd, p.derivative_filter_s, p.out_min, p.out_max};
-    for (int i = 0; i < 6; ++i) d.v[lane::kGain0 + 6 * k + i][l] = gv[i];
+    double v[6];
+    PutGains(*pid[k], v);
+    for (int i = 0; i < 6; ++i) d.v[lane::kGain0 + 6 * k + i][l] = v[i];
   }
   d.v[lane::kGain0 + 18][l] = g.speed_limit_mps;
 }
@@ -49,26 +76,16 @@ void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
 }
 
 /// The loop's state and memories, at Bind.
-void GatherLoop(const AircraftLoop& c, int l, LaneData& d) {
+void GatherLoop(AircraftLoop& c, int l, LaneData& d) {
   auto put = [&](int row, double v) { d.v[row][l] = v; };
   for (int i = 0; i < 4; ++i) put(lane::kLon0 + i, c.x.lon[i]);
   for (int i = 0; i < 5; ++i) put(lane::kLat0 + i, c.x.lat[i]);
   for (int i = 0; i < 3; ++i) put(lane::kPos0 + i, c.x.pos_ned_m[i]);
-  const FlightCondition& f = c.f;
-  const double cond[13] = {f.speed_mps, f.alpha_rad,      f.theta_rad,      f.gamma_rad,
-                           f.phi_rad,   f.psi_rad,        f.beta_rad,       f.course_rad,
-                           f.cos_gamma, f.vel_ned_mps[0], f.vel_ned_mps[1], f.vel_ned_mps[2],
-                           f.altitude_m};
-  for (int i = 0; i < 13; ++i) put(lane::kCond0 + i, cond[i]);
-  const PidMemory* mem[3] = {&c.autopilot.altitude, &c.autopilot.vertical_speed,
-                             &c.autopilot.heading};
-  for (int k = 0; k < 3; ++k) {
-    const int r = lane::kPidMem0 + 4 * k;
-    put(r, mem[k]->integral);
-    put(r + 1, mem[k]->filtered_derivative);
-    put(r + 2, mem[k]->last_error);
-    put(r + 3, mem[k]->primed ? 1.0 : 0.0);
-  }
+  const std::array<double*, 13> cond = ConditionFields(c.f);
+  for (int i = 0; i < 13; ++i) put(lane::kCond0 + i, *cond[i]);
+  PutPid(c.autopilot.altitude, lane::kPidMem0, l, d);
+  PutPid(c.autopilot.vertical_speed, lane::kPidMem0 + 4, l, d);
+  PutPid(c.autopilot.heading, lane::kPidMem0 + 8, l, d);
   const InnerLoopMemory& in = c.inner;
   const double integ[4] = {in.int_theta, in.int_speed, in.int_beta, in.int_phi};
   for (int i = 0; i < 4; ++i) put(lane::kInteg0 + i, integ[i]);
@@ -91,41 +108,34 @@ void ScatterStep(const LaneData& d, int l, bool advance, const AircraftLane& a) 
   for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
   for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
   for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
-  FlightCondition& f = c.f;
-  double* cond[13] = {&f.speed_mps, &f.alpha_rad,      &f.theta_rad,      &f.gamma_rad,
-                      &f.phi_rad,   &f.psi_rad,        &f.beta_rad,       &f.course_rad,
-                      &f.cos_gamma, &f.vel_ned_mps[0], &f.vel_ned_mps[1], &f.vel_ned_mps[2],
-                      &f.altitude_m};
+  const std::array<double*, 13> cond = ConditionFields(c.f);
   for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
 }
 
 /// The memories the stage keeps between steps, back into the loop (Sync).
 void ScatterMemory(const LaneData& d, int l, AircraftLoop* loop) {
-  auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *loop;
-  PidMemory* mem[3] = {&c.autopilot.altitude, &c.autopilot.vertical_speed, &c.autopilot.heading};
-  for (int k = 0; k < 3; ++k) {
-    const int r = lane::kPidMem0 + 4 * k;
-    *mem[k] = {get(r), get(r + 1), get(r + 2), get(r + 3) == 1.0};
-  }
-  c.inner = {get(lane::kInteg0), get(lane::kInteg0 + 1), get(lane::kInteg0 + 2),
-             get(lane::kInteg0 + 3)};
+  c.autopilot = {GetPid(d, lane::kPidMem0, l), GetPid(d, lane::kPidMem0 + 4, l),
+                 GetPid(d, lane::kPidMem0 + 8, l)};
+  c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
+             d.v[lane::kInteg0 + 3][l]};
 }
 
-using Kernel = void (*)(const lane::StageConstants&, LaneData&, int, bool);
+/// The kernels of one SIMD path.
+struct Kernels {
+  void (*aircraft)(const lane::StageConstants&, LaneData&, int, bool);
+  void (*apf)(const lane::ApfConstants&, lane::ApfData&, int);
+};
 
-Kernel KernelOf(SimdPath p) {
-  switch (p) {
-    case SimdPath::kScalar:
-      return lane::StepLanesScalar;
-    case SimdPath::kSse2:
-      return lane::StepLanesSse2;
-    case SimdPath::kAvx2:
-      return lane::StepLanesAvx2;
-    case SimdPath::kAvx512:
-      return lane::StepLanesAvx512;
-  }
-  return lane::StepLanesScalar;
+/// Throws std::invalid_argument when this CPU cannot run `p`.
+const Kernels& KernelsOf(SimdPath p) {
+  static constexpr Kernels kByPath[] = {// by SimdPath
+                                        {lane::StepLanesScalar, lane::ApfLanesScalar},
+                                        {lane::StepLanesSse2, lane::ApfLanesSse2},
+                                        {lane::StepLanesAvx2, lane::ApfLanesAvx2},
+                                        {lane::StepLanesAvx512, lane::ApfLanesAvx512}};
+  CheckSimdPath(p);
+  return kByPath[static_cast<int>(p)];
 }
 
 }  // namespace
@@ -135,24 +145,22 @@ struct AircraftStage::Impl {
   std::vector<LaneData> blocks;              // lanes l of block b: aircraft b * kMaxLanes + l
   std::vector<const AutopilotGains*> gains;  // as gathered, per lane
   std::span<const AircraftLane> lanes;
-  Kernel kernel;
+  decltype(Kernels::aircraft) kernel;
 };
 
 AircraftStage::AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path)
     : impl_(std::make_unique<Impl>()), path_(path) {
-  if (!SimdPathSupported(path)) SetSimdPath(path);  // throws with the message
   Impl& m = *impl_;
+  m.kernel = KernelsOf(path).aircraft;
   m.constants.plant = laws::MakePlant(s.airframe, &plant.discrete, &plant.gains);
   m.constants.dt_s = s.dt_s;
   m.constants.envelope_speed_mps = s.envelope.speed_deviation_mps;
   m.constants.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
   m.constants.envelope_bank_rad = s.envelope.bank_rad;
   m.constants.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
-  m.kernel = KernelOf(path);
 }
 
 AircraftStage::~AircraftStage() = default;
-AircraftStage::AircraftStage(AircraftStage&&) noexcept = default;
 
 void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
   Impl& m = *impl_;
@@ -194,43 +202,24 @@ void AircraftStage::Sync() {
   }
 }
 
-using ApfKernel = void (*)(const lane::ApfConstants&, lane::ApfData&, int);
-
 struct ApfControlStage::Impl {
-  ApfKernel kernel = lane::ApfLanesScalar;
+  decltype(Kernels::apf) kernel;
   lane::ApfData data{};
 };
 
 ApfControlStage::ApfControlStage(SimdPath path) : impl_(std::make_unique<Impl>()) {
-  if (!SimdPathSupported(path)) SetSimdPath(path);  // throws with the message
-  switch (path) {
-    case SimdPath::kScalar:
-      break;
-    case SimdPath::kSse2:
-      impl_->kernel = lane::ApfLanesSse2;
-      break;
-    case SimdPath::kAvx2:
-      impl_->kernel = lane::ApfLanesAvx2;
-      break;
-    case SimdPath::kAvx512:
-      impl_->kernel = lane::ApfLanesAvx512;
-      break;
-  }
+  impl_->kernel = KernelsOf(path).apf;
 }
 
 ApfControlStage::~ApfControlStage() = default;
 
 void ApfControlStage::Step(const ApfControlGains& g, const LeaderData& leader, bool planar,
                            double dt_s, std::span<const ApfControlLane> lanes) {
-  const ApfKernel kernel = impl_->kernel;
   lane::ApfData& d = impl_->data;
   lane::ApfConstants c{};
-  const PidGains* pid[3] = {&g.lateral, &g.forward, &g.height};
-  for (int k = 0; k < 3; ++k) {
-    const PidGains& q = *pid[k];
-    const double v[6] = {q.kp, q.ki, q.kd, q.derivative_filter_s, q.out_min, q.out_max};
-    for (int i = 0; i < 6; ++i) c.gains[k][i] = v[i];
-  }
+  PutGains(g.lateral, c.gains[0]);
+  PutGains(g.forward, c.gains[1]);
+  PutGains(g.height, c.gains[2]);
   c.planar = planar;
   c.dt_s = dt_s;
   for (std::size_t first = 0; first < lanes.size(); first += lane::kMaxLanes) {
@@ -246,23 +235,15 @@ void ApfControlStage::Step(const ApfControlGains& g, const LeaderData& leader, b
           leader.pos_ned_m.z(),   a.slot_height_m,        a.command->forward_mps,
           a.command->lateral_mps, a.command->up_mps};
       for (int i = 0; i < 14; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
-      const PidMemory* m[3] = {&a.memory->lateral, &a.memory->forward, &a.memory->height};
-      for (int k = 0; k < 3; ++k) {
-        const int r = lane::kApfMem0 + 4 * k;
-        d.v[r][l] = m[k]->integral;
-        d.v[r + 1][l] = m[k]->filtered_derivative;
-        d.v[r + 2][l] = m[k]->last_error;
-        d.v[r + 3][l] = m[k]->primed ? 1.0 : 0.0;
-      }
+      PutPid(a.memory->lateral, lane::kApfMem0, l, d);
+      PutPid(a.memory->forward, lane::kApfMem0 + 4, l, d);
+      PutPid(a.memory->height, lane::kApfMem0 + 8, l, d);
     }
-    kernel(c, d, count);
+    impl_->kernel(c, d, count);
     for (int l = 0; l < count; ++l) {
       const ApfControlLane& a = lanes[first + l];
-      PidMemory* m[3] = {&a.memory->lateral, &a.memory->forward, &a.memory->height};
-      for (int k = 0; k < 3; ++k) {
-        const int r = lane::kApfMem0 + 4 * k;
-        *m[k] = {d.v[r][l], d.v[r + 1][l], d.v[r + 2][l], d.v[r + 3][l] == 1.0};
-      }
+      *a.memory = {GetPid(d, lane::kApfMem0, l), GetPid(d, lane::kApfMem0 + 4, l),
+                   GetPid(d, lane::kApfMem0 + 8, l)};
       AutopilotTargets& t = *a.targets;
       t = AutopilotTargets{};
       t.heading_rad = d.v[lane::kApfOut0][l];

@@ -299,7 +299,6 @@ class Flight {
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
-  std::vector<Kinematics>& kins = kinematics;
   const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
   const Disturbances& dist = s.disturbances;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
@@ -500,7 +499,7 @@ void Flight::Sense() {
   for (int i = 0; i < n; ++i) {
     crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
     crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
-    kins[i] = crafts[i].kin;
+    kinematics[i] = crafts[i].kin;
   }
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
   leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
@@ -622,10 +621,11 @@ void Flight::Track(OpenEvent* o, bool active, double value, const Vec3& where, E
 bool Flight::Probe() {
   if (opt.probe && t >= opt.probe->time_s - 1e-9) {
     const FieldProbe& pr = *opt.probe;
-    const Field field = BuildFollowerField(s, kins, pr.follower, t, shape);
-    const ApfCommand cmd = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity,
-                                    kins[pr.follower].pos_ned_m, kins[pr.follower].psi_rad);
-    pr.sink(t, field, cmd, kins[pr.follower].pos_ned_m);
+    const Field field = BuildFollowerField(s, kinematics, pr.follower, t, shape);
+    const ApfCommand cmd =
+        SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, kinematics[pr.follower].pos_ned_m,
+                 kinematics[pr.follower].psi_rad);
+    pr.sink(t, field, cmd, kinematics[pr.follower].pos_ned_m);
     return true;
   }
   return false;
@@ -637,7 +637,7 @@ bool Flight::LinkTick() {
   if (link_every > 0 && step % link_every == 0) {
     // The shared data: this tick's positions with link noise, delivered `latency`
     // ticks late.
-    std::vector<Kinematics> shared = kins;
+    std::vector<Kinematics> shared = kinematics;
     if (dist.position_noise_m > 0) {
       const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
       for (Kinematics& k : shared) {
@@ -687,7 +687,7 @@ bool Flight::LinkTick() {
       c.apf = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
                        seen[i].psi_rad);
       // Local-minimum watch: far from the slot with the attraction cancelled.
-      const double e = (SlotPositionNed(s, kins[0], shape.slots[i - 1]) - c.kin.pos_ned_m).norm();
+      const double e = (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - c.kin.pos_ned_m).norm();
       // The exact force at the follower's position: the grid's nearest-point
       // answer hops between cells around an equilibrium.
       const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
@@ -815,7 +815,7 @@ void Flight::WorldMetrics() {
 void Flight::Guidance() {
   // Every aircraft: its controls from the state at t, its per-step metrics at t
   // and, unless this is the last instant, its advance to t + dt. Nothing here
-  // reads another aircraft's state (the leader's comes from `kins`), so the update
+  // reads another aircraft's state (the leader's comes from `kinematics`), so the update
   // stays synchronous.
   tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
   advance = step < steps;

@@ -78,11 +78,15 @@ SimdPath ActiveSimdPath() {
   return static_cast<SimdPath>(Active().load(std::memory_order_relaxed));
 }
 
-void SetSimdPath(SimdPath p) {
+void CheckSimdPath(SimdPath p) {
   if (!SimdPathSupported(p)) {
     throw std::invalid_argument(std::string("SIMD path ") + SimdPathName(p) +
                                 " is not supported by this CPU");
   }
+}
+
+void SetSimdPath(SimdPath p) {
+  CheckSimdPath(p);
   Active().store(static_cast<int>(p), std::memory_order_relaxed);
 }
 

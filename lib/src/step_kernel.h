@@ -69,6 +69,20 @@ WINGMAN_HOT void StoreMask(Block& d, int row, int lane0, const Mask<V>& m) {
   Store<V>(d, row, lane0, Select(m, V(1.0), V(0.0)));
 }
 
+/// A PID's memory in four rows from `row`: integral, filtered derivative, last error, primed.
+template <class V, class Block>
+WINGMAN_HOT laws::PidMem<V> LoadPidMem(const Block& d, int row, int l) {
+  return {Load<V>(d, row, l), Load<V>(d, row + 1, l), Load<V>(d, row + 2, l),
+          LoadMask<V>(d, row + 3, l)};
+}
+template <class V, class Block>
+WINGMAN_HOT void StorePidMem(Block& d, int row, int l, const laws::PidMem<V>& m) {
+  Store<V>(d, row, l, m.integral);
+  Store<V>(d, row + 1, l, m.filtered_derivative);
+  Store<V>(d, row + 2, l, m.last_error);
+  StoreMask<V>(d, row + 3, l, m.primed);
+}
+
 /// One aircraft-step of lanes lane0 .. lane0 + W - 1 (StepAircraft, sim.h): the autopilots,
 /// the LQR inner loops and the per-step metrics from the state at t; then, when `advance`,
 /// the ZOH step with navigation, the drift and the envelope check.
@@ -87,9 +101,7 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   laws::PidMem<V> mem[3];
   laws::Pid<V> gains[3];
   for (int k = 0; k < 3; ++k) {
-    const int r = kPidMem0 + 4 * k;
-    mem[k] = {Load<V>(d, r, l), Load<V>(d, r + 1, l), Load<V>(d, r + 2, l),
-              LoadMask<V>(d, r + 3, l)};
+    mem[k] = LoadPidMem<V>(d, kPidMem0 + 4 * k, l);
     const int g = kGain0 + 6 * k;
     gains[k] = {Load<V>(d, g, l),     Load<V>(d, g + 1, l), Load<V>(d, g + 2, l),
                 Load<V>(d, g + 3, l), Load<V>(d, g + 4, l), Load<V>(d, g + 5, l)};
@@ -118,13 +130,7 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   Store<V>(d, kOutLoad, l, Hypot(f.speed * chi_dot * cg, f.speed * gamma_dot + g0 * cg) / g0);
   StoreMask<V>(d, kOutSaturated, l, saturated);
 
-  for (int k = 0; k < 3; ++k) {
-    const int r = kPidMem0 + 4 * k;
-    Store<V>(d, r, l, mem[k].integral);
-    Store<V>(d, r + 1, l, mem[k].filtered_derivative);
-    Store<V>(d, r + 2, l, mem[k].last_error);
-    StoreMask<V>(d, r + 3, l, mem[k].primed);
-  }
+  for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kPidMem0 + 4 * k, l, mem[k]);
   for (int i = 0; i < 4; ++i) Store<V>(d, kInteg0 + i, l, integ[i]);
   const V apv[4] = {ap.theta, ap.phi, ap.beta, ap.speed};
   for (int i = 0; i < 4; ++i) Store<V>(d, kAp0 + i, l, apv[i]);
@@ -189,19 +195,11 @@ WINGMAN_HOT void ApfBlock(const ApfConstants& c, ApfData& d, int l) {
   for (int k = 0; k < 3; ++k) {
     const double* g = c.gains[k];
     gains[k] = {V(g[0]), V(g[1]), V(g[2]), V(g[3]), V(g[4]), V(g[5])};
-    const int r = kApfMem0 + 4 * k;
-    mem[k] = {Load<V>(d, r, l), Load<V>(d, r + 1, l), Load<V>(d, r + 2, l),
-              LoadMask<V>(d, r + 3, l)};
+    mem[k] = LoadPidMem<V>(d, kApfMem0 + 4 * k, l);
   }
   laws::ApfControlOutput<V> out;
   laws::ApfControl(gains, c.planar, V(c.dt_s), x, mem, &out);
-  for (int k = 0; k < 3; ++k) {
-    const int r = kApfMem0 + 4 * k;
-    Store<V>(d, r, l, mem[k].integral);
-    Store<V>(d, r + 1, l, mem[k].filtered_derivative);
-    Store<V>(d, r + 2, l, mem[k].last_error);
-    StoreMask<V>(d, r + 3, l, mem[k].primed);
-  }
+  for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kApfMem0 + 4 * k, l, mem[k]);
   const V o[4] = {out.heading, out.speed, out.vertical_speed, out.bank_offset};
   for (int i = 0; i < 4; ++i) Store<V>(d, kApfOut0 + i, l, o[i]);
 }

@@ -85,7 +85,6 @@ class AircraftStage {
   AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant,
                 SimdPath path = ActiveSimdPath());
   ~AircraftStage();
-  AircraftStage(AircraftStage&&) noexcept;
   void Bind(std::span<const AircraftLane> lanes);
   void Step(bool advance);
   void Sync();

@@ -25,8 +25,9 @@ enum class SimdPath { kScalar, kSse2, kAvx2, kAvx512 };
 
 /// The path in use. At first use: WINGMAN_SIMD when set, else the widest supported path.
 [[nodiscard]] SimdPath ActiveSimdPath();
-/// Makes `p` the path in use (every thread). Throws std::invalid_argument when this CPU
-/// cannot run it.
+/// Throws std::invalid_argument, naming the path, when this CPU cannot run it.
+void CheckSimdPath(SimdPath p);
+/// Makes `p` the path in use (every thread). Throws as CheckSimdPath.
 void SetSimdPath(SimdPath p);
 /// Checks WINGMAN_SIMD: empty when unset or valid, else the message naming the variable, the
 /// value and what was expected (or that this CPU cannot run it).
