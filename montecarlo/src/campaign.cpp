@@ -751,6 +751,26 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
 
 }  // namespace
 
+/// The list a generator appends to at `key` of `parent` (`path` names it): the scenario's own,
+/// or a new one when it has none (or null). Anything else there (an override that wrote a number,
+/// say) is a config error, which SampleRun attributes to whoever wrote the key.
+YAML::Node ListToAppend(YAML::Node parent, const char* key, const std::string& path,
+                        const std::string& where, const char* generator) {
+  if (parent && !parent.IsMap() && !parent.IsNull()) {
+    throw ConfigError(where, 0, path.substr(0, path.rfind('.')),
+                      std::string("expected a mapping (the ") + generator +
+                          " writes into it), got " + Describe(parent));
+  }
+  if (!parent || !parent[key]) return YAML::Node(YAML::NodeType::Sequence);
+  YAML::Node list = parent[key];
+  if (!list.IsSequence() && !list.IsNull()) {
+    throw ConfigError(where, 0, path,
+                      std::string("expected a list (the ") + generator + " appends to it), got " +
+                          Describe(list));
+  }
+  return list;
+}
+
 SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                      const std::vector<Override>& overrides) {
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
@@ -803,91 +823,91 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       SetAt(tree, o.path, o.text.empty() ? NumberNode(o.value) : YAML::Node(o.text), Of(o));
     }
   }
-  RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
-  auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * g.Uniform(); };
-  auto count = [&](int lo, int hi) {
-    return lo + std::min(hi - lo, static_cast<int>(g.Uniform() * (hi - lo + 1)));
-  };
-  if (c.obstacles) {
-    const ObstacleGenerator& o = *c.obstacles;
-    const int n = count(o.count_min, o.count_max);
-    YAML::Node list = tree["world"] && tree["world"]["obstacles"]
-                          ? tree["world"]["obstacles"]
-                          : YAML::Node(YAML::NodeType::Sequence);
-    nlohmann::json made = nlohmann::json::array();
-    for (int k = 0; k < n; ++k) {
-      YAML::Node ob;
-      const double north = in(o.north_m), east = in(o.east_m), alt = in(o.altitude_m);
-      const double radius = in(o.radius_m), tol = in(o.tolerance_m);
-      const bool moving = g.Uniform() < o.moving_probability;
-      const double speed = moving ? in(o.speed_mps) : 0.0, course = Deg(in(o.course_deg));
-      ob["north_m"] = north;
-      ob["east_m"] = east;
-      ob["altitude_m"] = alt;
-      ob["radius_m"] = radius;
-      ob["tolerance_m"] = tol;
-      if (moving) {
-        YAML::Node v;
-        v.push_back(speed * math::Cos(course));
-        v.push_back(speed * math::Sin(course));
-        v.push_back(0.0);
-        ob["velocity_ned_mps"] = v;
-      }
-      list.push_back(ob);
-      made.push_back({north, east, alt, radius, tol, speed, ToDeg(course)});
-    }
-    tree["world"]["obstacles"] = list;
-    drawn["generated_obstacles"] = made;
-  }
-  if (c.shapes || c.manoeuvres) {
-    YAML::Node sched = tree["schedule"] ? tree["schedule"] : YAML::Node(YAML::NodeType::Sequence);
-    nlohmann::json made = nlohmann::json::array();
-    if (c.shapes) {
-      const int n = count(c.shapes->count_min, c.shapes->count_max);
+  SampledRun out;
+  // The generators and the scenario parser both read keys the campaign or a tuning job may
+  // have written: their errors are attributed below.
+  try {
+    RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
+    auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * g.Uniform(); };
+    auto count = [&](int lo, int hi) {
+      return lo + std::min(hi - lo, static_cast<int>(g.Uniform() * (hi - lo + 1)));
+    };
+    if (c.obstacles) {
+      const ObstacleGenerator& o = *c.obstacles;
+      const int n = count(o.count_min, o.count_max);
+      YAML::Node list =
+          ListToAppend(tree["world"], "obstacles", "world.obstacles", where, "obstacle generator");
+      nlohmann::json made = nlohmann::json::array();
       for (int k = 0; k < n; ++k) {
-        YAML::Node e;
-        const double t = in(c.shapes->time_s);
-        const std::string& name =
-            c.shapes
-                ->shapes[std::min(c.shapes->shapes.size() - 1,
-                                  static_cast<std::size_t>(g.Uniform() * c.shapes->shapes.size()))];
-        e["time_s"] = t;
-        e["shape"] = name;
-        sched.push_back(e);
-        made.push_back({{"time_s", t}, {"shape", name}});
+        YAML::Node ob;
+        const double north = in(o.north_m), east = in(o.east_m), alt = in(o.altitude_m);
+        const double radius = in(o.radius_m), tol = in(o.tolerance_m);
+        const bool moving = g.Uniform() < o.moving_probability;
+        const double speed = moving ? in(o.speed_mps) : 0.0, course = Deg(in(o.course_deg));
+        ob["north_m"] = north;
+        ob["east_m"] = east;
+        ob["altitude_m"] = alt;
+        ob["radius_m"] = radius;
+        ob["tolerance_m"] = tol;
+        if (moving) {
+          YAML::Node v;
+          v.push_back(speed * math::Cos(course));
+          v.push_back(speed * math::Sin(course));
+          v.push_back(0.0);
+          ob["velocity_ned_mps"] = v;
+        }
+        list.push_back(ob);
+        made.push_back({north, east, alt, radius, tol, speed, ToDeg(course)});
       }
+      tree["world"]["obstacles"] = list;
+      drawn["generated_obstacles"] = made;
     }
-    if (c.manoeuvres) {
-      const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
-      double heading = 0.0;
-      if (tree["leader"] && tree["leader"]["heading_deg"]) {
-        const YAML::Node h = tree["leader"]["heading_deg"];
-        if (!h.IsScalar() || !YAML::convert<double>::decode(h, heading)) {
-          throw ConfigError(
-              where, 0, "leader.heading_deg",
-              "expected a number (the manoeuvre generator turns from it), got " + Describe(h));
+    if (c.shapes || c.manoeuvres) {
+      YAML::Node sched = ListToAppend(tree, "schedule", "schedule", where, "schedule generator");
+      nlohmann::json made = nlohmann::json::array();
+      if (c.shapes) {
+        const int n = count(c.shapes->count_min, c.shapes->count_max);
+        for (int k = 0; k < n; ++k) {
+          YAML::Node e;
+          const double t = in(c.shapes->time_s);
+          const std::string& name = c.shapes->shapes[std::min(
+              c.shapes->shapes.size() - 1,
+              static_cast<std::size_t>(g.Uniform() * c.shapes->shapes.size()))];
+          e["time_s"] = t;
+          e["shape"] = name;
+          sched.push_back(e);
+          made.push_back({{"time_s", t}, {"shape", name}});
         }
       }
-      for (int k = 0; k < n; ++k) {
-        YAML::Node e;
-        const double t = in(c.manoeuvres->time_s);
-        heading += in(c.manoeuvres->heading_change_deg);
-        heading = std::remainder(heading, 360.0);
-        const double vs = in(c.manoeuvres->vertical_speed_mps);
-        e["time_s"] = t;
-        e["mode"] = "heading_variable_altitude";
-        e["heading_deg"] = heading;
-        e["vertical_speed_mps"] = vs;
-        sched.push_back(e);
-        made.push_back({{"time_s", t}, {"heading_deg", heading}, {"vertical_speed_mps", vs}});
+      if (c.manoeuvres) {
+        const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
+        double heading = 0.0;
+        if (tree["leader"] && tree["leader"]["heading_deg"]) {
+          const YAML::Node h = tree["leader"]["heading_deg"];
+          if (!h.IsScalar() || !YAML::convert<double>::decode(h, heading)) {
+            throw ConfigError(
+                where, 0, "leader.heading_deg",
+                "expected a number (the manoeuvre generator turns from it), got " + Describe(h));
+          }
+        }
+        for (int k = 0; k < n; ++k) {
+          YAML::Node e;
+          const double t = in(c.manoeuvres->time_s);
+          heading += in(c.manoeuvres->heading_change_deg);
+          heading = std::remainder(heading, 360.0);
+          const double vs = in(c.manoeuvres->vertical_speed_mps);
+          e["time_s"] = t;
+          e["mode"] = "heading_variable_altitude";
+          e["heading_deg"] = heading;
+          e["vertical_speed_mps"] = vs;
+          sched.push_back(e);
+          made.push_back({{"time_s", t}, {"heading_deg", heading}, {"vertical_speed_mps", vs}});
+        }
       }
+      tree["schedule"] = sched;
+      drawn["generated_schedule"] = made;
     }
-    tree["schedule"] = sched;
-    drawn["generated_schedule"] = made;
-  }
-  if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
-  SampledRun out;
-  try {
+    if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
     out.scenario = ParseScenarioNode(tree, where);
   } catch (const ConfigError& e) {
     // The scenario's key was written by the campaign (or a tuning job): name that line. The
