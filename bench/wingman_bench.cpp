@@ -140,6 +140,45 @@ BENCHMARK_CAPTURE(BM_Scenario, apf3d_full_grid, "apf-3d-moving-obstacle.yaml", k
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1);
 
+// Runs side by side (SimulateBatch): a batch of `runs` runs of a paper scenario, each with its
+// own random stream, per run. Against BM_Scenario (one run at a time) in the same session.
+void BM_ScenarioBatch(benchmark::State& state, const char* file) {
+  const int runs = static_cast<int>(state.range(0));
+  const ScenarioSpec base = LoadScenarioFile(Config(file));
+  std::vector<ScenarioSpec> specs(runs, base);
+  std::vector<BatchRun> batch(runs);
+  for (int k = 0; k < runs; ++k) {
+    specs[k].random_run = k;
+    batch[k].spec = &specs[k];
+  }
+  const PreparedPlant plant = Prepare(base);
+  for (auto _ : state) {
+    SimulateBatch(batch, plant);
+    benchmark::DoNotOptimize(batch[0].result->metrics.min_separation.min_m);
+  }
+  state.counters["ms_per_run"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * runs / 1e3,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK_CAPTURE(BM_ScenarioBatch, apf2d_stencil, "apf-2d-nofly.yaml")
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(4)
+    ->Arg(8)
+    ->Arg(16)
+    ->ArgName("runs")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ScenarioBatch, pid, "pid-formation.yaml")
+    ->Arg(1)
+    ->Arg(8)
+    ->ArgName("runs")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ScenarioBatch, apf3d_stencil, "apf-3d-moving-obstacle.yaml")
+    ->Arg(1)
+    ->Arg(8)
+    ->ArgName("runs")
+    ->Unit(benchmark::kMillisecond);
+
 // The 2D no-fly scenario (stencil) on each SIMD path (0 scalar .. 3 avx512): same bits, the
 // aircraft stage's speed.
 void BM_ScenarioSimd(benchmark::State& state) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -162,6 +163,12 @@ AircraftStage::AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant, 
 
 AircraftStage::~AircraftStage() = default;
 
+bool AircraftStage::Shares(const ScenarioSpec& s, const PreparedPlant& plant) const {
+  const AircraftStage other(s, plant, SimdPath::kScalar);
+  // All doubles (lane::StageConstants), so bytes are the values' bits.
+  return std::memcmp(&impl_->constants, &other.impl_->constants, sizeof impl_->constants) == 0;
+}
+
 void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
   Impl& m = *impl_;
   m.lanes = lanes;
@@ -213,8 +220,8 @@ ApfControlStage::ApfControlStage(SimdPath path) : impl_(std::make_unique<Impl>()
 
 ApfControlStage::~ApfControlStage() = default;
 
-void ApfControlStage::Step(const ApfControlGains& g, const LeaderData& leader, bool planar,
-                           double dt_s, std::span<const ApfControlLane> lanes) {
+void ApfControlStage::Step(const ApfControlGains& g, bool planar, double dt_s,
+                           std::span<const ApfControlLane> lanes) {
   lane::ApfData& d = impl_->data;
   lane::ApfConstants c{};
   PutGains(g.lateral, c.gains[0]);
@@ -228,6 +235,7 @@ void ApfControlStage::Step(const ApfControlGains& g, const LeaderData& leader, b
     for (int l = 0; l < count; ++l) {
       const ApfControlLane& a = lanes[first + l];
       const Kinematics& f = *a.follower;
+      const LeaderData& leader = *a.leader;
       const double in[14] = {
           f.vel_ned_mps.x(),      f.vel_ned_mps.y(),      f.psi_rad,
           f.pos_ned_m.z(),        leader.vel_ned_mps.x(), leader.vel_ned_mps.y(),

@@ -20,6 +20,7 @@ struct ApfControlLane {
   ApfControlMemory* memory{nullptr};   ///< advanced
   AutopilotTargets* targets{nullptr};  ///< written
   double* bank_offset_rad{nullptr};    ///< written
+  const LeaderData* leader{nullptr};   ///< the leader's data at t, of this follower's run
 };
 
 /// UpdateApfControl(g, *memory, *command, leader, follower..., slot_height_m, planar, dt_s) for
@@ -30,7 +31,7 @@ class ApfControlStage {
   /// Throws std::invalid_argument when this CPU cannot run `path`.
   explicit ApfControlStage(SimdPath path);
   ~ApfControlStage();
-  void Step(const ApfControlGains& g, const LeaderData& leader, bool planar, double dt_s,
+  void Step(const ApfControlGains& g, bool planar, double dt_s,
             std::span<const ApfControlLane> lanes);
 
  private:

@@ -8,7 +8,9 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <deque>
+#include <functional>
 #include <iomanip>
 #include <limits>
 #include <sstream>
@@ -238,14 +240,26 @@ namespace {
 /// aircraft metrics; the envelope.
 class Flight {
  public:
-  Flight(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& options,
-         const TraceSink& sink, const CommandSource& source);
+  Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
+         const CommandSource& source);
   Flight(const Flight&) = delete;
   Flight& operator=(const Flight&) = delete;
-  /// Flies the step at hand; false when the run ends at it (its last instant, a stop, a probe).
-  bool Step();
-  /// The run's result, once Step has returned false.
+  // The step at hand, in three parts around the two lane stages, which the driver (Fly)
+  // shares between the flights it flies side by side.
+  /// Up to the world metrics; false when the run ends here (a stop, a probe, the budget).
+  bool Before();
+  /// Starts guidance: the step's flags, and the APF followers' formation control lanes.
+  void ApfControlLanes(std::vector<ApfControlLane>* out);
+  /// The rest of guidance: every aircraft's targets and its lane's inputs.
+  void Guidance();
+  /// After the aircraft stage; false when the run ends at this step.
+  bool After();
+  /// The run's result, once Before or After has returned false.
   RunResult Finish();
+  [[nodiscard]] const ScenarioSpec& spec() const { return s; }
+  [[nodiscard]] bool advance() const { return advance_; }
+  /// This flight's aircraft in the aircraft stage's lanes (its own, until a driver moves them).
+  std::span<AircraftLane> lanes;
 
  private:
   // The stages of a step.
@@ -256,7 +270,6 @@ class Flight {
   void Gusts();
   bool OverBudget();  ///< true when the step or wall-clock budget ends the run
   void WorldMetrics();
-  void Guidance();
   void AircraftMetrics();
   void EnvelopeExit();
   // Entries and events.
@@ -332,11 +345,8 @@ class Flight {
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
-  AircraftStage stage;
   std::vector<AircraftStepMetrics> step_metrics = std::vector<AircraftStepMetrics>(n);
-  std::vector<AircraftLane> lanes = std::vector<AircraftLane>(n);
-  std::vector<ApfControlLane> apf_lanes;  // the guidance stage's, rebuilt every step
-  ApfControlStage apf_stage{stage.path()};
+  std::vector<AircraftLane> own_lanes = std::vector<AircraftLane>(n);
   double sat_steps_any = 0;
   long recorded = 0;  // instants whose metrics were recorded
   long step = 0;
@@ -344,13 +354,13 @@ class Flight {
   double t = 0;
   LeaderData leader;
   Eigen::Matrix3d leader_rotation;
-  bool tracing = false, advance = false, all_in_slot = false, any_sat = false;
+  bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
   int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
 };
 
-Flight::Flight(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& options,
-               const TraceSink& sink, const CommandSource& source)
-    : opt(options), trace(sink), commands(source), grown(spec), stage(grown, plant) {
+Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
+               const CommandSource& source)
+    : opt(options), trace(sink), commands(source), grown(spec) {
   auto init_craft = [&](Craft& c, const AircraftInit& init) {
     AircraftState& x = c.loop.x;
     x.pos_ned_m = init.pos_ned_m;
@@ -382,15 +392,15 @@ Flight::Flight(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOp
   open_separation.resize(m.pairs.size());
   GrowObjects();
   for (int i = 0; i < n; ++i) {
-    lanes[i].loop = &crafts[i].loop;
-    lanes[i].targets = &crafts[i].targets;
-    lanes[i].metrics = &step_metrics[i];
-    lanes[i].autopilot = &s.autopilot;
+    own_lanes[i].loop = &crafts[i].loop;
+    own_lanes[i].targets = &crafts[i].targets;
+    own_lanes[i].metrics = &step_metrics[i];
+    own_lanes[i].autopilot = &s.autopilot;
   }
-  stage.Bind(lanes);
+  lanes = own_lanes;
 }
 
-bool Flight::Step() {
+bool Flight::Before() {
   t = step * dt;
   ApplyDueEntries();
   Sense();
@@ -399,12 +409,13 @@ bool Flight::Step() {
   Gusts();
   if (OverBudget()) return false;
   WorldMetrics();
-  Guidance();
-  // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
-  stage.Step(advance);
+  return true;
+}
+
+bool Flight::After() {
   AircraftMetrics();
   if (tracing) trace(t, samples);
-  if (!advance) return false;
+  if (!advance_) return false;
   EnvelopeExit();
   ++step;
   return result.status == RunStatus::kOk;
@@ -812,30 +823,29 @@ void Flight::WorldMetrics() {
   last_recorded_s = t;
 }
 
-void Flight::Guidance() {
+void Flight::ApfControlLanes(std::vector<ApfControlLane>* out) {
   // Every aircraft: its controls from the state at t, its per-step metrics at t
   // and, unless this is the last instant, its advance to t + dt. Nothing here
   // reads another aircraft's state (the leader's comes from `kinematics`), so the update
   // stays synchronous.
   tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
-  advance = step < steps;
+  advance_ = step < steps;
   all_in_slot = s.followers > 0;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
   // Guidance: every aircraft's targets from the state at t. The APF followers' formation
   // control first, side by side in SIMD lanes (guidance_stage.h).
-  apf_lanes.clear();
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     c.bank_offset_rad = 0.0;
     if (s.law == FormationLaw::kApf && i > 0 && c.mode == FollowerMode::kFormation) {
-      apf_lanes.push_back(
-          {&c.apf, &c.kin, shape.slots[i - 1].z(), &c.apf_control, &c.targets, &c.bank_offset_rad});
+      out->push_back({&c.apf, &c.kin, shape.slots[i - 1].z(), &c.apf_control, &c.targets,
+                      &c.bank_offset_rad, &leader});
     }
   }
-  if (!apf_lanes.empty()) {
-    apf_stage.Step(s.apf.control, leader, s.apf.planar, dt, apf_lanes);
-  }
+}
+
+void Flight::Guidance() {
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     AircraftLoop& a = c.loop;
@@ -992,14 +1002,124 @@ RunResult Flight::Finish() {
   return std::move(result);
 }
 
+/// Flies `flights` side by side to their ends, each stage per flight but the two lane stages,
+/// which every flight still in the air shares: one AircraftStage over all their aircraft, one
+/// ApfControlStage over all their APF followers. A lane steps exactly what it would alone, so
+/// each flight's bits are those of flying it alone. `done(k)` receives flight k when it ends;
+/// a flight whose stage throws is handed to `failed(k, what)` and leaves the others flying,
+/// unless `failed` is empty, when the exception propagates.
+void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& plant,
+         const std::function<void(std::size_t)>& done,
+         const std::function<void(std::size_t, const char*)>& failed) {
+  if (flights.empty()) return;
+  const ScenarioSpec& s0 = flights[0]->spec();
+  AircraftStage stage(s0, plant);
+  ApfControlStage apf(stage.path());
+  std::vector<std::size_t> live(flights.size());
+  for (std::size_t k = 0; k < live.size(); ++k) live[k] = k;
+  std::vector<AircraftLane> lanes, next;
+  std::vector<ApfControlLane> apf_lanes;
+  // The stage's lanes: every live flight's aircraft, in order. A flight that ends leaves its
+  // lanes; the stage puts the memories it keeps back into the loops and takes them again.
+  auto bind = [&] {
+    stage.Sync();
+    next.clear();
+    for (std::size_t k : live)
+      next.insert(next.end(), flights[k]->lanes.begin(), flights[k]->lanes.end());
+    lanes.swap(next);
+    std::size_t at = 0;
+    for (std::size_t k : live) {
+      Flight& f = *flights[k];
+      f.lanes = std::span<AircraftLane>(lanes).subspan(at, f.lanes.size());
+      at += f.lanes.size();
+    }
+    stage.Bind(lanes);
+  };
+  // Runs one part of every live flight's step; drops (and rebinds without) those it ends.
+  auto each = [&](auto&& part) {
+    bool ended = false;
+    std::erase_if(live, [&](std::size_t k) {
+      bool on = false;
+      if (!failed) {
+        on = part(*flights[k]);
+      } else {
+        try {
+          on = part(*flights[k]);
+        } catch (const std::exception& e) {
+          failed(k, e.what());
+          ended = true;
+          return true;
+        }
+      }
+      if (!on) done(k);
+      ended = ended || !on;
+      return !on;
+    });
+    if (ended && !live.empty()) bind();
+  };
+  bind();
+  const ApfControlGains& gains = s0.apf.control;
+  while (!live.empty()) {
+    each([](Flight& f) { return f.Before(); });
+    if (live.empty()) break;
+    apf_lanes.clear();
+    for (std::size_t k : live) flights[k]->ApfControlLanes(&apf_lanes);
+    if (!apf_lanes.empty()) apf.Step(gains, s0.apf.planar, s0.dt_s, apf_lanes);
+    each([](Flight& f) {
+      f.Guidance();
+      return true;
+    });
+    // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
+    if (!live.empty()) stage.Step(flights[live.front()]->advance());
+    each([](Flight& f) { return f.After(); });
+  }
+}
+
 }  // namespace
 
 RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
                    const TraceSink& trace, const CommandSource& commands) {
-  Flight flight(spec, plant, opt, trace, commands);
-  while (flight.Step()) {
+  const std::unique_ptr<Flight> flight[1] = {std::make_unique<Flight>(spec, opt, trace, commands)};
+  Fly(flight, plant, [](std::size_t) {}, {});
+  return flight[0]->Finish();
+}
+
+bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b, const PreparedPlant& plant) {
+  const ApfControlGains &x = a.apf.control, &y = b.apf.control;
+  auto same = [](const PidGains& g, const PidGains& h) {
+    return std::memcmp(&g, &h, sizeof g) == 0;
+  };
+  return a.dt_s == b.dt_s &&
+         std::lround(a.duration_s / a.dt_s) == std::lround(b.duration_s / b.dt_s) &&
+         a.apf.planar == b.apf.planar && same(x.lateral, y.lateral) && same(x.forward, y.forward) &&
+         same(x.height, y.height) && AircraftStage(a, plant, SimdPath::kScalar).Shares(b, plant);
+}
+
+void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant) {
+  for (const BatchRun& r : runs) {
+    if (!r.spec) throw std::invalid_argument("SimulateBatch: a run without a scenario");
+    if (!FlyTogether(*runs[0].spec, *r.spec, plant)) {
+      throw std::invalid_argument("SimulateBatch: run '" + r.spec->name +
+                                  "' cannot fly with the batch's first (FlyTogether)");
+    }
   }
-  return flight.Finish();
+  const TraceSink no_trace;
+  const CommandSource no_commands;
+  std::vector<std::unique_ptr<Flight>> flights;
+  std::vector<BatchRun*> of;  // per flight
+  for (BatchRun& r : runs) {
+    r.result.reset();
+    r.error.clear();
+    try {
+      flights.push_back(std::make_unique<Flight>(*r.spec, r.options, no_trace, no_commands));
+      of.push_back(&r);
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+  }
+  Fly(
+      flights, plant, [&](std::size_t k) { of[k]->result = flights[k]->Finish(); },
+      [&](std::size_t k, const char* what) { of[k]->error = what; });
 }
 
 TraceCsvWriter::TraceCsvWriter(std::ostream& out, int aircraft_count) : out_(out) {

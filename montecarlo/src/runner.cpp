@@ -204,6 +204,60 @@ RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
   }
 }
 
+std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
+                                   std::span<const long> runs,
+                                   const std::vector<Override>& overrides) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<RunRecord> out(runs.size());
+  const TestFaults& f = c.faults;
+  // The batch: runs sampled without error that fly together with its first on the shared plant.
+  std::vector<SampledRun> sampled;
+  std::vector<std::size_t> index;  // into `runs`, per sampled run
+  std::vector<std::size_t> alone;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const long run = runs[i];
+    if (f.crash_runs.count(run) || f.hang_runs.count(run) || f.nan_runs.count(run) ||
+        f.throw_runs.count(run)) {
+      alone.push_back(i);
+      continue;
+    }
+    try {
+      SampledRun s = SampleRun(c, ctx.lhs, run, overrides);
+      if (!SamePlantInputs(s.scenario, ctx.base) ||
+          (!sampled.empty() && !FlyTogether(sampled.front().scenario, s.scenario, ctx.plant))) {
+        alone.push_back(i);
+        continue;
+      }
+      sampled.push_back(std::move(s));
+      index.push_back(i);
+    } catch (const std::exception&) {
+      alone.push_back(i);  // ExecuteRun records the error
+    }
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<BatchRun> batch(sampled.size());
+  for (std::size_t k = 0; k < batch.size(); ++k) {
+    batch[k].spec = &sampled[k].scenario;
+    batch[k].options.wall_budget_s = c.wall_budget_s * static_cast<double>(batch.size());
+    batch[k].options.max_steps = c.max_steps;
+  }
+  if (!batch.empty()) SimulateBatch(batch, ctx.plant);
+  const auto t2 = std::chrono::steady_clock::now();
+  // The sampling before the batch is each run's own; the flight is shared.
+  const double share = std::chrono::duration<double>(t2 - t1).count() /
+                           static_cast<double>(std::max<std::size_t>(1, batch.size())) +
+                       std::chrono::duration<double>(t1 - t0).count() / runs.size();
+  for (std::size_t k = 0; k < batch.size(); ++k) {
+    const long run = runs[index[k]];
+    out[index[k]] = batch[k].result ? MakeRecord(run, sampled[k].scenario, *batch[k].result, share,
+                                                 sampled[k].dispersed_json)
+                                    : FailedRecord(run, "error", batch[k].error, share,
+                                                   sampled[k].dispersed_json);
+  }
+  for (std::size_t i : alone) out[i] = ExecuteRun(c, ctx, runs[i], "", overrides);
+  return out;
+}
+
 PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const RunnerOptions& opt,
                          RunnerSummary* sum) {
   PendingRuns p;
@@ -288,7 +342,7 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   PendingRuns p = PrepareStore(c, ctx, opt, &sum);
   const long n = p.count;
   const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
-  InFlight inflight(p.inflight_path, threads);
+  InFlight inflight(p.inflight_path, threads * kRunsPerBatch);
   StoreWriter writer(*p.store);
   std::atomic<long> done{0}, failures{0};
   std::atomic<bool> finished{false};
@@ -327,19 +381,27 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   }
 
   // Over the shard's run ids in order, skipping the done ones (the bitmap is read-only here).
+  // Batches of kRunsPerBatch consecutive ids, each flown side by side by one thread.
   const long size = p.size();
+  const long batches = (size + kRunsPerBatch - 1) / kRunsPerBatch;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (long i = 0; i < size; ++i) {
-    if (!p.Pending(i)) continue;
+  for (long b = 0; b < batches; ++b) {
     if (opt.stop && opt.stop->load()) continue;  // stop dispatching; finished runs are kept
-    const int slot = omp_get_thread_num();
-    const long run = p.RunId(i);
-    inflight.Set(slot, run);
-    RunRecord r = ExecuteRun(c, ctx, run);
-    if (r.status != "ok") ++failures;
-    writer.Push(std::move(r));
-    inflight.Clear(slot);
-    ++done;
+    const int slot = omp_get_thread_num() * kRunsPerBatch;
+    std::vector<long> runs;
+    for (long i = b * kRunsPerBatch; i < std::min(size, (b + 1) * kRunsPerBatch); ++i) {
+      if (!p.Pending(i)) continue;
+      inflight.Set(slot + static_cast<int>(runs.size()), p.RunId(i));
+      runs.push_back(p.RunId(i));
+    }
+    if (runs.empty()) continue;
+    std::vector<RunRecord> records = ExecuteRuns(c, ctx, runs);
+    for (std::size_t k = 0; k < records.size(); ++k) {
+      if (records[k].status != "ok") ++failures;
+      writer.Push(std::move(records[k]));
+      inflight.Clear(slot + static_cast<int>(k));
+      ++done;
+    }
   }
   finished = true;
   if (progress.joinable()) progress.join();

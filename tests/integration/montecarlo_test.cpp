@@ -326,6 +326,28 @@ TEST(Runner, EverySimdPathStoresTheSameBits) {
   SetSimdPath(active);
 }
 
+// Runs flown side by side (ExecuteRuns: one SimulateBatch, its lanes shared) give each run's
+// record flown alone, on every SIMD path (runs leaving a batch early: Lanes.RunsSideBySide...).
+TEST(Runner, RunsFlownSideBySideAreTheRunsFlownAlone) {
+  const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
+  const RunContext ctx = MakeRunContext(c);
+  // The campaign's runs do fly together (else this would compare ExecuteRun with itself).
+  EXPECT_TRUE(
+      FlyTogether(SampleRun(c, ctx.lhs, 0).scenario, SampleRun(c, ctx.lhs, 5).scenario, ctx.plant));
+  std::vector<long> ids(c.runs);
+  for (long i = 0; i < c.runs; ++i) ids[i] = i;
+  const SimdPath active = ActiveSimdPath();
+  for (SimdPath p : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(p));
+    SetSimdPath(p);
+    std::vector<RunRecord> alone;
+    for (long id : ids) alone.push_back(ExecuteRun(c, ctx, id));
+    const std::vector<RunRecord> together = ExecuteRuns(c, ctx, ids);
+    ExpectSameRows(alone, together);
+  }
+  SetSimdPath(active);
+}
+
 TEST(Runner, ShardsMergedEqualTheWholeCampaign) {
   const CampaignSpec c = LoadCampaign(kData + "mc-campaign.yaml");
   const std::string whole = Temp("whole.db"), s1 = Temp("s1.db"), s2 = Temp("s2.db"),

@@ -8,6 +8,8 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "guidance_stage.h"  // lib/src: the guidance stage is private
@@ -187,10 +189,10 @@ TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
       std::vector<AutopilotTargets> targets(kFollowers);
       std::vector<double> bank(kFollowers);
       std::vector<ApfControlLane> lanes(kFollowers);
-      for (int k = 0; k < kFollowers; ++k) {
-        lanes[k] = {&cmd[k], &f[k], 5.0 * k - 20, &mem[k], &targets[k], &bank[k]};
-      }
       LeaderData leader;
+      for (int k = 0; k < kFollowers; ++k) {
+        lanes[k] = {&cmd[k], &f[k], 5.0 * k - 20, &mem[k], &targets[k], &bank[k], &leader};
+      }
       ApfControlStage stage(path);
       for (int step = 0; step < 300; ++step) {
         leader.heading_rad = 0.05 * step - 4;  // through +-pi and beyond
@@ -206,7 +208,7 @@ TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
           cmd[k].lateral_mps = std::cos(0.05 * step - k);
           cmd[k].up_mps = 0.2 * k;
         }
-        stage.Step(g, leader, planar, 0.01, lanes);
+        stage.Step(g, planar, 0.01, lanes);
         for (int k = 0; k < kFollowers; ++k) {
           const ApfControlStep r =
               UpdateApfControl(g, ref[k], cmd[k], leader, f[k].pos_ned_m, f[k].vel_ned_mps,
@@ -231,6 +233,99 @@ TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
       EXPECT_LT(std::abs(targets[0].heading_rad - f[0].psi_rad), 3.2);
     }
   }
+}
+
+// Runs side by side (SimulateBatch): each run's result is the run's flown alone, bit for bit, on
+// every path, with runs leaving the batch as they end (step budgets of their own here) and
+// different disturbances, seeds and laws.
+void ExpectSameRun(const RunResult& a, const RunResult& b) {
+  EXPECT_EQ(a.status, b.status);
+  EXPECT_EQ(a.message, b.message);
+  EXPECT_EQ(a.steps, b.steps);
+  const Metrics &x = a.metrics, &y = b.metrics;
+  EXPECT_TRUE(Same(x.rms_formation_error_m, y.rms_formation_error_m));
+  EXPECT_TRUE(Same(x.peak_bank_rad, y.peak_bank_rad));
+  EXPECT_TRUE(Same(x.peak_load_factor, y.peak_load_factor));
+  EXPECT_TRUE(Same(x.saturation_fraction, y.saturation_fraction));
+  ASSERT_EQ(x.pairs.size(), y.pairs.size());
+  for (std::size_t i = 0; i < x.pairs.size(); ++i) {
+    EXPECT_TRUE(Same(x.pairs[i].min_m, y.pairs[i].min_m));
+    EXPECT_TRUE(Same(x.pairs[i].time_s, y.pairs[i].time_s));
+  }
+  ASSERT_EQ(x.clearances.size(), y.clearances.size());
+  for (std::size_t i = 0; i < x.clearances.size(); ++i) {
+    EXPECT_TRUE(Same(x.clearances[i].min_m, y.clearances[i].min_m));
+    EXPECT_TRUE(Same(x.clearances[i].inside_s, y.clearances[i].inside_s));
+  }
+  ASSERT_EQ(x.events.size(), y.events.size());
+  for (std::size_t i = 0; i < x.events.size(); ++i) {
+    EXPECT_EQ(x.events[i].kind, y.events[i].kind);
+    EXPECT_TRUE(Same(x.events[i].worst, y.events[i].worst));
+    EXPECT_TRUE(Same(x.events[i].duration_s, y.events[i].duration_s));
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_TRUE(Same(x.events[i].where_ned_m[k], y.events[i].where_ned_m[k]));
+    }
+  }
+  ASSERT_EQ(x.formations.size(), y.formations.size());
+  for (std::size_t i = 0; i < x.formations.size(); ++i) {
+    EXPECT_EQ(x.formations[i].reached_after_s, y.formations[i].reached_after_s);
+  }
+}
+
+TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
+  for (const char* file : {"apf-2d-nofly.yaml", "pid-formation.yaml"}) {
+    ScenarioSpec base =
+        LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + file);
+    base.duration_s = 60;
+    base.disturbances.turbulence_sd_mps = 0.5;
+    base.disturbances.position_noise_m = 0.5;
+    base.disturbances.dropout_probability = 0.1;
+    const PreparedPlant plant = Prepare(base);
+    constexpr int kRuns = 11;  // more than a block of runs: 55 aircraft, 44 followers
+    std::vector<ScenarioSpec> specs(kRuns, base);
+    std::vector<BatchRun> batch(kRuns);
+    for (int k = 0; k < kRuns; ++k) {
+      specs[k].random_run = k;
+      batch[k].spec = &specs[k];
+      batch[k].options.max_steps = k % 3 == 0 ? 1000 * (k + 1) / 3 : 0;  // 0 (none), 1333, ...
+    }
+    ASSERT_TRUE(FlyTogether(specs[0], specs[1], plant));
+    for (SimdPath path : SupportedSimdPaths()) {
+      SCOPED_TRACE(std::string(SimdPathName(path)) + " " + file);
+      const SimdPath before = ActiveSimdPath();
+      SetSimdPath(path);
+      SimulateBatch(batch, plant);
+      std::set<long> ends;
+      for (int k = 0; k < kRuns; ++k) {
+        SCOPED_TRACE(k);
+        ASSERT_TRUE(batch[k].result) << batch[k].error;
+        ExpectSameRun(Simulate(specs[k], plant, batch[k].options), *batch[k].result);
+        ends.insert(batch[k].result->steps);
+      }
+      EXPECT_GE(ends.size(), 3u);  // runs left the batch at different steps
+      SetSimdPath(before);
+    }
+  }
+}
+
+TEST(Lanes, RunsThatCannotShareTheStagesAreRefused) {
+  const ScenarioSpec a =
+      LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/apf-2d-nofly.yaml");
+  const PreparedPlant plant = Prepare(a);
+  ScenarioSpec b = a;
+  b.envelope.bank_rad *= 0.5;  // a constant of the aircraft stage
+  ScenarioSpec c = a;
+  c.apf.control.lateral.kp *= 2;  // of the APF control stage
+  ScenarioSpec d = a;
+  d.duration_s += 1;
+  EXPECT_TRUE(FlyTogether(a, a, plant));
+  EXPECT_FALSE(FlyTogether(a, b, plant));
+  EXPECT_FALSE(FlyTogether(a, c, plant));
+  EXPECT_FALSE(FlyTogether(a, d, plant));
+  std::vector<BatchRun> batch(2);
+  batch[0].spec = &a;
+  batch[1].spec = &b;
+  EXPECT_THROW(SimulateBatch(batch, plant), std::invalid_argument);
 }
 
 }  // namespace

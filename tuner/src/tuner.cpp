@@ -82,11 +82,19 @@ std::vector<BatchResult> Evaluator::Evaluate(const std::vector<std::vector<doubl
   std::vector<std::vector<mc::Override>> overrides;
   for (const auto& v : candidates) overrides.push_back(Overrides(job_, v));
   std::vector<mc::RunRecord> records(static_cast<std::size_t>(total));
+  // Each candidate's runs in batches flown side by side (mc::ExecuteRuns).
+  const long per = (count + mc::kRunsPerBatch - 1) / mc::kRunsPerBatch;
+  const long batches = static_cast<long>(candidates.size()) * per;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_)
-  for (long k = 0; k < total; ++k) {
-    const long c = k / count, run = first + k % count;
-    records[static_cast<std::size_t>(k)] =
-        mc::ExecuteRun(job_.campaign, ctx_, run, "", overrides[static_cast<std::size_t>(c)]);
+  for (long b = 0; b < batches; ++b) {
+    const long c = b / per, i0 = (b % per) * mc::kRunsPerBatch;
+    std::vector<long> runs;
+    for (long i = i0; i < std::min(count, i0 + mc::kRunsPerBatch); ++i) runs.push_back(first + i);
+    std::vector<mc::RunRecord> got =
+        mc::ExecuteRuns(job_.campaign, ctx_, runs, overrides[static_cast<std::size_t>(c)]);
+    for (std::size_t k = 0; k < got.size(); ++k) {
+      records[static_cast<std::size_t>(c * count + i0) + k] = std::move(got[k]);
+    }
   }
   runs_executed_ += total;
   std::vector<BatchResult> out(candidates.size());

@@ -89,6 +89,9 @@ class AircraftStage {
   void Step(bool advance);
   void Sync();
   [[nodiscard]] SimdPath path() const { return path_; }
+  /// Whether aircraft of `s` on `plant` can share this stage: the constants it holds (the
+  /// plant in the kernel's layout, the step, the envelope) are the same bits.
+  [[nodiscard]] bool Shares(const ScenarioSpec& s, const PreparedPlant& plant) const;
 
  private:
   struct Impl;
@@ -302,6 +305,27 @@ struct Kinematics {
 [[nodiscard]] RunResult Simulate(const ScenarioSpec& s, const PreparedPlant& plant,
                                  const SimOptions& opt = {}, const TraceSink& trace = {},
                                  const CommandSource& commands = {});
+
+/// One run of a batch (SimulateBatch): its scenario and options in, its result or error out.
+struct BatchRun {
+  const ScenarioSpec* spec{nullptr};
+  SimOptions options;
+  std::optional<RunResult> result;  ///< set when the run flew to its end
+  std::string error;                ///< what it threw, when it did not
+};
+
+/// Whether runs of `a` and `b` can fly in one batch on `plant`: the same step and number of
+/// steps, the same APF control gains and planarity, and aircraft constants that share one
+/// AircraftStage (AircraftStage::Shares).
+[[nodiscard]] bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b,
+                               const PreparedPlant& plant);
+
+/// Simulates runs side by side (docs/ARCHITECTURE.md, "Runs side by side"): every stage per
+/// run but the aircraft stage and the APF control, which all the batch's runs share, so that
+/// their aircraft fill the SIMD lanes. Each run's result is bit for bit Simulate's, whatever
+/// the batch; a run that throws records its error and leaves the others flying. Throws
+/// std::invalid_argument unless every run can fly with the first (FlyTogether).
+void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant);
 
 /// Writes a trace as CSV: a header naming every column, then one line per trace time.
 class TraceCsvWriter {

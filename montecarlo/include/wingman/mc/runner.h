@@ -5,6 +5,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,18 @@ void FinishStore(PendingRuns& p, const RunnerSummary& sum);
 [[nodiscard]] RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
                                    const std::string& trace_path = "",
                                    const std::vector<Override>& overrides = {});
+
+/// How many runs a thread flies side by side (ExecuteRuns): enough for the paper's five
+/// aircraft and four followers to fill AVX-512's eight lanes.
+inline constexpr int kRunsPerBatch = 8;
+
+/// ExecuteRun for each of `runs`, the same records bit for bit, flown side by side
+/// (SimulateBatch) where they can fly together on the campaign's shared plant: runs with their
+/// own plant or a test fault fly alone. A batched run's `wall_s` is its share of the batch's
+/// wall time, and its wall-clock budget is the campaign's times the batch's size.
+[[nodiscard]] std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
+                                                 std::span<const long> runs,
+                                                 const std::vector<Override>& overrides = {});
 
 /// True when shard k of n (1-based) owns run id `run`.
 [[nodiscard]] inline bool InShard(long run, int k, int n) { return run % n == k - 1; }
