@@ -1,7 +1,9 @@
 #include "wingman/leader.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 
 namespace wingman {
 
@@ -20,21 +22,39 @@ double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_
     const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
     return math::Atan2(d.y(), d.x());
   };
+  auto leg = [&](int k) {  // leg k's constants, into the memory once per leg
+    if (mem->cached_leg != k) {
+      mem->cached_leg = k;
+      mem->leg_course_rad = course_of(k);
+      mem->leg_sin = math::Sin(mem->leg_course_rad);
+      mem->leg_cos = math::Cos(mem->leg_course_rad);
+      if (k + 1 < count) {
+        const double turn = std::abs(WrapPi(course_of(k + 1) - mem->leg_course_rad));
+        mem->turn_tan_half = math::Tan(0.5 * turn);
+      }
+    }
+  };
+  if (std::bit_cast<std::uint64_t>(mem->cached_bank_rad) !=
+      std::bit_cast<std::uint64_t>(bank_rad)) {
+    mem->cached_bank_rad = bank_rad;
+    mem->tan_bank = math::Tan(bank_rad);
+  }
   const double ground_speed = v.ground_velocity_ne_mps.norm();
   // Fly-by waypoints: the pilot rolls into the turn where its arc meets the next leg.
   while (mem->leg + 1 < count) {
     const int k = mem->leg;
+    leg(k);
     const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
     const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(d.normalized());
-    const double turn = std::abs(WrapPi(course_of(k + 1) - course_of(k)));
-    const double radius = ground_speed * ground_speed / (kG0 * math::Tan(bank_rad));
-    const double lead = radius * math::Tan(0.5 * turn) + g.turn_lead_s * ground_speed;
+    const double radius = ground_speed * ground_speed / (kG0 * mem->tan_bank);
+    const double lead = radius * mem->turn_tan_half + g.turn_lead_s * ground_speed;
     if (remaining > lead) break;
     ++mem->leg;
   }
   const int k = mem->leg;
-  const double chi = course_of(k);
-  const Vec2 right(-math::Sin(chi), math::Cos(chi));
+  leg(k);
+  const double chi = mem->leg_course_rad;
+  const Vec2 right(-mem->leg_sin, mem->leg_cos);
   const double cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
   const double intercept = std::clamp(math::Atan(cross_track / g.capture_distance_m),
                                       -g.max_intercept_rad, g.max_intercept_rad);

@@ -5,12 +5,20 @@
 
 #include "wingman/scenario.h"
 
+#include <limits>
+
 namespace wingman {
 
 /// What the pilot keeps in mind from one step to the next.
 struct LeaderPilotMemory {
   int leg{0};            ///< route: the waypoint flown to
   double course_rad{0};  ///< track: the ground track ordered last (unwrapped)
+  // Route: what depends on the leg alone (its course, that course's sine and cosine, the
+  // turn onto the next leg) and on the bank alone, worked out once instead of every step:
+  // the same operations on the same values, so the same bits.
+  int cached_leg{-1};
+  double leg_course_rad{0}, leg_sin{0}, leg_cos{0}, turn_tan_half{0};
+  double cached_bank_rad{std::numeric_limits<double>::quiet_NaN()}, tan_bank{0};
 };
 
 /// Where the leader is and how it moves, as its pilot sees it.
