@@ -4,10 +4,12 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <string>
 #include <thread>
 
 #include <signal.h>
@@ -20,6 +22,32 @@
 
 namespace wingman::tune {
 namespace {
+
+/// The same tuning history, evaluation by evaluation, every figure bit for bit (NaN as NaN);
+/// not the wall times, nor whether an entry was read back from a journal.
+void ExpectSameHistory(const TuneResult& a, const TuneResult& b) {
+  auto same = [](double x, double y) {
+    return std::memcmp(&x, &y, sizeof x) == 0 || (std::isnan(x) && std::isnan(y));
+  };
+  ASSERT_EQ(a.history.size(), b.history.size());
+  for (std::size_t i = 0; i < a.history.size(); ++i) {
+    SCOPED_TRACE("evaluation " + std::to_string(i + 1));
+    const HistoryEntry &x = a.history[i], &y = b.history[i];
+    EXPECT_EQ(x.evaluation, y.evaluation);
+    EXPECT_EQ(x.values, y.values);
+    EXPECT_TRUE(same(x.objective, y.objective)) << x.objective << " vs " << y.objective;
+    EXPECT_TRUE(same(x.safety, y.safety));
+    EXPECT_TRUE(same(x.performance, y.performance));
+    EXPECT_EQ(x.runs, y.runs);
+    EXPECT_EQ(x.feasible, y.feasible);
+    ASSERT_EQ(x.constraints.size(), y.constraints.size());
+    for (std::size_t k = 0; k < x.constraints.size(); ++k) {
+      EXPECT_TRUE(same(x.constraints[k].value, y.constraints[k].value));
+      EXPECT_TRUE(same(x.constraints[k].violation, y.constraints[k].violation));
+      EXPECT_EQ(x.constraints[k].verdict, y.constraints[k].verdict);
+    }
+  }
+}
 
 std::string Data(const std::string& f) {
   return std::string(WINGMAN_SOURCE_DIR) + "/tests/data/" + f;
@@ -228,12 +256,10 @@ TEST(Tune, ConstrainedJobsRaceCandidatesAndPreferTheFeasible) {
   o1.threads = 1;
   o2.threads = 2;
   const TuneResult a = Tune(j, o1), b = Tune(j, o2);
-  ASSERT_EQ(a.history.size(), b.history.size());
+  ExpectSameHistory(a, b);
   long runs = 0;
   for (std::size_t i = 0; i < a.history.size(); ++i) {
     const HistoryEntry& h = a.history[i];
-    EXPECT_EQ(h.values, b.history[i].values);
-    EXPECT_EQ(h.runs, b.history[i].runs);
     ASSERT_EQ(h.constraints.size(), 2u);
     EXPECT_TRUE(h.runs == 4 || h.runs == 8 || h.runs == 16) << h.runs;
     bool fails = false, all = true;
@@ -276,12 +302,8 @@ TEST(Tune, Nsga2GivesADeterministicParetoFrontAndChoosesOnItWithTheRequirements)
   o1.threads = 1;
   o2.threads = 2;
   const TuneResult a = Tune(j, o1), b = Tune(j, o2);
-  ASSERT_EQ(a.history.size(), b.history.size());
+  ExpectSameHistory(a, b);
   EXPECT_GE(a.evaluations, 24);
-  for (std::size_t i = 0; i < a.history.size(); ++i) {
-    EXPECT_EQ(a.history[i].values, b.history[i].values);
-    EXPECT_EQ(a.history[i].safety, b.history[i].safety);
-  }
   EXPECT_EQ(a.front, b.front);
   // The initial candidate is the first individual.
   EXPECT_EQ(a.history[0].values[0], j.parameters[0].initial);
@@ -335,11 +357,7 @@ TEST(Tune, AKilledJobResumesFromItsJournalToTheSameResult) {
   second.journal_path = journal;
   const TuneResult r = Tune(j, second);
   EXPECT_EQ(r.resumed_evaluations, 5);
-  ASSERT_EQ(r.history.size(), ref.history.size());
-  for (std::size_t i = 0; i < r.history.size(); ++i) {
-    EXPECT_EQ(r.history[i].values, ref.history[i].values);
-    EXPECT_EQ(r.history[i].objective, ref.history[i].objective);
-  }
+  ExpectSameHistory(r, ref);
   EXPECT_EQ(r.best_validation.objective, ref.best_validation.objective);
   EXPECT_EQ(r.runs_executed, ref.runs_executed);
   EXPECT_EQ(r.stop_reason, ref.stop_reason);
@@ -438,11 +456,7 @@ TEST(Tune, BobyqaImprovesTheWeakStartAndIsDeterministic) {
   EXPECT_GT(a.best_training.values[0], 2.0);  // the weak lateral gain was raised
   // The validation runs were never seen by the optimiser, and the gain helps there too.
   EXPECT_LT(a.best_validation.objective, a.initial_validation.objective);
-  ASSERT_EQ(a.history.size(), b.history.size());
-  for (std::size_t i = 0; i < a.history.size(); ++i) {
-    EXPECT_EQ(a.history[i].values, b.history[i].values);
-    EXPECT_EQ(a.history[i].objective, b.history[i].objective);
-  }
+  ExpectSameHistory(a, b);
   EXPECT_EQ(a.best_validation.objective, b.best_validation.objective);
   EXPECT_EQ(a.stop_reason, b.stop_reason);
 }
@@ -475,11 +489,7 @@ TEST(Tune, GlobalMlslSearchIsDeterministicAndNoWorseThanTheStart) {
   const TuneResult a = Tune(j, o1), b = Tune(j, o2);
   ExpectTunedWithinBounds(j, a);
   EXPECT_FALSE(a.converged);  // MLSL ends on its budget
-  ASSERT_EQ(a.history.size(), b.history.size());
-  for (std::size_t i = 0; i < a.history.size(); ++i) {
-    EXPECT_EQ(a.history[i].values, b.history[i].values);
-    EXPECT_EQ(a.history[i].objective, b.history[i].objective);
-  }
+  ExpectSameHistory(a, b);
   // It samples the whole box, not only around the start: some candidate lies far from it.
   double farthest = 0;
   for (const HistoryEntry& h : a.history) {
