@@ -20,6 +20,7 @@ void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advan
   StepLanes<double>(c, d, count, advance);
 }
 void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count) { ApfLanes<double>(c, d, count); }
+void PilotLanesScalar(PilotData& d, int count) { PilotLanes<double>(d, count); }
 }  // namespace lane
 
 namespace {
@@ -126,15 +127,17 @@ void ScatterMemory(const LaneData& d, int l, AircraftLoop* loop) {
 struct Kernels {
   void (*aircraft)(const lane::StageConstants&, LaneData&, int, bool);
   void (*apf)(const lane::ApfConstants&, lane::ApfData&, int);
+  void (*pilot)(lane::PilotData&, int);
 };
 
 /// Throws std::invalid_argument when this CPU cannot run `p`.
 const Kernels& KernelsOf(SimdPath p) {
-  static constexpr Kernels kByPath[] = {// by SimdPath
-                                        {lane::StepLanesScalar, lane::ApfLanesScalar},
-                                        {lane::StepLanesSse2, lane::ApfLanesSse2},
-                                        {lane::StepLanesAvx2, lane::ApfLanesAvx2},
-                                        {lane::StepLanesAvx512, lane::ApfLanesAvx512}};
+  static constexpr Kernels kByPath[] = {
+      // by SimdPath
+      {lane::StepLanesScalar, lane::ApfLanesScalar, lane::PilotLanesScalar},
+      {lane::StepLanesSse2, lane::ApfLanesSse2, lane::PilotLanesSse2},
+      {lane::StepLanesAvx2, lane::ApfLanesAvx2, lane::PilotLanesAvx2},
+      {lane::StepLanesAvx512, lane::ApfLanesAvx512, lane::PilotLanesAvx512}};
   CheckSimdPath(p);
   return kByPath[static_cast<int>(p)];
 }
@@ -261,6 +264,35 @@ void ApfControlStage::Step(const ApfControlGains& g, bool planar, double dt_s,
       t.sideslip_rad = 0.0;
       *a.bank_offset_rad = d.v[lane::kApfOut0 + 3][l];
     }
+  }
+}
+
+struct PilotStage::Impl {
+  decltype(Kernels::pilot) kernel;
+  lane::PilotData data{};
+};
+
+PilotStage::PilotStage(SimdPath path) : impl_(std::make_unique<Impl>()) {
+  impl_->kernel = KernelsOf(path).pilot;
+}
+
+PilotStage::~PilotStage() = default;
+
+void PilotStage::Step(std::span<const PilotLane> lanes) {
+  lane::PilotData& d = impl_->data;
+  for (std::size_t first = 0; first < lanes.size(); first += lane::kMaxLanes) {
+    const int count =
+        static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, lanes.size() - first));
+    for (int l = 0; l < count; ++l) {
+      const laws::PilotInput<double>& in = lanes[first + l].in;
+      const double row[lane::kPilotOut] = {
+          in.route ? 1.0 : 0.0, in.track ? 1.0 : 0.0, in.leg_course,   in.cross_track,
+          in.capture_distance,  in.max_intercept,     in.track_course, in.wind[0],
+          in.wind[1],           in.airspeed,          in.psi};
+      for (int r = 0; r < lane::kPilotOut; ++r) d.v[r][l] = row[r];
+    }
+    impl_->kernel(d, count);
+    for (int l = 0; l < count; ++l) *lanes[first + l].heading_rad = d.v[lane::kPilotOut][l];
   }
 }
 

@@ -6,7 +6,9 @@
 #include <memory>
 #include <span>
 
+#include "step_laws.h"
 #include "wingman/formation.h"
+#include "wingman/leader.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
 
@@ -33,6 +35,32 @@ class ApfControlStage {
   ~ApfControlStage();
   void Step(const ApfControlGains& g, bool planar, double dt_s,
             std::span<const ApfControlLane> lanes);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The pilot's inputs after its scalar part (LeaderHeadingTarget is laws::PilotHeading of
+/// them); advances `memory` (the route's leg).
+laws::PilotInput<double> PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m,
+                                      double bank_rad, const Vec2& wind_ne_mps, const LeaderView& v,
+                                      LeaderPilotMemory* memory);
+
+/// One guided leader: the pilot's inputs at t, and where its heading target goes.
+struct PilotLane {
+  laws::PilotInput<double> in;
+  double* heading_rad{nullptr};  ///< written
+};
+
+/// laws::PilotHeading for the leaders of runs flown side by side (the same bits as
+/// LeaderHeadingTarget for each), W at a time on the path it was built for.
+class PilotStage {
+ public:
+  /// Throws std::invalid_argument when this CPU cannot run `path`.
+  explicit PilotStage(SimdPath path);
+  ~PilotStage();
+  void Step(std::span<const PilotLane> lanes);
 
  private:
   struct Impl;

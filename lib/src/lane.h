@@ -8,8 +8,8 @@
 ///   + - * / and Neg, never unary minus (no FMA anywhere: -ffp-contract=off, SLEEF's no-FMA `cinz`
 ///   functions),
 ///   <, >, <=, == (ordered compares; `!=` is written Not(a == b), because SSE2's cmpneq and
-///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch, Abs, and SinCos and Hypot
-///   from SLEEF, which return the same bits at every width.
+///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch, Abs, and SinCos, Sin, Cos,
+///   Atan, Asin and Hypot from SLEEF, which return the same bits at every width.
 
 #include <cmath>
 #include <numbers>
@@ -40,6 +40,8 @@ WINGMAN_LANE double Neg(double x) { return -x; }
 WINGMAN_LANE void SinCos(double x, double* s, double* c) { math::SinCos(x, s, c); }
 WINGMAN_LANE double Sin(double x) { return math::Sin(x); }
 WINGMAN_LANE double Cos(double x) { return math::Cos(x); }
+WINGMAN_LANE double Atan(double x) { return math::Atan(x); }
+WINGMAN_LANE double Asin(double x) { return math::Asin(x); }
 WINGMAN_LANE double WrapPi(double a) { return math::WrapPi(a); }
 WINGMAN_LANE double Hypot(double x, double y) { return math::Hypot(x, y); }
 
@@ -85,6 +87,8 @@ WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
 }
 WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind8_u35avx512fnofma(x); }
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd8_u35avx512fnofma(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand8_u35avx512fnofma(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind8_u35avx512fnofma(x); }
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -95,6 +99,8 @@ WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) { return Sleef_cinz_hypotd4_u35avx(x, y); }
 WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind4_u35avx(x); }
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd4_u35avx(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand4_u35avx(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind4_u35avx(x); }
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -107,6 +113,8 @@ WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
 }
 WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind2_u35sse2(x); }
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd2_u35sse2(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand2_u35sse2(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind2_u35sse2(x); }
 #endif
 /// WrapPi in every lane: the lanes already in (-pi, pi) are themselves (math::WrapPi's
 /// common case); the others take the scalar function one by one.

@@ -12,4 +12,6 @@ void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advan
 
 void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count) { ApfLanes<Batch>(c, d, count); }
 
+void PilotLanesAvx512(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
+
 }  // namespace wingman::lane

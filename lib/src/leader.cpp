@@ -1,28 +1,28 @@
 #include "wingman/leader.h"
 
-#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 
+#include "guidance_stage.h"
+#include "step_laws.h"
+
 namespace wingman {
 
-double WindCorrectedHeading(double course_rad, const Vec2& wind_ne_mps, double airspeed_mps) {
-  const Vec2 right(-math::Sin(course_rad), math::Cos(course_rad));
-  const double across = wind_ne_mps.dot(right);
-  if (airspeed_mps <= std::abs(across)) return course_rad;  // no heading makes the track good
-  return course_rad - math::Asin(across / airspeed_mps);
-}
+namespace {
 
-double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
-                   const LeaderView& v, LeaderPilotMemory* mem) {
+/// The route's scalar part: the fly-by leg switching (no transcendental call but once per leg
+/// and bank) and the leg's course and cross-track error, into `in`.
+void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, const LeaderView& v,
+              LeaderPilotMemory* mem, laws::PilotInput<double>* in) {
   const int count = static_cast<int>(g.waypoints_ne_m.size());
   auto leg_from = [&](int k) { return k == 0 ? start_ne_m : g.waypoints_ne_m[k - 1]; };
   auto course_of = [&](int k) {
     const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
     return math::Atan2(d.y(), d.x());
   };
-  auto leg = [&](int k) {  // leg k's constants, into the memory once per leg
+  // What depends on the leg alone and on the bank alone, worked out once (LeaderPilotMemory).
+  auto leg = [&](int k) {
     if (mem->cached_leg != k) {
       mem->cached_leg = k;
       mem->leg_course_rad = course_of(k);
@@ -53,25 +53,47 @@ double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_
   }
   const int k = mem->leg;
   leg(k);
-  const double chi = mem->leg_course_rad;
   const Vec2 right(-mem->leg_sin, mem->leg_cos);
-  const double cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
-  const double intercept = std::clamp(math::Atan(cross_track / g.capture_distance_m),
-                                      -g.max_intercept_rad, g.max_intercept_rad);
-  return chi - intercept;
+  in->leg_course = mem->leg_course_rad;
+  in->cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
+  in->capture_distance = g.capture_distance_m;
+  in->max_intercept = g.max_intercept_rad;
+}
+
+}  // namespace
+
+laws::PilotInput<double> PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m,
+                                      double bank_rad, const Vec2& wind_ne_mps, const LeaderView& v,
+                                      LeaderPilotMemory* mem) {
+  laws::PilotInput<double> in{};
+  in.route = g.mode == LeaderGuidanceMode::kRoute;
+  in.track = g.mode == LeaderGuidanceMode::kTrack;
+  in.capture_distance = 1.0;  // read in route mode only
+  if (in.route) RouteLeg(g, start_ne_m, bank_rad, v, mem, &in);
+  in.track_course = mem->course_rad;
+  in.wind[0] = wind_ne_mps.x();
+  in.wind[1] = wind_ne_mps.y();
+  in.airspeed = v.airspeed_mps;
+  in.psi = v.psi_rad;
+  return in;
+}
+
+double WindCorrectedHeading(double course_rad, const Vec2& wind_ne_mps, double airspeed_mps) {
+  const double wind[2] = {wind_ne_mps.x(), wind_ne_mps.y()};
+  return laws::WindCorrected(course_rad, wind, airspeed_mps);
+}
+
+double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
+                   const LeaderView& v, LeaderPilotMemory* mem) {
+  laws::PilotInput<double> in{};
+  in.route = true;
+  RouteLeg(g, start_ne_m, bank_rad, v, mem, &in);
+  return laws::PilotCourse(in);
 }
 
 double LeaderHeadingTarget(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
                            const Vec2& wind_ne_mps, const LeaderView& v, LeaderPilotMemory* mem) {
-  const double course = g.mode == LeaderGuidanceMode::kRoute
-                            ? RouteCourse(g, start_ne_m, bank_rad, v, mem)
-                            : mem->course_rad;
-  const double psi = WindCorrectedHeading(course, wind_ne_mps, v.airspeed_mps);
-  if (g.mode == LeaderGuidanceMode::kTrack) {
-    // The ordered track is unwrapped (it carries the turn's direction): keep its winding.
-    return psi;
-  }
-  return v.psi_rad + WrapPi(psi - v.psi_rad);
+  return laws::PilotHeading(PilotInputOf(g, start_ne_m, bank_rad, wind_ne_mps, v, mem));
 }
 
 }  // namespace wingman

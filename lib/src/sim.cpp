@@ -246,7 +246,9 @@ class Flight {
   Flight& operator=(const Flight&) = delete;
   // The step at hand, in three parts around the two lane stages, which the driver (Fly)
   // shares between the flights it flies side by side.
-  /// Up to the world metrics; false when the run ends here (a stop, a probe, the budget).
+  /// Starts the step: t, the entries due, sensing; a guided leader's pilot lane into `pilots`.
+  void Start(std::vector<PilotLane>* pilots);
+  /// On to the world metrics; false when the run ends here (a stop, a probe, the budget).
   bool Before();
   /// Starts guidance: the step's flags, and the APF followers' formation control lanes.
   void ApfControlLanes(std::vector<ApfControlLane>* out);
@@ -264,7 +266,7 @@ class Flight {
  private:
   // The stages of a step.
   void ApplyDueEntries();
-  void Sense();
+  void Sense(std::vector<PilotLane>* pilots);
   bool Probe();     ///< the field probe: true when it ends the run
   bool LinkTick();  ///< false when a stall ends the run
   void Gusts();
@@ -400,10 +402,13 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
   lanes = own_lanes;
 }
 
-bool Flight::Before() {
+void Flight::Start(std::vector<PilotLane>* pilots) {
   t = step * dt;
   ApplyDueEntries();
-  Sense();
+  Sense(pilots);
+}
+
+bool Flight::Before() {
   if (Probe()) return false;
   if (!LinkTick()) return false;
   Gusts();
@@ -506,7 +511,7 @@ void Flight::CloseEvent(OpenEvent* o, double t_end) {
 }
 
 // Every aircraft's kinematics at t (ground velocity), the leader's data and frame, its pilot.
-void Flight::Sense() {
+void Flight::Sense(std::vector<PilotLane>* pilots) {
   for (int i = 0; i < n; ++i) {
     crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
     crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
@@ -517,8 +522,10 @@ void Flight::Sense() {
   if (guided) {
     const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), crafts[0].loop.x.lat[4],
                           lk.speed_mps};
-    crafts[0].targets.heading_rad = LeaderHeadingTarget(guidance, route_start_ne_m, pilot_bank_rad,
-                                                        known_wind_ne_mps, view, &pilot);
+    // Its heading target comes from the pilot stage, in lanes with the other runs' leaders.
+    pilots->push_back(
+        {PilotInputOf(guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot),
+         &crafts[0].targets.heading_rad});
   }
 }
 
@@ -1015,6 +1022,8 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   const ScenarioSpec& s0 = flights[0]->spec();
   AircraftStage stage(s0, plant);
   ApfControlStage apf(stage.path());
+  PilotStage pilot(stage.path());
+  std::vector<PilotLane> pilots;
   std::vector<std::size_t> live(flights.size());
   for (std::size_t k = 0; k < live.size(); ++k) live[k] = k;
   std::vector<AircraftLane> lanes, next;
@@ -1060,6 +1069,12 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   bind();
   const ApfControlGains& gains = s0.apf.control;
   while (!live.empty()) {
+    pilots.clear();
+    each([&](Flight& f) {
+      f.Start(&pilots);
+      return true;
+    });
+    if (!pilots.empty()) pilot.Step(pilots);
     each([](Flight& f) { return f.Before(); });
     if (live.empty()) break;
     apf_lanes.clear();

@@ -210,6 +210,50 @@ inline void ApfLanes(const ApfConstants& c, ApfData& d, int count) {
   for (int l = 0; l < count; l += w) ApfBlock<V>(c, d, l);
 }
 
+// ---- the leader's pilot, W runs' leaders at a time ----------------------------------------
+enum PilotRow : int {
+  kPilotRoute = 0,  // masks: route, track
+  kPilotTrack,
+  kPilotLegCourse,
+  kPilotCrossTrack,
+  kPilotCapture,
+  kPilotMaxIntercept,
+  kPilotTrackCourse,
+  kPilotWind0,  // north, east
+  kPilotAirspeed = kPilotWind0 + 2,
+  kPilotPsi,
+  kPilotOut,  // the heading target
+  kPilotRows
+};
+
+struct alignas(64) PilotData {
+  double v[kPilotRows][kMaxLanes];
+};
+
+/// laws::PilotHeading for lanes l .. l + W - 1 of `d`.
+template <class V>
+WINGMAN_HOT void PilotBlock(PilotData& d, int l) {
+  laws::PilotInput<V> in;
+  in.route = LoadMask<V>(d, kPilotRoute, l);
+  in.track = LoadMask<V>(d, kPilotTrack, l);
+  in.leg_course = Load<V>(d, kPilotLegCourse, l);
+  in.cross_track = Load<V>(d, kPilotCrossTrack, l);
+  in.capture_distance = Load<V>(d, kPilotCapture, l);
+  in.max_intercept = Load<V>(d, kPilotMaxIntercept, l);
+  in.track_course = Load<V>(d, kPilotTrackCourse, l);
+  in.wind[0] = Load<V>(d, kPilotWind0, l);
+  in.wind[1] = Load<V>(d, kPilotWind0 + 1, l);
+  in.airspeed = Load<V>(d, kPilotAirspeed, l);
+  in.psi = Load<V>(d, kPilotPsi, l);
+  Store<V>(d, kPilotOut, l, laws::PilotHeading(in));
+}
+
+template <class V>
+inline void PilotLanes(PilotData& d, int count) {
+  constexpr int w = Traits<V>::kWidth;
+  for (int l = 0; l < count; l += w) PilotBlock<V>(d, l);
+}
+
 #undef WINGMAN_HOT
 
 /// The kernels of the paths (simd.cpp dispatches): scalar in aircraft_step.cpp, the others in
@@ -222,5 +266,9 @@ void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count);
 void ApfLanesSse2(const ApfConstants& c, ApfData& d, int count);
 void ApfLanesAvx2(const ApfConstants& c, ApfData& d, int count);
 void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count);
+void PilotLanesScalar(PilotData& d, int count);
+void PilotLanesSse2(PilotData& d, int count);
+void PilotLanesAvx2(PilotData& d, int count);
+void PilotLanesAvx512(PilotData& d, int count);
 
 }  // namespace wingman::lane

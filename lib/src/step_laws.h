@@ -283,6 +283,47 @@ WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
   out->vertical_speed = Clamp(vs, gains[2].out_min, gains[2].out_max);
 }
 
+/// The leader's pilot at t (LeaderHeadingTarget, leader.h), after its scalar part (the route's
+/// leg, RouteLeg): the course to fly, the wind correction and the heading to order.
+template <class V>
+struct PilotInput {
+  Mask<V> route;       ///< route mode: the course is the leg's, less the intercept
+  Mask<V> track;       ///< track mode: the heading is returned unwrapped as it is
+  V leg_course;        ///< route: the leg's course
+  V cross_track;       ///< route: right of the leg, m
+  V capture_distance;  ///< route: LeaderGuidance::capture_distance_m
+  V max_intercept;     ///< route: LeaderGuidance::max_intercept_rad
+  V track_course;      ///< track: the ground track ordered last
+  V wind[2];           ///< north, east
+  V airspeed, psi;     ///< the leader's airspeed and (unwrapped) heading
+};
+
+/// The ground course the pilot flies: a route's leg course less the intercept angle onto it
+/// (RouteCourse), or the ordered track.
+template <class V>
+WINGMAN_HOT V PilotCourse(const PilotInput<V>& in) {
+  const V intercept = Clamp(lane::Atan(in.cross_track / in.capture_distance), Neg(in.max_intercept),
+                            in.max_intercept);
+  return Select(in.route, in.leg_course - intercept, in.track_course);
+}
+
+/// The heading that makes good the ground course `course` in the wind (WindCorrectedHeading):
+/// the course itself when no heading does.
+template <class V>
+WINGMAN_HOT V WindCorrected(const V& course, const V* wind, const V& airspeed) {
+  // right = (-sin, cos); across = wind . right, summed as Eigen's two-term dot.
+  const V across = wind[0] * Neg(lane::Sin(course)) + wind[1] * lane::Cos(course);
+  return Select(airspeed <= Abs(across), course, course - lane::Asin(across / airspeed));
+}
+
+/// The heading the pilot orders (LeaderHeadingTarget): the wind-corrected course, unwrapped
+/// as ordered in track mode, else the nearest turn from the present heading.
+template <class V>
+WINGMAN_HOT V PilotHeading(const PilotInput<V>& in) {
+  const V psi = WindCorrected(PilotCourse(in), in.wind, in.airspeed);
+  return Select(in.track, psi, in.psi + lane::WrapPi(psi - in.psi));
+}
+
 #undef WINGMAN_HOT
 
 }  // namespace wingman::laws

@@ -15,6 +15,7 @@
 #include "guidance_stage.h"  // lib/src: the guidance stage is private
 #include "wingman/config.h"
 #include "wingman/formation.h"
+#include "wingman/leader.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
 
@@ -273,7 +274,7 @@ void ExpectSameRun(const RunResult& a, const RunResult& b) {
 }
 
 TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
-  for (const char* file : {"apf-2d-nofly.yaml", "pid-formation.yaml"}) {
+  for (const char* file : {"apf-2d-nofly.yaml", "apf-2d-nofly-route.yaml", "pid-formation.yaml"}) {
     ScenarioSpec base =
         LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + file);
     base.duration_s = 60;
@@ -305,6 +306,51 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       EXPECT_GE(ends.size(), 3u);  // runs left the batch at different steps
       SetSimdPath(before);
     }
+  }
+}
+
+// The leader's pilot in lanes (PilotStage) against LeaderHeadingTarget leader by leader, on
+// every path: route and track leaders side by side, winds that no heading can beat, cross-track
+// errors past the intercept cap, headings far from the ordered course (WrapPi's slow lanes).
+TEST(Lanes, PilotInLanesIsLeaderHeadingTargetBitForBit) {
+  constexpr int kLeaders = 11;
+  LeaderGuidance route;
+  route.mode = LeaderGuidanceMode::kRoute;
+  route.waypoints_ne_m = {Vec2(6000, 0), Vec2(6000, 6000), Vec2(0, 6000), Vec2(-3000, -2000)};
+  route.capture_distance_m = 400;
+  route.turn_lead_s = 2;
+  LeaderGuidance track = route;
+  track.mode = LeaderGuidanceMode::kTrack;
+  for (SimdPath path : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(path));
+    PilotStage stage(path);
+    std::vector<LeaderPilotMemory> mem(kLeaders), ref(kLeaders);
+    std::vector<double> got(kLeaders);
+    for (int step = 0; step < 400; ++step) {
+      std::vector<PilotLane> lanes;
+      std::vector<double> want;
+      for (int k = 0; k < kLeaders; ++k) {
+        const LeaderGuidance& g = k % 3 == 2 ? track : route;
+        mem[k].course_rad = ref[k].course_rad = 0.3 * k - 1.5 + 0.01 * step;
+        LeaderView v;
+        v.pos_ne_m = Vec2(40.0 * step + 100 * k, 30.0 * step * (k % 2 ? 1 : -1) - 500 * k);
+        v.ground_velocity_ne_mps = Vec2(80 - k, 5.0 * k - 20);
+        v.psi_rad = 0.05 * step - 3 * k;         // unwrapped, far from the course
+        v.airspeed_mps = k == 4 ? 2.0 : 80 + k;  // 4: the wind beats it
+        const Vec2 wind(3.0 * k - 10, 4.0 - k);
+        const double bank = 0.2 + 0.02 * k;
+        const Vec2 start(-100.0 * k, 50.0 * k);
+        lanes.push_back({PilotInputOf(g, start, bank, wind, v, &mem[k]), &got[k]});
+        want.push_back(LeaderHeadingTarget(g, start, bank, wind, v, &ref[k]));
+        ASSERT_EQ(mem[k].leg, ref[k].leg);
+      }
+      stage.Step(lanes);
+      for (int k = 0; k < kLeaders; ++k) {
+        ASSERT_TRUE(Same(got[k], want[k]))
+            << step << " " << k << ": " << got[k] << " vs " << want[k];
+      }
+    }
+    EXPECT_GT(mem[0].leg, 0);  // the route's legs were flown through
   }
 }
 
