@@ -70,7 +70,7 @@ void BM_AircraftStep(benchmark::State& state) {
                          benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_AircraftStep)
-    ->ArgsProduct({{0, 1, 2, 3}, {1, 5, 8, 64}})
+    ->ArgsProduct({{0, 1, 2, 3}, {1, 5, 8, 40, 64}})
     ->ArgNames({"path", "aircraft"});
 
 // The transcendental calls of one aircraft-step (wingman/math.h, SLEEF's scalar `cinz`
