@@ -71,8 +71,8 @@ struct AircraftLane {
 /// for any number of aircraft of one scenario's plant, stepped side by side in the SIMD lanes
 /// of `path` (8 with AVX-512). Each lane executes exactly the scalar path's operations, so
 /// the results are bit for bit those of StepAircraft on every path, whatever the lanes'
-/// neighbours. Build one per run (it holds the plant in the kernel's layout); not shared
-/// between threads.
+/// neighbours. Build one per run or per batch of runs that share its constants (Shares;
+/// SimulateBatch); not shared between threads.
 ///
 /// The stage keeps its aircraft's state and memories in its own layout between steps. `Bind`
 /// takes them from the loops; each `Step` reads every lane's targets, bank offset and drift
