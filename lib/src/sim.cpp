@@ -231,6 +231,16 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
 
 namespace {
 
+/// Now plus `s` seconds, or the clock's end when that is past it (no budget overflows).
+std::chrono::steady_clock::time_point DeadlineAfter(double s) {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point now = Clock::now();
+  if (!(s < std::chrono::duration<double>(Clock::time_point::max() - now).count())) {
+    return Clock::time_point::max();
+  }
+  return now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
 /// One run in flight (`Simulate`): what the run carries from step to step, and the stages of
 /// a step in their order (docs/ARCHITECTURE.md, "Rules" 2). Each stage reads what the ones
 /// before it wrote at this step: the entries due at t; sensing (every aircraft's kinematics,
@@ -240,8 +250,10 @@ namespace {
 /// aircraft metrics; the envelope.
 class Flight {
  public:
+  /// `batch`: the number of runs flown side by side with it (its wall-clock budget is its own
+  /// times that).
   Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
-         const CommandSource& source);
+         const CommandSource& source, int batch = 1);
   Flight(const Flight&) = delete;
   Flight& operator=(const Flight&) = delete;
   // The step at hand, in three parts around the two lane stages, which the driver (Fly)
@@ -332,10 +344,8 @@ class Flight {
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
                               : 0;
-  const std::chrono::steady_clock::time_point deadline =
-      std::chrono::steady_clock::now() +
-      std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-          std::chrono::duration<double>(opt.wall_budget_s));
+  int batch_size;
+  std::chrono::steady_clock::time_point deadline;
   std::vector<char> touched = std::vector<char>(s.world.obstacles.size() * n, 0);
   // Events while they last: per pair (collision, separation) and per aircraft and object.
   // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
@@ -361,8 +371,13 @@ class Flight {
 };
 
 Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
-               const CommandSource& source)
-    : opt(options), trace(sink), commands(source), grown(spec) {
+               const CommandSource& source, int batch)
+    : opt(options),
+      trace(sink),
+      commands(source),
+      grown(spec),
+      batch_size(batch),
+      deadline(DeadlineAfter(opt.wall_budget_s * batch)) {
   auto init_craft = [&](Craft& c, const AircraftInit& init) {
     AircraftState& x = c.loop.x;
     x.pos_ned_m = init.pos_ned_m;
@@ -751,10 +766,17 @@ bool Flight::OverBudget() {
     const bool steps_out = opt.max_steps > 0 && step >= opt.max_steps;
     result.status = steps_out ? RunStatus::kStepBudget : RunStatus::kTimeout;
     std::ostringstream why;
-    why << std::setprecision(6) << "run exceeded its "
-        << (steps_out ? "step budget of " + std::to_string(opt.max_steps) + " steps"
-                      : "wall-clock budget of " + std::to_string(opt.wall_budget_s) + " s")
-        << " at t=" << t << " s";
+    why << std::setprecision(6) << "run exceeded its ";
+    if (steps_out) {
+      why << "step budget of " << opt.max_steps << " steps";
+    } else {
+      why << "wall-clock budget of " << opt.wall_budget_s << " s";
+      if (batch_size > 1) {
+        why << " (" << opt.wall_budget_s * batch_size << " s in its batch of " << batch_size
+            << " runs flown side by side)";
+      }
+    }
+    why << " at t=" << t << " s";
     result.message = why.str();
     return true;
   }
@@ -1048,19 +1070,23 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   auto each = [&](auto&& part) {
     bool ended = false;
     std::erase_if(live, [&](std::size_t k) {
+      auto fly = [&] {
+        const bool on = part(*flights[k]);
+        if (!on) done(k);
+        return on;
+      };
       bool on = false;
       if (!failed) {
-        on = part(*flights[k]);
+        on = fly();
       } else {
         try {
-          on = part(*flights[k]);
+          on = fly();
         } catch (const std::exception& e) {
           failed(k, e.what());
-          ended = true;
-          return true;
+        } catch (...) {
+          failed(k, "unknown exception");
         }
       }
-      if (!on) done(k);
       ended = ended || !on;
       return !on;
     });
@@ -1126,7 +1152,8 @@ void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant) {
     r.result.reset();
     r.error.clear();
     try {
-      flights.push_back(std::make_unique<Flight>(*r.spec, r.options, no_trace, no_commands));
+      flights.push_back(std::make_unique<Flight>(*r.spec, r.options, no_trace, no_commands,
+                                                 static_cast<int>(runs.size())));
       of.push_back(&r);
     } catch (const std::exception& e) {
       r.error = e.what();

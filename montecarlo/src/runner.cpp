@@ -238,10 +238,17 @@ std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
   std::vector<BatchRun> batch(sampled.size());
   for (std::size_t k = 0; k < batch.size(); ++k) {
     batch[k].spec = &sampled[k].scenario;
-    batch[k].options.wall_budget_s = c.wall_budget_s * static_cast<double>(batch.size());
+    batch[k].options.wall_budget_s = c.wall_budget_s;  // times the batch's size (SimulateBatch)
     batch[k].options.max_steps = c.max_steps;
   }
-  if (!batch.empty()) SimulateBatch(batch, ctx.plant);
+  try {
+    if (!batch.empty()) SimulateBatch(batch, ctx.plant);
+  } catch (...) {
+    // Not one run's failure (its own are in its BatchRun): each flies alone, as ExecuteRun
+    // contains its failures.
+    alone.insert(alone.end(), index.begin(), index.end());
+    batch.clear();
+  }
   const auto t2 = std::chrono::steady_clock::now();
   // The sampling before the batch is each run's own; the flight is shared.
   const double share = std::chrono::duration<double>(t2 - t1).count() /

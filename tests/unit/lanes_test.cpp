@@ -289,6 +289,8 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       specs[k].random_run = k;
       batch[k].spec = &specs[k];
       batch[k].options.max_steps = k % 3 == 0 ? 1000 * (k + 1) / 3 : 0;  // 0 (none), 1333, ...
+      // A budget meant as none: times the batch's size it is past the clock's range.
+      if (k % 3 == 1) batch[k].options.wall_budget_s = 2e9;
     }
     ASSERT_TRUE(FlyTogether(specs[0], specs[1], plant));
     for (SimdPath path : SupportedSimdPaths()) {

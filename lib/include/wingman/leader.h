@@ -9,7 +9,9 @@
 
 namespace wingman {
 
-/// What the pilot keeps in mind from one step to the next.
+/// What the pilot keeps in mind from one step to the next: one route's and start's (a memory
+/// carried to another route or start would fly the legs and courses it has worked out for
+/// the first; start another with a fresh one).
 struct LeaderPilotMemory {
   int leg{0};            ///< route: the waypoint flown to
   double course_rad{0};  ///< track: the ground track ordered last (unwrapped)

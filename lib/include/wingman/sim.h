@@ -323,7 +323,8 @@ struct BatchRun {
 /// Simulates runs side by side (docs/ARCHITECTURE.md, "Runs side by side"): every stage per
 /// run but the aircraft stage and the APF control, which all the batch's runs share, so that
 /// their aircraft fill the SIMD lanes. Each run's result is bit for bit Simulate's, whatever
-/// the batch; a run that throws records its error and leaves the others flying. Throws
+/// the batch; a run that throws records its error and leaves the others flying. A run's
+/// wall-clock budget is its own times the batch's size (the batch shares the clock). Throws
 /// std::invalid_argument unless every run can fly with the first (FlyTogether).
 void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant);
 
