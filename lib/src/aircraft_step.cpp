@@ -93,12 +93,16 @@ void GatherLoop(AircraftLoop& c, int l, LaneData& d) {
   for (int i = 0; i < 4; ++i) put(lane::kInteg0 + i, integ[i]);
 }
 
-/// What the rest of the step reads: the state, its condition, the commands, the metrics.
-void ScatterStep(const LaneData& d, int l, bool advance, const AircraftLane& a) {
+/// What the rest of the step reads: the metrics, the state, the condition's kinematics and
+/// angles (and, with `outputs`, the rest of the condition, the autopilot output and the
+/// command).
+void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const AircraftLane& a) {
   auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *a.loop;
-  c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
-  c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
+  if (outputs) {
+    c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
+    c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
+  }
   c.saturated = get(lane::kOutSaturated) == 1.0;
   AircraftStepMetrics& m = *a.metrics;
   m.bank_rad = get(lane::kOutBank);
@@ -111,16 +115,28 @@ void ScatterStep(const LaneData& d, int l, bool advance, const AircraftLane& a) 
   for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
   for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
   const std::array<double*, 13> cond = ConditionFields(c.f);
-  for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
+  if (outputs) {
+    for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
+  } else {
+    // What Kinematics and the next step's trace sample take: speed, alpha, theta, phi, psi,
+    // beta, the velocity (not gamma, the course, cos gamma, the altitude).
+    for (int i : {0, 1, 2, 4, 5, 6, 9, 10, 11}) *cond[i] = get(lane::kCond0 + i);
+  }
 }
 
-/// The memories the stage keeps between steps, back into the loop (Sync).
-void ScatterMemory(const LaneData& d, int l, AircraftLoop* loop) {
+/// What the stage keeps or did not write back at each step, into the loop (Sync): the
+/// memories, the whole condition, the autopilot output and the command.
+void ScatterHeld(const LaneData& d, int l, AircraftLoop* loop) {
+  auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *loop;
   c.autopilot = {GetPid(d, lane::kPidMem0, l), GetPid(d, lane::kPidMem0 + 4, l),
                  GetPid(d, lane::kPidMem0 + 8, l)};
-  c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
-             d.v[lane::kInteg0 + 3][l]};
+  c.inner = {get(lane::kInteg0), get(lane::kInteg0 + 1), get(lane::kInteg0 + 2),
+             get(lane::kInteg0 + 3)};
+  c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
+  c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
+  const std::array<double*, 13> cond = ConditionFields(c.f);
+  for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
 }
 
 /// The kernels of one SIMD path.
@@ -184,7 +200,7 @@ void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
   }
 }
 
-void AircraftStage::Step(bool advance) {
+void AircraftStage::Step(bool advance, bool outputs) {
   Impl& m = *impl_;
   const std::size_t n = m.lanes.size();
   for (std::size_t b = 0; b < m.blocks.size(); ++b) {
@@ -200,15 +216,15 @@ void AircraftStage::Step(bool advance) {
       GatherInputs(a, l, d);
     }
     m.kernel(m.constants, d, count, advance);
-    for (int l = 0; l < count; ++l) ScatterStep(d, l, advance, m.lanes[first + l]);
+    for (int l = 0; l < count; ++l) ScatterStep(d, l, advance, outputs, m.lanes[first + l]);
   }
 }
 
 void AircraftStage::Sync() {
   Impl& m = *impl_;
   for (std::size_t i = 0; i < m.lanes.size(); ++i) {
-    ScatterMemory(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes),
-                  m.lanes[i].loop);
+    ScatterHeld(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes),
+                m.lanes[i].loop);
   }
 }
 

@@ -272,6 +272,8 @@ class Flight {
   RunResult Finish();
   [[nodiscard]] const ScenarioSpec& spec() const { return s; }
   [[nodiscard]] bool advance() const { return advance_; }
+  /// Whether this step is traced (the aircraft stage then writes back all it computed).
+  [[nodiscard]] bool tracing_step() const { return tracing; }
   /// This flight's aircraft in the aircraft stage's lanes (its own, until a driver moves them).
   std::span<AircraftLane> lanes;
 
@@ -1111,7 +1113,11 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
       return true;
     });
     // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
-    if (!live.empty()) stage.Step(flights[live.front()]->advance());
+    if (!live.empty()) {
+      bool outputs = false;
+      for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
+      stage.Step(flights[live.front()]->advance(), outputs);
+    }
     each([](Flight& f) { return f.After(); });
   }
 }

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "guidance_stage.h"  // lib/src: the guidance stage is private
@@ -353,6 +354,74 @@ TEST(Lanes, PilotInLanesIsLeaderHeadingTargetBitForBit) {
       }
     }
     EXPECT_GT(mem[0].leg, 0);  // the route's legs were flown through
+  }
+}
+
+// The trace at one instant is the same whichever instants around it are traced: the aircraft
+// stage writes back the autopilot output, the command and the rest of the condition only at
+// traced steps, so a sample after untraced steps must not read anything they left stale.
+TEST(Lanes, TraceSamplesDoNotDependOnTheTraceRate) {
+  for (const char* file : {"apf-2d-nofly.yaml", "pid-formation.yaml"}) {
+    SCOPED_TRACE(file);
+    ScenarioSpec s = LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + file);
+    s.duration_s = 30;
+    s.disturbances.turbulence_sd_mps = 0.5;
+    const PreparedPlant plant = Prepare(s);
+    auto trace = [&](int every) {
+      std::vector<std::pair<double, std::vector<TraceSample>>> out;
+      SimOptions o;
+      o.trace_every = every;
+      (void)Simulate(s, plant, o, [&](double t, const std::vector<TraceSample>& v) {
+        out.push_back({t, v});
+      });
+      return out;
+    };
+    const auto every = trace(1), sparse = trace(7);
+    ASSERT_GT(sparse.size(), 400u);
+    std::size_t k = 0;
+    for (const auto& [t, v] : sparse) {
+      while (k < every.size() && every[k].first < t) ++k;
+      ASSERT_LT(k, every.size());
+      ASSERT_EQ(every[k].first, t);
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        const TraceSample &a = v[i], &b = every[k].second[i];
+        const double x[] = {a.phi_rad,
+                            a.theta_rad,
+                            a.psi_rad,
+                            a.speed_mps,
+                            a.alpha_rad,
+                            a.beta_rad,
+                            a.ap.theta_rad,
+                            a.ap.phi_rad,
+                            a.ap.beta_rad,
+                            a.ap.speed_mps,
+                            a.actuators.elevator_rad,
+                            a.actuators.throttle,
+                            a.actuators.aileron_rad,
+                            a.actuators.rudder_rad,
+                            a.pos_ned_m.x(),
+                            a.slot_error_m};
+        const double y[] = {b.phi_rad,
+                            b.theta_rad,
+                            b.psi_rad,
+                            b.speed_mps,
+                            b.alpha_rad,
+                            b.beta_rad,
+                            b.ap.theta_rad,
+                            b.ap.phi_rad,
+                            b.ap.beta_rad,
+                            b.ap.speed_mps,
+                            b.actuators.elevator_rad,
+                            b.actuators.throttle,
+                            b.actuators.aileron_rad,
+                            b.actuators.rudder_rad,
+                            b.pos_ned_m.x(),
+                            b.slot_error_m};
+        for (std::size_t j = 0; j < std::size(x); ++j) {
+          ASSERT_TRUE(Same(x[j], y[j])) << "t=" << t << " aircraft " << i << " field " << j;
+        }
+      }
+    }
   }
 }
 

@@ -76,9 +76,10 @@ struct AircraftLane {
 ///
 /// The stage keeps its aircraft's state and memories in its own layout between steps. `Bind`
 /// takes them from the loops; each `Step` reads every lane's targets, bank offset and drift
-/// (and its autopilot gains when the pointer changed), and writes back the loop's state, its
-/// flight condition, the autopilot output, the command and the metrics. The autopilot and
-/// inner-loop memories are written back by `Sync` only. The span must outlive the binding.
+/// (and its autopilot gains when the pointer changed), and writes back the metrics, the loop's
+/// state and its flight condition but gamma, the course, cos gamma and the altitude; with
+/// `outputs` also those, the autopilot output and the command. `Sync` writes back all of these and
+/// the autopilot and inner-loop memories. The span must outlive the binding.
 class AircraftStage {
  public:
   /// Throws std::invalid_argument when this CPU cannot run `path`.
@@ -86,7 +87,7 @@ class AircraftStage {
                 SimdPath path = ActiveSimdPath());
   ~AircraftStage();
   void Bind(std::span<const AircraftLane> lanes);
-  void Step(bool advance);
+  void Step(bool advance, bool outputs = true);
   void Sync();
   [[nodiscard]] SimdPath path() const { return path_; }
   /// Whether aircraft of `s` on `plant` can share this stage: the constants it holds (the
