@@ -93,50 +93,69 @@ void GatherLoop(AircraftLoop& c, int l, LaneData& d) {
   for (int i = 0; i < 4; ++i) put(lane::kInteg0 + i, integ[i]);
 }
 
+/// What the stage writes back at traced steps and at Sync only: the autopilot output, the
+/// command, the whole condition.
+void ScatterOutputs(const LaneData& d, int l, AircraftLoop& c) {
+  auto get = [&](int row) { return d.v[row][l]; };
+  c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
+  c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
+  const std::array<double*, 13> cond = ConditionFields(c.f);
+  for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
+}
+
 /// What the rest of the step reads: the metrics, the state, the condition's kinematics and
-/// angles (and, with `outputs`, the rest of the condition, the autopilot output and the
-/// command).
+/// angles (and, with `outputs`, ScatterOutputs).
 void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const AircraftLane& a) {
   auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *a.loop;
-  if (outputs) {
-    c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
-    c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
-  }
   c.saturated = get(lane::kOutSaturated) == 1.0;
   AircraftStepMetrics& m = *a.metrics;
   m.bank_rad = get(lane::kOutBank);
   m.load_factor = get(lane::kOutLoad);
   m.saturated = c.saturated;
-  m.inside = true;
-  if (!advance) return;
-  m.inside = get(lane::kOutInside) == 1.0;
-  for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
-  for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
-  for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
-  const std::array<double*, 13> cond = ConditionFields(c.f);
-  if (outputs) {
-    for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
-  } else {
+  m.inside = !advance || get(lane::kOutInside) == 1.0;
+  if (advance) {
+    for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
+    for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
+    for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
     // What Kinematics and the next step's trace sample take: speed, alpha, theta, phi, psi,
     // beta, the velocity (not gamma, the course, cos gamma, the altitude).
+    const std::array<double*, 13> cond = ConditionFields(c.f);
     for (int i : {0, 1, 2, 4, 5, 6, 9, 10, 11}) *cond[i] = get(lane::kCond0 + i);
   }
+  // Without an advance the condition rows still hold the state's: the same values.
+  if (outputs) ScatterOutputs(d, l, c);
 }
 
 /// What the stage keeps or did not write back at each step, into the loop (Sync): the
-/// memories, the whole condition, the autopilot output and the command.
+/// memories and ScatterOutputs.
 void ScatterHeld(const LaneData& d, int l, AircraftLoop* loop) {
-  auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *loop;
   c.autopilot = {GetPid(d, lane::kPidMem0, l), GetPid(d, lane::kPidMem0 + 4, l),
                  GetPid(d, lane::kPidMem0 + 8, l)};
-  c.inner = {get(lane::kInteg0), get(lane::kInteg0 + 1), get(lane::kInteg0 + 2),
-             get(lane::kInteg0 + 3)};
-  c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
-  c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
-  const std::array<double*, 13> cond = ConditionFields(c.f);
-  for (int i = 0; i < 13; ++i) *cond[i] = get(lane::kCond0 + i);
+  c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
+             d.v[lane::kInteg0 + 3][l]};
+  ScatterOutputs(d, l, c);
+}
+
+/// f(first, count) for each block of up to kMaxLanes of n lanes.
+template <class F>
+void InBlocks(std::size_t n, F&& f) {
+  for (std::size_t first = 0; first < n; first += lane::kMaxLanes) {
+    f(first, static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, n - first)));
+  }
+}
+
+/// The constants an aircraft stage holds for aircraft of `s` on `plant`.
+lane::StageConstants ConstantsOf(const ScenarioSpec& s, const PreparedPlant& plant) {
+  lane::StageConstants c{};
+  c.plant = laws::MakePlant(s.airframe, &plant.discrete, &plant.gains);
+  c.dt_s = s.dt_s;
+  c.envelope_speed_mps = s.envelope.speed_deviation_mps;
+  c.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
+  c.envelope_bank_rad = s.envelope.bank_rad;
+  c.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
+  return c;
 }
 
 /// The kernels of one SIMD path.
@@ -170,22 +189,16 @@ struct AircraftStage::Impl {
 
 AircraftStage::AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path)
     : impl_(std::make_unique<Impl>()), path_(path) {
-  Impl& m = *impl_;
-  m.kernel = KernelsOf(path).aircraft;
-  m.constants.plant = laws::MakePlant(s.airframe, &plant.discrete, &plant.gains);
-  m.constants.dt_s = s.dt_s;
-  m.constants.envelope_speed_mps = s.envelope.speed_deviation_mps;
-  m.constants.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
-  m.constants.envelope_bank_rad = s.envelope.bank_rad;
-  m.constants.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
+  impl_->kernel = KernelsOf(path).aircraft;
+  impl_->constants = ConstantsOf(s, plant);
 }
 
 AircraftStage::~AircraftStage() = default;
 
 bool AircraftStage::Shares(const ScenarioSpec& s, const PreparedPlant& plant) const {
-  const AircraftStage other(s, plant, SimdPath::kScalar);
+  const lane::StageConstants other = ConstantsOf(s, plant);
   // All doubles (lane::StageConstants), so bytes are the values' bits.
-  return std::memcmp(&impl_->constants, &other.impl_->constants, sizeof impl_->constants) == 0;
+  return std::memcmp(&impl_->constants, &other, sizeof other) == 0;
 }
 
 void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
@@ -202,11 +215,8 @@ void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
 
 void AircraftStage::Step(bool advance, bool outputs) {
   Impl& m = *impl_;
-  const std::size_t n = m.lanes.size();
-  for (std::size_t b = 0; b < m.blocks.size(); ++b) {
-    LaneData& d = m.blocks[b];
-    const std::size_t first = b * lane::kMaxLanes;
-    const int count = static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, n - first));
+  InBlocks(m.lanes.size(), [&](std::size_t first, int count) {
+    LaneData& d = m.blocks[first / lane::kMaxLanes];
     for (int l = 0; l < count; ++l) {
       const AircraftLane& a = m.lanes[first + l];
       if (a.autopilot != m.gains[first + l]) {
@@ -217,7 +227,7 @@ void AircraftStage::Step(bool advance, bool outputs) {
     }
     m.kernel(m.constants, d, count, advance);
     for (int l = 0; l < count; ++l) ScatterStep(d, l, advance, outputs, m.lanes[first + l]);
-  }
+  });
 }
 
 void AircraftStage::Sync() {
@@ -248,9 +258,7 @@ void ApfControlStage::Step(const ApfControlGains& g, bool planar, double dt_s,
   PutGains(g.height, c.gains[2]);
   c.planar = planar;
   c.dt_s = dt_s;
-  for (std::size_t first = 0; first < lanes.size(); first += lane::kMaxLanes) {
-    const int count =
-        static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, lanes.size() - first));
+  InBlocks(lanes.size(), [&](std::size_t first, int count) {
     for (int l = 0; l < count; ++l) {
       const ApfControlLane& a = lanes[first + l];
       const Kinematics& f = *a.follower;
@@ -280,7 +288,7 @@ void ApfControlStage::Step(const ApfControlGains& g, bool planar, double dt_s,
       t.sideslip_rad = 0.0;
       *a.bank_offset_rad = d.v[lane::kApfOut0 + 3][l];
     }
-  }
+  });
 }
 
 struct PilotStage::Impl {
@@ -296,9 +304,7 @@ PilotStage::~PilotStage() = default;
 
 void PilotStage::Step(std::span<const PilotLane> lanes) {
   lane::PilotData& d = impl_->data;
-  for (std::size_t first = 0; first < lanes.size(); first += lane::kMaxLanes) {
-    const int count =
-        static_cast<int>(std::min<std::size_t>(lane::kMaxLanes, lanes.size() - first));
+  InBlocks(lanes.size(), [&](std::size_t first, int count) {
     for (int l = 0; l < count; ++l) {
       const laws::PilotInput<double>& in = lanes[first + l].in;
       const double row[lane::kPilotOut] = {
@@ -309,7 +315,7 @@ void PilotStage::Step(std::span<const PilotLane> lanes) {
     }
     impl_->kernel(d, count);
     for (int l = 0; l < count; ++l) *lanes[first + l].heading_rad = d.v[lane::kPilotOut][l];
-  }
+  });
 }
 
 AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& plant,

@@ -256,8 +256,8 @@ class Flight {
          const CommandSource& source, int batch = 1);
   Flight(const Flight&) = delete;
   Flight& operator=(const Flight&) = delete;
-  // The step at hand, in three parts around the two lane stages, which the driver (Fly)
-  // shares between the flights it flies side by side.
+  // The step at hand, in parts around the three lane stages (the pilot, the APF control, the
+  // aircraft), which the driver (Fly) shares between the flights it flies side by side.
   /// Starts the step: t, the entries due, sensing; a guided leader's pilot lane into `pilots`.
   void Start(std::vector<PilotLane>* pilots);
   /// On to the world metrics; false when the run ends here (a stop, a probe, the budget).
@@ -346,8 +346,8 @@ class Flight {
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
                               : 0;
-  int batch_size;
-  std::chrono::steady_clock::time_point deadline;
+  const int batch_size;
+  const std::chrono::steady_clock::time_point deadline;
   std::vector<char> touched = std::vector<char>(s.world.obstacles.size() * n, 0);
   // Events while they last: per pair (collision, separation) and per aircraft and object.
   // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
@@ -1033,9 +1033,9 @@ RunResult Flight::Finish() {
   return std::move(result);
 }
 
-/// Flies `flights` side by side to their ends, each stage per flight but the two lane stages,
-/// which every flight still in the air shares: one AircraftStage over all their aircraft, one
-/// ApfControlStage over all their APF followers. A lane steps exactly what it would alone, so
+/// Flies `flights` side by side to their ends, each stage per flight but the three lane stages,
+/// which every flight still in the air shares: one PilotStage over their guided leaders, one
+/// ApfControlStage over their APF followers, one AircraftStage over all their aircraft. A lane steps exactly what it would alone, so
 /// each flight's bits are those of flying it alone. `done(k)` receives flight k when it ends;
 /// a flight whose stage throws is handed to `failed(k, what)` and leaves the others flying,
 /// unless `failed` is empty, when the exception propagates.
