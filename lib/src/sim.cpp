@@ -785,14 +785,23 @@ bool Flight::OverBudget() {
   return false;
 }
 
+/// Whether a length whose square is `d2` is surely above `reach`, rounding included, so that
+/// a metric that only changes below `reach` needs no square root (false for a NaN or an
+/// infinite reach).
+bool SurelyBeyond(double d2, double reach) { return d2 > reach * reach * (1 + 1e-9); }
+
 void Flight::WorldMetrics() {
   // Metrics at t that involve more than one aircraft or the world, from the
-  // positions at t (before any aircraft advances).
+  // positions at t (before any aircraft advances). A distance is taken only where it can
+  // change a metric or an event: below its least so far, a threshold, or in an open event.
+  const double sep = s.metrics.separation_distance_m;
   for (std::size_t q = 0; q < m.pairs.size(); ++q) {
     PairSeparation& pr = m.pairs[q];
     const Vec3& pa = crafts[pr.a].loop.x.pos_ned_m;
     const Vec3& pb = crafts[pr.b].loop.x.pos_ned_m;
-    const double d = (pa - pb).norm();
+    const double d2 = (pa - pb).squaredNorm();
+    if (!open_separation[q].on && SurelyBeyond(d2, std::max(pr.min_m, sep))) continue;
+    const double d = std::sqrt(d2);  // Eigen's norm()
     if (d < pr.min_m) {
       pr.min_m = d;
       pr.time_s = t;
@@ -825,6 +834,17 @@ void Flight::WorldMetrics() {
       const Vec3& pos = crafts[i].loop.x.pos_ned_m;
       AircraftClearance& ac = clearance[static_cast<std::size_t>(q) * n + i];
       OpenEvent& oe = open_object[static_cast<std::size_t>(q) * n + i];
+      // Every figure below changes only at a clearance under max(least so far, 0) (a
+      // follower's least bounds the object's from above); the clearance is at least the
+      // horizontal (zone) or full (obstacle) distance to the centre less the radius.
+      if (!oe.on) {
+        const Vec3 centre = zone ? Vec3(s.world.no_fly_zones[o].centre_ne_m.x(),
+                                        s.world.no_fly_zones[o].centre_ne_m.y(), pos.z())
+                                 : CentreAt(s.world.obstacles[o], t);
+        const double radius =
+            zone ? s.world.no_fly_zones[o].radius_m : s.world.obstacles[o].radius_m;
+        if (SurelyBeyond((pos - centre).squaredNorm(), std::max(ac.min_m, 0.0) + radius)) continue;
+      }
       const double c =
           zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
       if (c < ac.min_m) {
@@ -1035,10 +1055,10 @@ RunResult Flight::Finish() {
 
 /// Flies `flights` side by side to their ends, each stage per flight but the three lane stages,
 /// which every flight still in the air shares: one PilotStage over their guided leaders, one
-/// ApfControlStage over their APF followers, one AircraftStage over all their aircraft. A lane steps exactly what it would alone, so
-/// each flight's bits are those of flying it alone. `done(k)` receives flight k when it ends;
-/// a flight whose stage throws is handed to `failed(k, what)` and leaves the others flying,
-/// unless `failed` is empty, when the exception propagates.
+/// ApfControlStage over their APF followers, one AircraftStage over all their aircraft. A lane
+/// steps exactly what it would alone, so each flight's bits are those of flying it alone. `done(k)`
+/// receives flight k when it ends; a flight whose stage throws is handed to `failed(k, what)` and
+/// leaves the others flying, unless `failed` is empty, when the exception propagates.
 void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& plant,
          const std::function<void(std::size_t)>& done,
          const std::function<void(std::size_t, const char*)>& failed) {
