@@ -1,5 +1,6 @@
-// The MPI mode: rank 0 opens the store and hands out run ids one at a time; every other rank
-// runs them and sends back the records. Rows are the same bits as in the threaded mode.
+// The MPI mode: rank 0 opens the store and hands out batches of run ids; every other rank
+// flies them side by side (ExecuteRuns, as a thread of the threaded mode does) and sends back
+// their records in one message. Rows are the same bits as in the threaded mode.
 //
 // A rank that dies: Open MPI (without its fault-tolerance extension) then ends the whole job:
 // mpirun sends every other rank SIGCONT, SIGTERM a second later, then SIGKILL. Rank 0 never
@@ -13,22 +14,52 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
+#include <cstdint>
 #include <cstdlib>
 #include <iostream>
 #include <map>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "wingman/mc/mpi_runner.h"
 
 namespace wingman::mc {
 namespace {
 
-constexpr int kTagResult = 1;  // worker -> master: a serialised record (empty: first request)
-constexpr int kTagWork = 2;    // master -> worker: a run id, or -1 to stop
+constexpr int kTagResult = 1;  // worker -> master: a batch's records, framed (empty: a request)
+constexpr int kTagWork = 2;    // master -> worker: up to kRunsPerBatch run ids; none: stop
+
+/// Records one after the other, each after its length in 8 bytes, least significant first.
+void AppendFrame(const std::string& record, std::string* out) {
+  std::uint64_t n = record.size();
+  for (int i = 0; i < 8; ++i, n >>= 8) out->push_back(static_cast<char>(n & 0xff));
+  out->append(record);
+}
+
+/// The records of a message of AppendFrame's; throws StoreError naming the rank when the
+/// message or a record in it is malformed.
+std::vector<RunRecord> ReadFrames(const std::string& m, int rank) {
+  std::vector<RunRecord> out;
+  const auto bad = [&] {
+    return StoreError("a malformed message of records from rank " + std::to_string(rank));
+  };
+  for (std::size_t at = 0; at < m.size();) {
+    if (m.size() - at < 8) throw bad();
+    std::uint64_t n = 0;
+    for (int i = 7; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(m[at + i]);
+    at += 8;
+    if (n > m.size() - at) throw bad();
+    RunRecord r;
+    if (!Deserialize(m.substr(at, n), &r)) throw bad();
+    out.push_back(std::move(r));
+    at += n;
+  }
+  return out;
+}
 
 /// Test hook (docs/RELIABILITY.md): WINGMAN_TEST_MPI_KILL=R:K makes rank R raise SIGKILL when
-/// it is handed its (K+1)-th run id, after sending K results: a rank dying with a run in
+/// it is handed its (K+1)-th batch, after sending the records of K: a rank dying with a batch in
 /// flight. Returns -1 when unset or meant for another rank.
 long KillAfter(int rank) {
   const char* v = std::getenv("WINGMAN_TEST_MPI_KILL");
@@ -77,15 +108,22 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   if (rank != 0) {
     const RunContext ctx = MakeRunContext(c);
     const long kill_after = KillAfter(rank);
+    long batches = 0;
     std::string out;  // the first message is an empty request
     for (;;) {
       MPI_Send(out.data(), static_cast<int>(out.size()), MPI_BYTE, 0, kTagResult, MPI_COMM_WORLD);
-      long long run = -1;
-      MPI_Recv(&run, 1, MPI_LONG_LONG, 0, kTagWork, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-      if (run < 0) break;
-      if (sum.executed == kill_after) std::raise(SIGKILL);
-      out = Serialize(ExecuteRun(c, ctx, static_cast<long>(run)));
-      ++sum.executed;
+      long long ids[kRunsPerBatch];
+      MPI_Status st;
+      MPI_Recv(ids, kRunsPerBatch, MPI_LONG_LONG, 0, kTagWork, MPI_COMM_WORLD, &st);
+      int count = 0;
+      MPI_Get_count(&st, MPI_LONG_LONG, &count);
+      if (count <= 0) break;
+      if (batches == kill_after) std::raise(SIGKILL);
+      const std::vector<long> runs(ids, ids + count);
+      out.clear();
+      for (const RunRecord& r : ExecuteRuns(c, ctx, runs)) AppendFrame(Serialize(r), &out);
+      sum.executed += count;
+      ++batches;
     }
     return sum;
   }
@@ -95,8 +133,11 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   PendingRuns p = PrepareStore(c, MakeRunContext(c), opt, &sum);
   StoreWriter writer(*p.store);
   long next = 0;  // shard index of the next run id to consider
+  long left = 0;  // pending run ids not handed out yet
+  for (long i = 0; i < p.size(); ++i) left += p.Pending(i) ? 1 : 0;
+  const long workers = size - 1;
   int active = size - 1;
-  std::map<int, long> in_flight;  // rank -> the run id it holds
+  std::map<int, std::vector<long>> in_flight;  // rank -> the run ids it holds
   bool abandoned = false;
   while (active > 0) {
     // Wait for the next result without blocking in MPI, so that a stop is seen at once: a
@@ -119,30 +160,36 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     std::string buf(static_cast<std::size_t>(bytes), '\0');
     MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
              MPI_STATUS_IGNORE);
-    if (bytes > 0) {
-      RunRecord r;
-      if (!Deserialize(buf, &r))
-        throw StoreError("a malformed record from rank " + std::to_string(st.MPI_SOURCE));
+    for (RunRecord& r : ReadFrames(buf, st.MPI_SOURCE)) {
       if (r.status != "ok") ++sum.failures;
       ++sum.executed;
       writer.Push(std::move(r));
     }
     in_flight.erase(st.MPI_SOURCE);
-    const bool stop = opt.stop && opt.stop->load();
-    long long run = -1;
-    while (next < p.size() && !p.Pending(next)) ++next;
-    if (!stop && next < p.size()) run = p.RunId(next++);
-    if (run < 0) {
+    // The next batch: kRunsPerBatch pending ids, fewer towards the end (a share of what is
+    // left, so that the ranks finish together), none to stop.
+    std::vector<long long> batch;
+    if (!(opt.stop && opt.stop->load())) {
+      const long want =
+          std::clamp<long>((left + 2 * workers - 1) / (2 * workers), 1, kRunsPerBatch);
+      for (; next < p.size() && static_cast<long>(batch.size()) < want; ++next) {
+        if (p.Pending(next)) batch.push_back(p.RunId(next));
+      }
+    }
+    left -= static_cast<long>(batch.size());
+    if (batch.empty()) {
       --active;
     } else {
-      in_flight[st.MPI_SOURCE] = static_cast<long>(run);
+      in_flight[st.MPI_SOURCE].assign(batch.begin(), batch.end());
     }
-    MPI_Send(&run, 1, MPI_LONG_LONG, st.MPI_SOURCE, kTagWork, MPI_COMM_WORLD);
+    MPI_Send(batch.data(), static_cast<int>(batch.size()), MPI_LONG_LONG, st.MPI_SOURCE, kTagWork,
+             MPI_COMM_WORLD);
   }
   writer.Close();  // every result received is committed
   while (next < p.size() && !p.Pending(next)) ++next;
   sum.interrupted = abandoned || next < p.size();
-  for (const auto& [r, run] : in_flight) sum.abandoned.push_back(run);
+  for (const auto& [r, runs] : in_flight)
+    sum.abandoned.insert(sum.abandoned.end(), runs.begin(), runs.end());
   std::sort(sum.abandoned.begin(), sum.abandoned.end());
   FinishStore(p, sum);
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
