@@ -108,6 +108,16 @@ struct OpenEvent {
 
 std::string Label(int i) { return AircraftLabel(i); }
 
+/// Three standard normals from `r` (the third 0 without `vertical`), drawn third, second,
+/// first: the order in which the GCC build has always drawn them (it evaluates a call's
+/// arguments right to left), written out so that every compiler draws the same bits.
+Vec3 Normals(RandomStream* r, bool vertical) {
+  const double z = vertical ? r->Normal() : 0.0;
+  const double y = r->Normal();
+  const double x = r->Normal();
+  return {x, y, z};
+}
+
 bool Finite(const AircraftState& x) {
   return x.lon.allFinite() && x.lat.allFinite() && x.pos_ned_m.allFinite();
 }
@@ -346,6 +356,9 @@ class Flight {
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
                               : 0;
+  // The gusts' Gauss-Markov step: the decay over a draw's period and the innovation's sd.
+  const double gust_decay = math::Exp(-gust_every * dt / dist.turbulence_time_s);
+  const double gust_sd = dist.turbulence_sd_mps * std::sqrt(1.0 - gust_decay * gust_decay);
   const int batch_size;
   const std::chrono::steady_clock::time_point deadline;
   std::vector<char> touched = std::vector<char>(s.world.obstacles.size() * n, 0);
@@ -676,8 +689,8 @@ bool Flight::LinkTick() {
     if (dist.position_noise_m > 0) {
       const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
       for (Kinematics& k : shared) {
-        k.pos_ned_m += dist.position_noise_m *
-                       Vec3(noise.Normal(), noise.Normal(), planar ? 0.0 : noise.Normal());
+        const Vec3 draw = Normals(&noise, !planar);
+        k.pos_ned_m += dist.position_noise_m * draw;
       }
     }
     link.push_back(std::move(shared));
@@ -754,10 +767,9 @@ bool Flight::LinkTick() {
 void Flight::Gusts() {
   // Turbulence: first-order Gauss-Markov gusts, drawn at their own rate.
   if (gust_every > 0 && step % gust_every == 0) {
-    const double a = math::Exp(-gust_every * dt / dist.turbulence_time_s);
-    const double b = dist.turbulence_sd_mps * std::sqrt(1.0 - a * a);
     for (Craft& c : crafts) {
-      c.gust_ned_mps = a * c.gust_ned_mps + b * Vec3(wind.Normal(), wind.Normal(), wind.Normal());
+      const Vec3 draw = Normals(&wind, true);
+      c.gust_ned_mps = gust_decay * c.gust_ned_mps + gust_sd * draw;
     }
   }
 }
