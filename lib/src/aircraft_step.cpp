@@ -19,7 +19,6 @@ namespace lane {
 void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advance) {
   StepLanes<double>(c, d, count, advance);
 }
-void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count) { ApfLanes<double>(c, d, count); }
 void PilotLanesScalar(PilotData& d, int count) { PilotLanes<double>(d, count); }
 }  // namespace lane
 
@@ -63,8 +62,30 @@ void GatherGains(const AutopilotGains& g, int l, LaneData& d) {
   d.v[lane::kGain0 + 18][l] = g.speed_limit_mps;
 }
 
-/// What changes from step to step outside the stage: the targets, the bank offset, the drift.
+/// What changes from step to step outside the stage: the drift, and the targets and the bank
+/// offset or the formation control's inputs (with what it leaves in the targets: no altitude
+/// hold, no sideslip).
 void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
+  for (int i = 0; i < 3; ++i) d.v[lane::kDrift0 + i][l] = a.drift_ned_mps[i];
+  if (a.reset_formation_memory) {
+    for (int k = 0; k < 3; ++k) PutPid(PidMemory{}, lane::kApfMem0 + 4 * k, l, d);
+  }
+  if (a.formation) {
+    const ApfFormationInput& f = *a.formation;
+    const LeaderData& leader = *f.leader;
+    const double in[12] = {
+        f.ground_velocity_ne_mps.x(), f.ground_velocity_ne_mps.y(), leader.vel_ned_mps.x(),
+        leader.vel_ned_mps.y(),       leader.heading_rad,           leader.speed_mps,
+        leader.vertical_speed_mps,    leader.pos_ned_m.z(),         f.slot_height_m,
+        f.command->forward_mps,       f.command->lateral_mps,       f.command->up_mps};
+    d.v[lane::kApfOn][l] = 1.0;
+    for (int i = 0; i < 12; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
+    d.v[lane::kTarget0][l] = 0.0;
+    d.v[lane::kTarget0 + 1][l] = AutopilotTargets{}.altitude_m;
+    d.v[lane::kTarget0 + 4][l] = 0.0;
+    return;
+  }
+  d.v[lane::kApfOn][l] = 0.0;
   const AutopilotTargets& t = *a.targets;
   const double tv[6] = {t.hold_altitude ? 1.0 : 0.0,
                         t.altitude_m,
@@ -74,11 +95,15 @@ void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
                         t.speed_mps};
   for (int i = 0; i < 6; ++i) d.v[lane::kTarget0 + i][l] = tv[i];
   d.v[lane::kBankOffset][l] = a.bank_offset_rad;
-  for (int i = 0; i < 3; ++i) d.v[lane::kDrift0 + i][l] = a.drift_ned_mps[i];
 }
 
-/// The loop's state and memories, at Bind.
-void GatherLoop(AircraftLoop& c, int l, LaneData& d) {
+/// The loop's state and memories and the formation control's memory, at Bind.
+void GatherLoop(const AircraftLane& a, int l, LaneData& d) {
+  const ApfControlMemory f = a.formation_memory ? *a.formation_memory : ApfControlMemory{};
+  PutPid(f.lateral, lane::kApfMem0, l, d);
+  PutPid(f.forward, lane::kApfMem0 + 4, l, d);
+  PutPid(f.height, lane::kApfMem0 + 8, l, d);
+  AircraftLoop& c = *a.loop;
   auto put = [&](int row, double v) { d.v[row][l] = v; };
   for (int i = 0; i < 4; ++i) put(lane::kLon0 + i, c.x.lon[i]);
   for (int i = 0; i < 5; ++i) put(lane::kLat0 + i, c.x.lat[i]);
@@ -94,9 +119,19 @@ void GatherLoop(AircraftLoop& c, int l, LaneData& d) {
 }
 
 /// What the stage writes back at traced steps and at Sync only: the autopilot output, the
-/// command, the whole condition.
-void ScatterOutputs(const LaneData& d, int l, AircraftLoop& c) {
+/// command, the whole condition, the formation control's targets.
+void ScatterOutputs(const LaneData& d, int l, const AircraftLane& a) {
   auto get = [&](int row) { return d.v[row][l]; };
+  if (a.formation) {
+    AutopilotTargets& t = *a.targets;
+    t.hold_altitude = get(lane::kTarget0) == 1.0;
+    t.altitude_m = get(lane::kTarget0 + 1);
+    t.vertical_speed_mps = get(lane::kTarget0 + 2);
+    t.heading_rad = get(lane::kTarget0 + 3);
+    t.sideslip_rad = get(lane::kTarget0 + 4);
+    t.speed_mps = get(lane::kTarget0 + 5);
+  }
+  AircraftLoop& c = *a.loop;
   c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
   c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
   const std::array<double*, 13> cond = ConditionFields(c.f);
@@ -124,18 +159,22 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
     for (int i : {0, 1, 2, 4, 5, 6, 9, 10, 11}) *cond[i] = get(lane::kCond0 + i);
   }
   // Without an advance the condition rows still hold the state's: the same values.
-  if (outputs) ScatterOutputs(d, l, c);
+  if (outputs) ScatterOutputs(d, l, a);
 }
 
-/// What the stage keeps or did not write back at each step, into the loop (Sync): the
-/// memories and ScatterOutputs.
-void ScatterHeld(const LaneData& d, int l, AircraftLoop* loop) {
-  AircraftLoop& c = *loop;
+/// What the stage keeps or did not write back at each step (Sync): the memories and
+/// ScatterOutputs.
+void ScatterHeld(const LaneData& d, int l, const AircraftLane& a) {
+  if (a.formation_memory) {
+    *a.formation_memory = {GetPid(d, lane::kApfMem0, l), GetPid(d, lane::kApfMem0 + 4, l),
+                           GetPid(d, lane::kApfMem0 + 8, l)};
+  }
+  AircraftLoop& c = *a.loop;
   c.autopilot = {GetPid(d, lane::kPidMem0, l), GetPid(d, lane::kPidMem0 + 4, l),
                  GetPid(d, lane::kPidMem0 + 8, l)};
   c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
              d.v[lane::kInteg0 + 3][l]};
-  ScatterOutputs(d, l, c);
+  ScatterOutputs(d, l, a);
 }
 
 /// f(first, count) for each block of up to kMaxLanes of n lanes.
@@ -155,24 +194,26 @@ lane::StageConstants ConstantsOf(const ScenarioSpec& s, const PreparedPlant& pla
   c.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
   c.envelope_bank_rad = s.envelope.bank_rad;
   c.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
+  PutGains(s.apf.control.lateral, c.apf_gains[0]);
+  PutGains(s.apf.control.forward, c.apf_gains[1]);
+  PutGains(s.apf.control.height, c.apf_gains[2]);
+  c.apf_planar = s.apf.planar ? 1.0 : 0.0;
   return c;
 }
 
 /// The kernels of one SIMD path.
 struct Kernels {
   void (*aircraft)(const lane::StageConstants&, LaneData&, int, bool);
-  void (*apf)(const lane::ApfConstants&, lane::ApfData&, int);
   void (*pilot)(lane::PilotData&, int);
 };
 
 /// Throws std::invalid_argument when this CPU cannot run `p`.
 const Kernels& KernelsOf(SimdPath p) {
-  static constexpr Kernels kByPath[] = {
-      // by SimdPath
-      {lane::StepLanesScalar, lane::ApfLanesScalar, lane::PilotLanesScalar},
-      {lane::StepLanesSse2, lane::ApfLanesSse2, lane::PilotLanesSse2},
-      {lane::StepLanesAvx2, lane::ApfLanesAvx2, lane::PilotLanesAvx2},
-      {lane::StepLanesAvx512, lane::ApfLanesAvx512, lane::PilotLanesAvx512}};
+  static constexpr Kernels kByPath[] = {// by SimdPath
+                                        {lane::StepLanesScalar, lane::PilotLanesScalar},
+                                        {lane::StepLanesSse2, lane::PilotLanesSse2},
+                                        {lane::StepLanesAvx2, lane::PilotLanesAvx2},
+                                        {lane::StepLanesAvx512, lane::PilotLanesAvx512}};
   CheckSimdPath(p);
   return kByPath[static_cast<int>(p)];
 }
@@ -208,8 +249,7 @@ void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
   m.blocks.assign((n + lane::kMaxLanes - 1) / lane::kMaxLanes, LaneData{});
   m.gains.assign(n, nullptr);
   for (std::size_t i = 0; i < n; ++i) {
-    GatherLoop(*lanes[i].loop, static_cast<int>(i % lane::kMaxLanes),
-               m.blocks[i / lane::kMaxLanes]);
+    GatherLoop(lanes[i], static_cast<int>(i % lane::kMaxLanes), m.blocks[i / lane::kMaxLanes]);
   }
 }
 
@@ -233,62 +273,8 @@ void AircraftStage::Step(bool advance, bool outputs) {
 void AircraftStage::Sync() {
   Impl& m = *impl_;
   for (std::size_t i = 0; i < m.lanes.size(); ++i) {
-    ScatterHeld(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes),
-                m.lanes[i].loop);
+    ScatterHeld(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes), m.lanes[i]);
   }
-}
-
-struct ApfControlStage::Impl {
-  decltype(Kernels::apf) kernel;
-  lane::ApfData data{};
-};
-
-ApfControlStage::ApfControlStage(SimdPath path) : impl_(std::make_unique<Impl>()) {
-  impl_->kernel = KernelsOf(path).apf;
-}
-
-ApfControlStage::~ApfControlStage() = default;
-
-void ApfControlStage::Step(const ApfControlGains& g, bool planar, double dt_s,
-                           std::span<const ApfControlLane> lanes) {
-  lane::ApfData& d = impl_->data;
-  lane::ApfConstants c{};
-  PutGains(g.lateral, c.gains[0]);
-  PutGains(g.forward, c.gains[1]);
-  PutGains(g.height, c.gains[2]);
-  c.planar = planar;
-  c.dt_s = dt_s;
-  InBlocks(lanes.size(), [&](std::size_t first, int count) {
-    for (int l = 0; l < count; ++l) {
-      const ApfControlLane& a = lanes[first + l];
-      const Kinematics& f = *a.follower;
-      const LeaderData& leader = *a.leader;
-      const double in[14] = {
-          f.vel_ned_mps.x(),      f.vel_ned_mps.y(),      f.psi_rad,
-          f.pos_ned_m.z(),        leader.vel_ned_mps.x(), leader.vel_ned_mps.y(),
-          leader.heading_rad,     leader.speed_mps,       leader.vertical_speed_mps,
-          leader.pos_ned_m.z(),   a.slot_height_m,        a.command->forward_mps,
-          a.command->lateral_mps, a.command->up_mps};
-      for (int i = 0; i < 14; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
-      PutPid(a.memory->lateral, lane::kApfMem0, l, d);
-      PutPid(a.memory->forward, lane::kApfMem0 + 4, l, d);
-      PutPid(a.memory->height, lane::kApfMem0 + 8, l, d);
-    }
-    impl_->kernel(c, d, count);
-    for (int l = 0; l < count; ++l) {
-      const ApfControlLane& a = lanes[first + l];
-      *a.memory = {GetPid(d, lane::kApfMem0, l), GetPid(d, lane::kApfMem0 + 4, l),
-                   GetPid(d, lane::kApfMem0 + 8, l)};
-      AutopilotTargets& t = *a.targets;
-      t = AutopilotTargets{};
-      t.heading_rad = d.v[lane::kApfOut0][l];
-      t.speed_mps = d.v[lane::kApfOut0 + 1][l];
-      t.vertical_speed_mps = d.v[lane::kApfOut0 + 2][l];
-      t.hold_altitude = false;
-      t.sideslip_rad = 0.0;
-      *a.bank_offset_rad = d.v[lane::kApfOut0 + 3][l];
-    }
-  });
 }
 
 struct PilotStage::Impl {
@@ -324,7 +310,8 @@ AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& pla
                                  AircraftLoop* a) {
   AircraftStage stage(s, plant, SimdPath::kScalar);
   AircraftStepMetrics m;
-  const AircraftLane one{a, &autopilot, &targets, bank_offset_rad, drift_ned_mps, &m};
+  AutopilotTargets t = targets;
+  const AircraftLane one{a, &autopilot, &t, bank_offset_rad, drift_ned_mps, &m};
   stage.Bind({&one, 1});
   stage.Step(advance);
   stage.Sync();

@@ -436,21 +436,30 @@ double RMax(const RadiusLaw& law, bool leader, double min_figure_dist_m) {
                            std::min(law.r_max_follower_cap_m, min_figure_dist_m));
 }
 
-Eigen::Matrix3d LeaderRotation(double psi, double theta, double phi, bool attitude) {
+void SetLeaderRotation(double psi, double theta, double phi, bool attitude, Eigen::Matrix3d* r) {
   // R = Rz(psi) Ry(theta) Rx(phi), the elementary rotations written out (Eigen's AngleAxis
   // would call libm's sincos, outside wingman/math.h).
   double s, c;
   math::SinCos(psi, &s, &c);
+  if (!attitude) {
+    *r << c, -s, 0, s, c, 0, 0, 0, 1;
+    return;
+  }
   Eigen::Matrix3d rz;
   rz << c, -s, 0, s, c, 0, 0, 0, 1;
-  if (!attitude) return rz;
   math::SinCos(theta, &s, &c);
   Eigen::Matrix3d ry;
   ry << c, 0, s, 0, 1, 0, -s, 0, c;
   math::SinCos(phi, &s, &c);
   Eigen::Matrix3d rx;
   rx << 1, 0, 0, 0, c, -s, 0, s, c;
-  return rz * ry * rx;
+  *r = rz * ry * rx;
+}
+
+Eigen::Matrix3d LeaderRotation(double psi, double theta, double phi, bool attitude) {
+  Eigen::Matrix3d r;
+  SetLeaderRotation(psi, theta, phi, attitude, &r);
+  return r;
 }
 
 bool AnyRepulsionActive(const Field& f, const Vec3& x_ned_m, bool aircraft) {

@@ -1,7 +1,9 @@
 #pragma once
-/// Private to wingman_core: the APF formation control of the guidance stage in SIMD lanes
-/// (docs/ARCHITECTURE.md, "The step in lanes"): UpdateApfControl for a run's followers side by
-/// side, with the bits of one call each (the law is written once, laws::ApfControl).
+/// Private to wingman_core: the leader's pilot of the guidance stage in SIMD lanes
+/// (docs/ARCHITECTURE.md, "The step in lanes"): LeaderHeadingTarget for the leaders of runs
+/// flown side by side, with the bits of one call each (the law is written once,
+/// laws::PilotHeading). The APF followers' formation control runs in the aircraft stage
+/// (AircraftLane::formation).
 
 #include <memory>
 #include <span>
@@ -13,33 +15,6 @@
 #include "wingman/simd.h"
 
 namespace wingman {
-
-/// One follower: UpdateApfControl's arguments and results, by pointer.
-struct ApfControlLane {
-  const ApfCommand* command{nullptr};
-  const Kinematics* follower{nullptr};  ///< position, ground velocity, heading at t
-  double slot_height_m{0};
-  ApfControlMemory* memory{nullptr};   ///< advanced
-  AutopilotTargets* targets{nullptr};  ///< written
-  double* bank_offset_rad{nullptr};    ///< written
-  const LeaderData* leader{nullptr};   ///< the leader's data at t, of this follower's run
-};
-
-/// UpdateApfControl(g, *memory, *command, leader, follower..., slot_height_m, planar, dt_s) for
-/// every lane, W at a time on the path it was built for. Holds its lane blocks from call to
-/// call (one per run; not shared between threads).
-class ApfControlStage {
- public:
-  /// Throws std::invalid_argument when this CPU cannot run `path`.
-  explicit ApfControlStage(SimdPath path);
-  ~ApfControlStage();
-  void Step(const ApfControlGains& g, bool planar, double dt_s,
-            std::span<const ApfControlLane> lanes);
-
- private:
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
 
 /// The pilot's inputs after its scalar part (LeaderHeadingTarget is laws::PilotHeading of
 /// them); advances `memory` (the route's leg).

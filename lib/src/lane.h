@@ -8,8 +8,9 @@
 ///   + - * / and Neg, never unary minus (no FMA anywhere: -ffp-contract=off, SLEEF's no-FMA `cinz`
 ///   functions),
 ///   <, >, <=, == (ordered compares; `!=` is written Not(a == b), because SSE2's cmpneq and
-///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch, Abs, and SinCos, Sin, Cos,
-///   Atan, Asin and Hypot from SLEEF, which return the same bits at every width.
+///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch (Any to skip a law no lane needs),
+///   Abs, and SinCos, Sin, Cos, Atan, Asin and Hypot from SLEEF, which return the same bits at
+///   every width.
 
 #include <cmath>
 #include <numbers>
@@ -34,6 +35,7 @@ struct Traits<double> {
 };
 
 WINGMAN_LANE double Select(bool c, double a, double b) { return c ? a : b; }
+WINGMAN_LANE bool Any(bool m) { return m; }
 WINGMAN_LANE double Abs(double x) { return std::fabs(x); }
 WINGMAN_LANE bool Not(bool m) { return !m; }
 WINGMAN_LANE double Neg(double x) { return -x; }
@@ -58,6 +60,10 @@ WINGMAN_LANE xsimd::batch<double, A> Select(const xsimd::batch_bool<double, A>& 
                                             const xsimd::batch<double, A>& a,
                                             const xsimd::batch<double, A>& b) {
   return xsimd::select(c, a, b);
+}
+template <class A>
+WINGMAN_LANE bool Any(const xsimd::batch_bool<double, A>& m) {
+  return xsimd::any(m);
 }
 template <class A>
 WINGMAN_LANE xsimd::batch<double, A> Abs(const xsimd::batch<double, A>& x) {

@@ -10,8 +10,6 @@ void StepLanesAvx2(const StageConstants& c, LaneData& d, int count, bool advance
   StepLanes<Batch>(c, d, count, advance);
 }
 
-void ApfLanesAvx2(const ApfConstants& c, ApfData& d, int count) { ApfLanes<Batch>(c, d, count); }
-
 void PilotLanesAvx2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 }  // namespace wingman::lane

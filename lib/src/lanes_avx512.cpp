@@ -10,8 +10,6 @@ void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advan
   StepLanes<Batch>(c, d, count, advance);
 }
 
-void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count) { ApfLanes<Batch>(c, d, count); }
-
 void PilotLanesAvx512(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 }  // namespace wingman::lane

@@ -10,8 +10,6 @@ void StepLanesSse2(const StageConstants& c, LaneData& d, int count, bool advance
   StepLanes<Batch>(c, d, count, advance);
 }
 
-void ApfLanesSse2(const ApfConstants& c, ApfData& d, int count) { ApfLanes<Batch>(c, d, count); }
-
 void PilotLanesSse2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 }  // namespace wingman::lane

@@ -8,7 +8,6 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <deque>
 #include <functional>
 #include <iomanip>
@@ -83,8 +82,8 @@ struct Craft {
   AircraftLoop loop;  ///< state, its flight condition, autopilot and inner-loop memory, controls
   FormationPidMemory formation;
   ApfControlMemory apf_control;
-  ApfCommand apf;  ///< held between APF ticks
-  double bank_offset_rad{0};
+  ApfCommand apf;                  ///< held between APF ticks
+  ApfFormationInput formation_in;  ///< its formation control's inputs at t, for the aircraft stage
   Kinematics kin;
   AutopilotTargets targets;
   FollowerMode mode{FollowerMode::kFormation};
@@ -100,10 +99,15 @@ struct Craft {
   Kinematics leader_packet;  ///< PID law on a link: the leader's state as last received
 };
 
-/// An event while it lasts.
-struct OpenEvent {
-  bool on{false};
-  Event e;
+/// Events while they last, one slot each: whether it is on, apart (what every step tests),
+/// and the event.
+struct OpenEvents {
+  std::vector<char> on;
+  std::vector<Event> e;
+  void Grow(std::size_t k) {
+    on.resize(on.size() + k, 0);
+    e.resize(e.size() + k);
+  }
 };
 
 std::string Label(int i) { return AircraftLabel(i); }
@@ -154,9 +158,15 @@ Kinematics DeadReckoned(const Kinematics& k, double age_s, bool turning) {
   return out;
 }
 
+namespace {
+/// Whether the APF's leader frame turns with the leader's attitude, not its heading alone.
+bool AttitudeFrame(const ScenarioSpec& s) {
+  return s.law == FormationLaw::kApf && !s.apf.planar && s.apf.body_frame;
+}
+}  // namespace
+
 Eigen::Matrix3d ApfLeaderRotation(const ScenarioSpec& s, const Kinematics& l) {
-  const bool attitude = s.law == FormationLaw::kApf && !s.apf.planar && s.apf.body_frame;
-  return LeaderRotation(l.psi_rad, l.theta_rad, l.phi_rad, attitude);
+  return LeaderRotation(l.psi_rad, l.theta_rad, l.phi_rad, AttitudeFrame(s));
 }
 
 namespace {
@@ -266,15 +276,15 @@ class Flight {
          const CommandSource& source, int batch = 1);
   Flight(const Flight&) = delete;
   Flight& operator=(const Flight&) = delete;
-  // The step at hand, in parts around the three lane stages (the pilot, the APF control, the
-  // aircraft), which the driver (Fly) shares between the flights it flies side by side.
+  // The step at hand, in parts around the two lane stages (the leader's pilot; the aircraft
+  // with the APF followers' formation control), which the driver (Fly) shares between the
+  // flights it flies side by side.
   /// Starts the step: t, the entries due, sensing; a guided leader's pilot lane into `pilots`.
   void Start(std::vector<PilotLane>* pilots);
   /// On to the world metrics; false when the run ends here (a stop, a probe, the budget).
   bool Before();
-  /// Starts guidance: the step's flags, and the APF followers' formation control lanes.
-  void ApfControlLanes(std::vector<ApfControlLane>* out);
-  /// The rest of guidance: every aircraft's targets and its lane's inputs.
+  /// Guidance: the step's flags, every aircraft's targets or (APF followers in formation) its
+  /// formation control's inputs, and its lane's inputs.
   void Guidance();
   /// After the aircraft stage; false when the run ends at this step.
   bool After();
@@ -301,11 +311,11 @@ class Flight {
   // Entries and events.
   void Apply(const ScheduleEntry& e);
   void GrowObjects();
-  void CloseEvent(OpenEvent* o, double t_end);
+  void CloseEvent(OpenEvents* o, std::size_t slot, double t_end);
   void Place(Event* ev, const Vec3& where) const;
   Event StartEvent(EventKind k, int a, int b, int object, double t0) const;
-  void Track(OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a, int b,
-             int object);
+  void Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
+             EventKind k, int a, int b, int object);
 
   const SimOptions& opt;
   const TraceSink& trace;
@@ -338,7 +348,8 @@ class Flight {
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
-  const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
+  std::vector<Vec3> position = std::vector<Vec3>(n);  ///< every aircraft's at t, side by side
+  const Kinematics& lk = kinematics[0];               ///< the leader's, at the step at hand
   const Disturbances& dist = s.disturbances;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
   RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
@@ -367,7 +378,7 @@ class Flight {
   // that an obstacle joining the world mid-run appends its rows.
   const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
   int n_objects = 0;
-  std::vector<OpenEvent> open_collision, open_separation, open_object;
+  OpenEvents open_collision, open_separation, open_object;
   std::vector<AircraftClearance> clearance;  // [q * n + i]
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
@@ -382,7 +393,8 @@ class Flight {
   LeaderData leader;
   Eigen::Matrix3d leader_rotation;
   bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
-  int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+  bool reset_formation = false;  // a lane's formation memory is to be zeroed at this step
+  int left_envelope = -1;        // the first aircraft whose new state is outside the envelope
 };
 
 Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
@@ -420,14 +432,15 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
   formation_autopilot.heading.out_max = s.formation_pid.bank_limit_rad;
   m.obstacle_clearance.resize(s.world.obstacles.size());
   m.no_fly_clearance.resize(s.world.no_fly_zones.size());
-  open_collision.resize(m.pairs.size());
-  open_separation.resize(m.pairs.size());
+  open_collision.Grow(m.pairs.size());
+  open_separation.Grow(m.pairs.size());
   GrowObjects();
   for (int i = 0; i < n; ++i) {
     own_lanes[i].loop = &crafts[i].loop;
     own_lanes[i].targets = &crafts[i].targets;
     own_lanes[i].metrics = &step_metrics[i];
     own_lanes[i].autopilot = &s.autopilot;
+    own_lanes[i].formation_memory = &crafts[i].apf_control;
   }
   lanes = own_lanes;
 }
@@ -448,6 +461,10 @@ bool Flight::Before() {
 }
 
 bool Flight::After() {
+  if (reset_formation) {
+    for (AircraftLane& l : lanes) l.reset_formation_memory = false;
+    reset_formation = false;
+  }
   AircraftMetrics();
   if (tracing) trace(t, samples);
   if (!advance_) return false;
@@ -492,6 +509,8 @@ void Flight::Apply(const ScheduleEntry& e) {
         crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
         crafts[i].formation = {};
         crafts[i].apf_control = {};
+        lanes[i].reset_formation_memory = true;  // the aircraft stage's copy
+        reset_formation = true;
         crafts[i].apf = {};
       }
     }
@@ -525,30 +544,33 @@ void Flight::GrowObjects() {
       ac.zone = q < n_zones;
       ac.object = ac.zone ? q : q - n_zones;
       clearance.push_back(ac);
-      open_object.emplace_back();
+      open_object.Grow(1);
     }
   }
   n_objects = now;
 }
 
-void Flight::CloseEvent(OpenEvent* o, double t_end) {
-  o->e.duration_s = t_end - o->e.start_s;
-  if (o->e.kind == EventKind::kNoFlyEntry || o->e.kind == EventKind::kObstacleContact) {
-    o->e.worst = -o->e.worst;  // tracked as the least clearance, reported as the depth
+void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
+  Event& e = o->e[slot];
+  e.duration_s = t_end - e.start_s;
+  if (e.kind == EventKind::kNoFlyEntry || e.kind == EventKind::kObstacleContact) {
+    e.worst = -e.worst;  // tracked as the least clearance, reported as the depth
   }
-  m.events.push_back(o->e);
-  o->on = false;
+  m.events.push_back(e);
+  o->on[slot] = 0;
 }
 
 // Every aircraft's kinematics at t (ground velocity), the leader's data and frame, its pilot.
 void Flight::Sense(std::vector<PilotLane>* pilots) {
   for (int i = 0; i < n; ++i) {
     crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
+    position[i] = crafts[i].loop.x.pos_ned_m;
     crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
     kinematics[i] = crafts[i].kin;
   }
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
-  leader_rotation = ApfLeaderRotation(s, lk);  // once for every slot
+  // Once for every slot (ApfLeaderRotation, into its place).
+  SetLeaderRotation(lk.psi_rad, lk.theta_rad, lk.phi_rad, AttitudeFrame(s), &leader_rotation);
   if (guided) {
     const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), crafts[0].loop.x.lat[4],
                           lk.speed_mps};
@@ -648,21 +670,22 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
   return ev;
 }
 
-void Flight::Track(OpenEvent* o, bool active, double value, const Vec3& where, EventKind k, int a,
-                   int b, int object) {
+void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
+                   EventKind k, int a, int b, int object) {
+  Event& e = o->e[slot];
   if (active) {
-    if (!o->on) {
-      o->on = true;
-      o->e = StartEvent(k, a, b, object, t);
-      o->e.worst = std::numeric_limits<double>::infinity();
+    if (!o->on[slot]) {
+      o->on[slot] = 1;
+      e = StartEvent(k, a, b, object, t);
+      e.worst = std::numeric_limits<double>::infinity();
     }
-    if (value < o->e.worst) {
-      o->e.worst = value;
-      o->e.worst_time_s = t;
-      Place(&o->e, where);
+    if (value < e.worst) {
+      e.worst = value;
+      e.worst_time_s = t;
+      Place(&e, where);
     }
-  } else if (o->on) {
-    CloseEvent(o, t);
+  } else if (o->on[slot]) {
+    CloseEvent(o, slot, t);
   }
 }
 
@@ -809,22 +832,22 @@ void Flight::WorldMetrics() {
   const double sep = s.metrics.separation_distance_m;
   for (std::size_t q = 0; q < m.pairs.size(); ++q) {
     PairSeparation& pr = m.pairs[q];
-    const Vec3& pa = crafts[pr.a].loop.x.pos_ned_m;
-    const Vec3& pb = crafts[pr.b].loop.x.pos_ned_m;
+    const Vec3& pa = position[pr.a];
+    const Vec3& pb = position[pr.b];
     const double d2 = (pa - pb).squaredNorm();
-    if (!open_separation[q].on && SurelyBeyond(d2, std::max(pr.min_m, sep))) continue;
+    if (!open_separation.on[q] && SurelyBeyond(d2, std::max(pr.min_m, sep))) continue;
     const double d = std::sqrt(d2);  // Eigen's norm()
     if (d < pr.min_m) {
       pr.min_m = d;
       pr.time_s = t;
     }
     const bool within = d < s.metrics.separation_distance_m;
-    if (within || open_separation[q].on) {
+    if (within || open_separation.on[q]) {
       const Vec3 mid = 0.5 * (pa + pb);
-      Track(&open_separation[q], within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
+      Track(&open_separation, q, within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
       const bool hit = d < s.metrics.collision_distance_m;
-      if (hit || open_collision[q].on) {
-        Track(&open_collision[q], hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
+      if (hit || open_collision.on[q]) {
+        Track(&open_collision, q, hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
       }
     }
   }
@@ -843,13 +866,14 @@ void Flight::WorldMetrics() {
     const bool zone = q < n_zones;
     const int o = zone ? q : q - n_zones;  // index among its kind
     for (int i = 0; i < n; ++i) {
-      const Vec3& pos = crafts[i].loop.x.pos_ned_m;
-      AircraftClearance& ac = clearance[static_cast<std::size_t>(q) * n + i];
-      OpenEvent& oe = open_object[static_cast<std::size_t>(q) * n + i];
+      const Vec3& pos = position[i];
+      const std::size_t slot = static_cast<std::size_t>(q) * n + i;
+      AircraftClearance& ac = clearance[slot];
+      const bool open = open_object.on[slot];
       // Every figure below changes only at a clearance under max(least so far, 0) (a
       // follower's least bounds the object's from above); the clearance is at least the
       // horizontal (zone) or full (obstacle) distance to the centre less the radius.
-      if (!oe.on) {
+      if (!open) {
         const Vec3 centre = zone ? Vec3(s.world.no_fly_zones[o].centre_ne_m.x(),
                                         s.world.no_fly_zones[o].centre_ne_m.y(), pos.z())
                                  : CentreAt(s.world.obstacles[o], t);
@@ -864,9 +888,9 @@ void Flight::WorldMetrics() {
         ac.time_s = t;
       }
       if (c < 0.0 && interval) ac.inside_s += dt;
-      if (c < 0.0 || oe.on) {
-        Track(&oe, c < 0.0, c, pos, zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i,
-              -1, o);
+      if (c < 0.0 || open) {
+        Track(&open_object, slot, c < 0.0, c, pos,
+              zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
       }
       if (i == 0) continue;
       if (!zone) {
@@ -886,34 +910,23 @@ void Flight::WorldMetrics() {
   last_recorded_s = t;
 }
 
-void Flight::ApfControlLanes(std::vector<ApfControlLane>* out) {
-  // Every aircraft: its controls from the state at t, its per-step metrics at t
-  // and, unless this is the last instant, its advance to t + dt. Nothing here
-  // reads another aircraft's state (the leader's comes from `kinematics`), so the update
-  // stays synchronous.
+void Flight::Guidance() {
+  // Every aircraft: its targets from the state at t, its slot error at t. Nothing here reads
+  // another aircraft's state (the leader's comes from `leader`), so the update stays
+  // synchronous.
   tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
   advance_ = step < steps;
   all_in_slot = s.followers > 0;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
-  // Guidance: every aircraft's targets from the state at t. The APF followers' formation
-  // control first, side by side in SIMD lanes (guidance_stage.h).
-  for (int i = 0; i < n; ++i) {
-    Craft& c = crafts[i];
-    c.bank_offset_rad = 0.0;
-    if (s.law == FormationLaw::kApf && i > 0 && c.mode == FollowerMode::kFormation) {
-      out->push_back({&c.apf, &c.kin, shape.slots[i - 1].z(), &c.apf_control, &c.targets,
-                      &c.bank_offset_rad, &leader});
-    }
-  }
-}
-
-void Flight::Guidance() {
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     AircraftLoop& a = c.loop;
+    AircraftLane& al = lanes[i];
     c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
+    al.formation = nullptr;
+    al.bank_offset_rad = 0.0;
     if (in_formation) {
       const Vec3& slot = shape.slots[i - 1];
       if (s.law == FormationLaw::kPid) {
@@ -929,7 +942,11 @@ void Flight::Guidance() {
             UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
         c.formation = fs.memory;
         c.targets = fs.targets;
-      }  // the APF law's targets and bank offset came from the lanes above
+      } else {
+        // The APF law's formation control: in the aircraft stage, ahead of the autopilot.
+        c.formation_in = {&c.apf, &leader, c.kin.vel_ned_mps.head<2>(), slot.z()};
+        al.formation = &c.formation_in;
+      }
       c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
@@ -940,11 +957,9 @@ void Flight::Guidance() {
     if (tracing) {
       const FlightCondition& f = a.f;
       samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
-                    f.beta_rad,    c.targets, {},          {},        c.slot_error_m};
+                    f.beta_rad,    {},        {},          {},        c.slot_error_m};
     }
-    AircraftLane& al = lanes[i];
     al.autopilot = in_formation ? &formation_autopilot : i == 0 ? &leader_autopilot : &s.autopilot;
-    al.bank_offset_rad = c.bank_offset_rad;
     al.drift_ned_mps = dist.wind_mean_ned_mps + c.gust_ned_mps;
   }
 }
@@ -956,6 +971,7 @@ void Flight::AircraftMetrics() {
     const AircraftLoop& a = c.loop;
     const AircraftStepMetrics& sm = step_metrics[i];
     if (tracing) {
+      samples[i].targets = c.targets;  // the formation control's came from the aircraft stage
       samples[i].ap = a.ap;
       samples[i].actuators = a.u;
     }
@@ -1027,9 +1043,9 @@ void Flight::EnvelopeExit() {
 }
 
 RunResult Flight::Finish() {
-  for (auto* open : {&open_collision, &open_separation, &open_object}) {
-    for (OpenEvent& o : *open) {
-      if (o.on) CloseEvent(&o, last_recorded_s);
+  for (OpenEvents* open : {&open_collision, &open_separation, &open_object}) {
+    for (std::size_t k = 0; k < open->on.size(); ++k) {
+      if (open->on[k]) CloseEvent(open, k, last_recorded_s);
     }
   }
   // Clearances aircraft-major, obstacles then zones.
@@ -1065,9 +1081,9 @@ RunResult Flight::Finish() {
   return std::move(result);
 }
 
-/// Flies `flights` side by side to their ends, each stage per flight but the three lane stages,
+/// Flies `flights` side by side to their ends, each stage per flight but the two lane stages,
 /// which every flight still in the air shares: one PilotStage over their guided leaders, one
-/// ApfControlStage over their APF followers, one AircraftStage over all their aircraft. A lane
+/// AircraftStage over all their aircraft (with the APF followers' formation control). A lane
 /// steps exactly what it would alone, so each flight's bits are those of flying it alone. `done(k)`
 /// receives flight k when it ends; a flight whose stage throws is handed to `failed(k, what)` and
 /// leaves the others flying, unless `failed` is empty, when the exception propagates.
@@ -1077,13 +1093,11 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   if (flights.empty()) return;
   const ScenarioSpec& s0 = flights[0]->spec();
   AircraftStage stage(s0, plant);
-  ApfControlStage apf(stage.path());
   PilotStage pilot(stage.path());
   std::vector<PilotLane> pilots;
   std::vector<std::size_t> live(flights.size());
   for (std::size_t k = 0; k < live.size(); ++k) live[k] = k;
   std::vector<AircraftLane> lanes, next;
-  std::vector<ApfControlLane> apf_lanes;
   // The stage's lanes: every live flight's aircraft, in order. A flight that ends leaves its
   // lanes; the stage puts the memories it keeps back into the loops and takes them again.
   auto bind = [&] {
@@ -1127,7 +1141,6 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (ended && !live.empty()) bind();
   };
   bind();
-  const ApfControlGains& gains = s0.apf.control;
   while (!live.empty()) {
     pilots.clear();
     each([&](Flight& f) {
@@ -1137,14 +1150,12 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (!pilots.empty()) pilot.Step(pilots);
     each([](Flight& f) { return f.Before(); });
     if (live.empty()) break;
-    apf_lanes.clear();
-    for (std::size_t k : live) flights[k]->ApfControlLanes(&apf_lanes);
-    if (!apf_lanes.empty()) apf.Step(gains, s0.apf.planar, s0.dt_s, apf_lanes);
     each([](Flight& f) {
       f.Guidance();
       return true;
     });
-    // Control and dynamics: the aircraft stage, every aircraft side by side in SIMD lanes.
+    // Formation control, control and dynamics: the aircraft stage, every aircraft side by side
+    // in SIMD lanes.
     if (!live.empty()) {
       bool outputs = false;
       for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
@@ -1164,14 +1175,9 @@ RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const S
 }
 
 bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b, const PreparedPlant& plant) {
-  const ApfControlGains &x = a.apf.control, &y = b.apf.control;
-  auto same = [](const PidGains& g, const PidGains& h) {
-    return std::memcmp(&g, &h, sizeof g) == 0;
-  };
-  return a.dt_s == b.dt_s &&
-         std::lround(a.duration_s / a.dt_s) == std::lround(b.duration_s / b.dt_s) &&
-         a.apf.planar == b.apf.planar && same(x.lateral, y.lateral) && same(x.forward, y.forward) &&
-         same(x.height, y.height) && AircraftStage(a, plant, SimdPath::kScalar).Shares(b, plant);
+  // The stage's constants include the step, the APF control gains and planarity.
+  return std::lround(a.duration_s / a.dt_s) == std::lround(b.duration_s / b.dt_s) &&
+         AircraftStage(a, plant, SimdPath::kScalar).Shares(b, plant);
 }
 
 void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant) {

@@ -24,7 +24,13 @@ enum Row : int {
   kTarget0 = kGain0 + 19,   // hold_altitude, altitude, vertical speed, heading, sideslip, speed
   kBankOffset = kTarget0 + 6,
   kDrift0 = kBankOffset + 1,  // NED wind drift over the step
-  kOutBank = kDrift0 + 3,     // outputs: |phi|, load factor, saturated, inside the envelope
+  kApfOn = kDrift0 + 3,       // mask: the formation control makes the targets and bank offset
+  kApfIn0,                    // its inputs: the follower's ground velocity (north, east), the
+                              // leader's velocity (north, east), heading, speed, vertical
+                              // speed and down; the slot's height; the commands (forward,
+                              // lateral, up)
+  kApfMem0 = kApfIn0 + 12,    // lateral, forward, height: integral, filtered, last, primed
+  kOutBank = kApfMem0 + 12,   // outputs: |phi|, load factor, saturated, inside the envelope
   kOutLoad,
   kOutSaturated,
   kOutInside,
@@ -35,11 +41,14 @@ struct alignas(64) LaneData {
   double v[kRows][kMaxLanes];
 };
 
-/// What every lane of a block shares: one scenario's plant, step and envelope.
+/// What every lane of a block shares: one scenario's plant, step, envelope and formation
+/// control gains. Doubles only (AircraftStage::Shares compares the bytes).
 struct StageConstants {
   laws::Plant plant;
   double dt_s;
   double envelope_speed_mps, envelope_alpha_rad, envelope_bank_rad, envelope_pitch_rad;
+  double apf_gains[3][6];  ///< lateral, forward, height: kp, ki, kd, filter, min, max
+  double apf_planar;       ///< 1: the 2D form (height PID)
 };
 
 #define WINGMAN_HOT [[gnu::always_inline]] inline
@@ -83,6 +92,49 @@ WINGMAN_HOT void StorePidMem(Block& d, int row, int l, const laws::PidMem<V>& m)
   StoreMask<V>(d, row + 3, l, m.primed);
 }
 
+/// UpdateApfControl (formation.h) in the lanes of `on`, from the follower's heading and height
+/// at t (`x`, `f`) and the inputs of its rows: the targets' heading, speed and vertical speed
+/// and the bank offset, also stored in their rows (the other target rows hold what the
+/// formation control leaves: no altitude hold, no sideslip), and the advanced memory. The
+/// other lanes keep theirs.
+template <class V>
+WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, const Mask<V>& on,
+                                  const laws::State<V>& x, const laws::Condition<V>& f,
+                                  laws::Targets<V>* t, V* bank_offset) {
+  laws::ApfControlInput<V> in;
+  V* rows[12] = {&in.follower_vel[0],       &in.follower_vel[1], &in.leader_vel[0],
+                 &in.leader_vel[1],         &in.leader_heading,  &in.leader_speed,
+                 &in.leader_vertical_speed, &in.leader_down,     &in.slot_height,
+                 &in.cmd_forward,           &in.cmd_lateral,     &in.cmd_up};
+  for (int i = 0; i < 12; ++i) *rows[i] = Load<V>(d, kApfIn0 + i, l);
+  in.follower_psi = f.psi;
+  in.follower_down = x.pos[2];
+  laws::Pid<V> gains[3];
+  laws::PidMem<V> mem[3];
+  for (int k = 0; k < 3; ++k) {
+    const double* g = c.apf_gains[k];
+    gains[k] = {V(g[0]), V(g[1]), V(g[2]), V(g[3]), V(g[4]), V(g[5])};
+    mem[k] = LoadPidMem<V>(d, kApfMem0 + 4 * k, l);
+  }
+  laws::ApfControlOutput<V> out;
+  laws::ApfControl(gains, c.apf_planar == 1.0, V(c.dt_s), in, mem, &out);
+  for (int k = 0; k < 3; ++k) {
+    const int row = kApfMem0 + 4 * k;
+    const laws::PidMem<V>& m = mem[k];
+    const V now[4] = {m.integral, m.filtered_derivative, m.last_error,
+                      Select(m.primed, V(1.0), V(0.0))};
+    for (int i = 0; i < 4; ++i) Store<V>(d, row + i, l, Select(on, now[i], Load<V>(d, row + i, l)));
+  }
+  t->heading = Select(on, out.heading, t->heading);
+  t->speed = Select(on, out.speed, t->speed);
+  t->vertical_speed = Select(on, out.vertical_speed, t->vertical_speed);
+  *bank_offset = Select(on, out.bank_offset, *bank_offset);
+  Store<V>(d, kTarget0 + 2, l, t->vertical_speed);
+  Store<V>(d, kTarget0 + 3, l, t->heading);
+  Store<V>(d, kTarget0 + 5, l, t->speed);
+  Store<V>(d, kBankOffset, l, *bank_offset);
+}
+
 /// One aircraft-step of lanes lane0 .. lane0 + W - 1 (StepAircraft, sim.h): the autopilots,
 /// the LQR inner loops and the per-step metrics from the state at t; then, when `advance`,
 /// the ZOH step with navigation, the drift and the envelope check.
@@ -107,15 +159,20 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
                 Load<V>(d, g + 3, l), Load<V>(d, g + 4, l), Load<V>(d, g + 5, l)};
   }
   const V speed_limit = Load<V>(d, kGain0 + 18, l);
-  const laws::Targets<V> t{LoadMask<V>(d, kTarget0, l), Load<V>(d, kTarget0 + 1, l),
-                           Load<V>(d, kTarget0 + 2, l), Load<V>(d, kTarget0 + 3, l),
-                           Load<V>(d, kTarget0 + 4, l), Load<V>(d, kTarget0 + 5, l)};
+  laws::Targets<V> t{LoadMask<V>(d, kTarget0, l), Load<V>(d, kTarget0 + 1, l),
+                     Load<V>(d, kTarget0 + 2, l), Load<V>(d, kTarget0 + 3, l),
+                     Load<V>(d, kTarget0 + 4, l), Load<V>(d, kTarget0 + 5, l)};
+  V bank_offset = Load<V>(d, kBankOffset, l);
   V integ[4];
   for (int i = 0; i < 4; ++i) integ[i] = Load<V>(d, kInteg0 + i, l);
 
+  // Guidance's formation control, for the APF followers in formation: their targets.
+  const Mask<V> formation = LoadMask<V>(d, kApfOn, l);
+  if (Any(formation)) FormationControl<V>(c, d, l, formation, x, f, &t, &bank_offset);
+
   // Controls from the state at t.
   laws::ApOutput<V> ap;
-  laws::StepAutopilot(p, gains, speed_limit, mem, x, f, t, dt, Load<V>(d, kBankOffset, l), &ap);
+  laws::StepAutopilot(p, gains, speed_limit, mem, x, f, t, dt, bank_offset, &ap);
   laws::Command<V> u;
   const Mask<V> saturated = laws::StepInnerLoops(p, integ, x, ap, dt, &u);
 
@@ -161,53 +218,6 @@ template <class V>
 inline void StepLanes(const StageConstants& c, LaneData& d, int count, bool advance) {
   constexpr int w = Traits<V>::kWidth;
   for (int l = 0; l < count; l += w) StepBlock<V>(c, d, l, advance);
-}
-
-// ---- the APF formation control of the guidance stage, W followers at a time -------------
-enum ApfRow : int {
-  kApfIn0 = 0,               // ApfControlInput's 14 values, in its order
-  kApfMem0 = kApfIn0 + 14,   // lateral, forward, height: integral, filtered, last, primed
-  kApfOut0 = kApfMem0 + 12,  // heading, speed, vertical speed, bank offset
-  kApfRows = kApfOut0 + 4
-};
-
-struct alignas(64) ApfData {
-  double v[kApfRows][kMaxLanes];
-};
-
-struct ApfConstants {
-  double gains[3][6];  ///< lateral, forward, height: kp, ki, kd, filter, min, max
-  bool planar;
-  double dt_s;
-};
-
-/// UpdateApfControl for lanes l .. l + W - 1 of `d`.
-template <class V>
-WINGMAN_HOT void ApfBlock(const ApfConstants& c, ApfData& d, int l) {
-  laws::ApfControlInput<V> x;
-  V* in[14] = {&x.follower_vel[0],       &x.follower_vel[1], &x.follower_psi,   &x.follower_down,
-               &x.leader_vel[0],         &x.leader_vel[1],   &x.leader_heading, &x.leader_speed,
-               &x.leader_vertical_speed, &x.leader_down,     &x.slot_height,    &x.cmd_forward,
-               &x.cmd_lateral,           &x.cmd_up};
-  for (int i = 0; i < 14; ++i) *in[i] = Load<V>(d, kApfIn0 + i, l);
-  laws::Pid<V> gains[3];
-  laws::PidMem<V> mem[3];
-  for (int k = 0; k < 3; ++k) {
-    const double* g = c.gains[k];
-    gains[k] = {V(g[0]), V(g[1]), V(g[2]), V(g[3]), V(g[4]), V(g[5])};
-    mem[k] = LoadPidMem<V>(d, kApfMem0 + 4 * k, l);
-  }
-  laws::ApfControlOutput<V> out;
-  laws::ApfControl(gains, c.planar, V(c.dt_s), x, mem, &out);
-  for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kApfMem0 + 4 * k, l, mem[k]);
-  const V o[4] = {out.heading, out.speed, out.vertical_speed, out.bank_offset};
-  for (int i = 0; i < 4; ++i) Store<V>(d, kApfOut0 + i, l, o[i]);
-}
-
-template <class V>
-inline void ApfLanes(const ApfConstants& c, ApfData& d, int count) {
-  constexpr int w = Traits<V>::kWidth;
-  for (int l = 0; l < count; l += w) ApfBlock<V>(c, d, l);
 }
 
 // ---- the leader's pilot, W runs' leaders at a time ----------------------------------------
@@ -262,10 +272,6 @@ void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advan
 void StepLanesSse2(const StageConstants& c, LaneData& d, int count, bool advance);
 void StepLanesAvx2(const StageConstants& c, LaneData& d, int count, bool advance);
 void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advance);
-void ApfLanesScalar(const ApfConstants& c, ApfData& d, int count);
-void ApfLanesSse2(const ApfConstants& c, ApfData& d, int count);
-void ApfLanesAvx2(const ApfConstants& c, ApfData& d, int count);
-void ApfLanesAvx512(const ApfConstants& c, ApfData& d, int count);
 void PilotLanesScalar(PilotData& d, int count);
 void PilotLanesSse2(PilotData& d, int count);
 void PilotLanesAvx2(PilotData& d, int count);

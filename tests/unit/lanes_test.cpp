@@ -176,26 +176,42 @@ TEST(Lanes, SimdPathsParseAndRefuseWhatTheyCannotRun) {
 namespace wingman {
 namespace {
 
-// The guidance stage's APF control in lanes (lib/src/guidance_stage.h) against UpdateApfControl
-// called follower by follower, on every path: eleven followers with headings and leader
-// headings far apart (WrapPi's out-of-range lanes), both the 2D (height PID) and 3D forms.
-TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
-  const ApfControlGains g;
+// The APF followers' formation control in the aircraft stage (AircraftLane::formation) against
+// UpdateApfControl then StepAircraft, follower by follower, on every path: eleven followers
+// with headings and leader headings far apart (WrapPi's out-of-range lanes), both the 2D
+// (height PID) and 3D forms, some lanes out of formation for a while (their own targets, in
+// the same blocks) and one formation memory reset mid-flight.
+TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
   constexpr int kFollowers = 11;
   for (bool planar : {true, false}) {
+    ScenarioSpec s =
+        LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/pid-formation.yaml");
+    s.apf.planar = planar;
+    s.apf.control.height.kd = 0.2;  // not the default: the stage must take the scenario's gains
+    const PreparedPlant plant = Prepare(s);
+    const ApfControlGains& g = s.apf.control;
+    const AirframeParams& p = s.airframe;
     for (SimdPath path : SupportedSimdPaths()) {
       SCOPED_TRACE(std::string(SimdPathName(path)) + (planar ? " 2D" : " 3D"));
+      std::vector<AircraftLoop> loop(kFollowers), ref(kFollowers);
       std::vector<ApfCommand> cmd(kFollowers);
-      std::vector<Kinematics> f(kFollowers);
-      std::vector<ApfControlMemory> mem(kFollowers), ref(kFollowers);
-      std::vector<AutopilotTargets> targets(kFollowers);
-      std::vector<double> bank(kFollowers);
-      std::vector<ApfControlLane> lanes(kFollowers);
+      std::vector<AutopilotTargets> targets(kFollowers), own(kFollowers), ref_t(kFollowers);
+      std::vector<ApfControlMemory> mem(kFollowers), ref_mem(kFollowers);
+      std::vector<AircraftStepMetrics> m(kFollowers);
+      std::vector<ApfFormationInput> in(kFollowers);
+      std::vector<AircraftLane> lanes(kFollowers);
       LeaderData leader;
       for (int k = 0; k < kFollowers; ++k) {
-        lanes[k] = {&cmd[k], &f[k], 5.0 * k - 20, &mem[k], &targets[k], &bank[k], &leader};
+        loop[k].x.pos_ned_m = Vec3(10.0 * k, -5.0 * k, -2990 - k);
+        loop[k].x.lat[4] = 1.1 * k - 6;  // heading, far from the leader's at times
+        loop[k].f = Condition(p, loop[k].x);
+        ref[k] = loop[k];
+        own[k] = HoldCurrent(p, loop[k].x);
+        lanes[k] = {&loop[k], &s.autopilot, &targets[k], 0.0, Vec3(0.1 * k, -0.2, 0.0), &m[k]};
+        lanes[k].formation_memory = &mem[k];
       }
-      ApfControlStage stage(path);
+      AircraftStage stage(s, plant, path);
+      stage.Bind(lanes);
       for (int step = 0; step < 300; ++step) {
         leader.heading_rad = 0.05 * step - 4;  // through +-pi and beyond
         leader.speed_mps = 80 + 0.01 * step;
@@ -203,36 +219,69 @@ TEST(Lanes, ApfControlInLanesIsUpdateApfControlBitForBit) {
         leader.pos_ned_m = Vec3(step, 2.0 * step, -3000 - 0.1 * step);
         leader.vel_ned_mps = Vec3(80, 3, -0.5);
         for (int k = 0; k < kFollowers; ++k) {
-          f[k].psi_rad = 1.1 * k - 6 + 0.01 * step;
-          f[k].pos_ned_m = Vec3(10.0 * k, -5.0 * k, -2990 - k);
-          f[k].vel_ned_mps = Vec3(78 + k, -2 + 0.3 * k, 0.1 * k);
           cmd[k].forward_mps = std::sin(0.07 * step + k);
           cmd[k].lateral_mps = std::cos(0.05 * step - k);
           cmd[k].up_mps = 0.2 * k;
-        }
-        stage.Step(g, planar, 0.01, lanes);
-        for (int k = 0; k < kFollowers; ++k) {
-          const ApfControlStep r =
-              UpdateApfControl(g, ref[k], cmd[k], leader, f[k].pos_ned_m, f[k].vel_ned_mps,
-                               f[k].psi_rad, 5.0 * k - 20, planar, 0.01);
-          ref[k] = r.memory;
-          ASSERT_TRUE(Same(targets[k].heading_rad, r.targets.heading_rad)) << step << " " << k;
-          ASSERT_TRUE(Same(targets[k].speed_mps, r.targets.speed_mps)) << step << " " << k;
-          ASSERT_TRUE(Same(targets[k].vertical_speed_mps, r.targets.vertical_speed_mps));
-          ASSERT_EQ(targets[k].hold_altitude, r.targets.hold_altitude);
-          ASSERT_TRUE(Same(bank[k], r.bank_offset_rad)) << step << " " << k;
-          for (const auto& [x, y] : {std::pair{&mem[k].lateral, &r.memory.lateral},
-                                     std::pair{&mem[k].forward, &r.memory.forward},
-                                     std::pair{&mem[k].height, &r.memory.height}}) {
-            ASSERT_TRUE(Same(x->integral, y->integral));
-            ASSERT_TRUE(Same(x->filtered_derivative, y->filtered_derivative));
-            ASSERT_TRUE(Same(x->last_error, y->last_error));
-            ASSERT_EQ(x->primed, y->primed);
+          const bool formation = !(k % 4 == 1 && step >= 100 && step < 200);
+          const Vec3 ground = ref[k].f.vel_ned_mps + Vec3(0.5, -0.3, 0.0);
+          in[k] = {&cmd[k], &leader, ground.head<2>(), 5.0 * k - 20};
+          lanes[k].formation = formation ? &in[k] : nullptr;
+          lanes[k].reset_formation_memory = k == 3 && step == 150;
+          if (lanes[k].reset_formation_memory) ref_mem[k] = {};
+          targets[k] = own[k];
+          // The reference: the formation control, then the aircraft-step, one follower alone.
+          AutopilotTargets t = own[k];
+          double bank = 0.0;
+          if (formation) {
+            const ApfControlStep r =
+                UpdateApfControl(g, ref_mem[k], cmd[k], leader, ref[k].x.pos_ned_m, ground,
+                                 ref[k].f.psi_rad, 5.0 * k - 20, planar, 0.01);
+            ref_mem[k] = r.memory;
+            t = r.targets;
+            bank = r.bank_offset_rad;
           }
+          static_cast<void>(
+              StepAircraft(s, plant, s.autopilot, t, bank, lanes[k].drift_ned_mps, true, &ref[k]));
+          ref_t[k] = t;
+        }
+        stage.Step(true);
+        for (int k = 0; k < kFollowers; ++k) {
+          const bool formation = lanes[k].formation != nullptr;
+          if (formation) {  // written back at this traced step
+            ASSERT_TRUE(Same(targets[k].heading_rad, ref_t[k].heading_rad)) << step << " " << k;
+            ASSERT_TRUE(Same(targets[k].speed_mps, ref_t[k].speed_mps)) << step << " " << k;
+            ASSERT_TRUE(Same(targets[k].vertical_speed_mps, ref_t[k].vertical_speed_mps));
+            ASSERT_EQ(targets[k].hold_altitude, ref_t[k].hold_altitude);
+            ASSERT_TRUE(Same(targets[k].sideslip_rad, ref_t[k].sideslip_rad));
+          }
+          for (int j = 0; j < 5; ++j) ASSERT_TRUE(Same(loop[k].x.lat[j], ref[k].x.lat[j])) << step;
+          for (int j = 0; j < 4; ++j) ASSERT_TRUE(Same(loop[k].x.lon[j], ref[k].x.lon[j])) << step;
+          for (int j = 0; j < 3; ++j) {
+            ASSERT_TRUE(Same(loop[k].x.pos_ned_m[j], ref[k].x.pos_ned_m[j])) << step << " " << k;
+          }
+          ASSERT_TRUE(Same(loop[k].u.aileron_rad, ref[k].u.aileron_rad)) << step << " " << k;
+          own[k] = HoldCurrent(p, ref[k].x);
         }
       }
-      // The wrap was exercised: some heading target differs from the leader's by 2 pi.
-      EXPECT_LT(std::abs(targets[0].heading_rad - f[0].psi_rad), 3.2);
+      stage.Sync();
+      for (int k = 0; k < kFollowers; ++k) {
+        for (const auto& [x, y] : {std::pair{&mem[k].lateral, &ref_mem[k].lateral},
+                                   std::pair{&mem[k].forward, &ref_mem[k].forward},
+                                   std::pair{&mem[k].height, &ref_mem[k].height}}) {
+          EXPECT_TRUE(Same(x->integral, y->integral)) << k;
+          EXPECT_TRUE(Same(x->filtered_derivative, y->filtered_derivative)) << k;
+          EXPECT_TRUE(Same(x->last_error, y->last_error)) << k;
+          EXPECT_EQ(x->primed, y->primed) << k;
+        }
+      }
+      // The flight exercised the height PID in 2D only, and the wrap: some heading target
+      // differs from the leader's heading by 2 pi.
+      EXPECT_EQ(ref_mem[0].height.primed, planar);
+      bool wrapped = false;
+      for (int k = 0; k < kFollowers; ++k) {
+        wrapped = wrapped || std::abs(ref_t[k].heading_rad - leader.heading_rad) > 6;
+      }
+      EXPECT_TRUE(wrapped);
     }
   }
 }

@@ -163,5 +163,10 @@ struct ApfCommand {
 /// roll (3-2-1, body to NED).
 [[nodiscard]] Eigen::Matrix3d LeaderRotation(double psi_rad, double theta_rad, double phi_rad,
                                              bool attitude);
+/// LeaderRotation written into `*r`, entry by entry (the simulator's every step: a matrix
+/// returned and copied is read back right after its entries were stored, which stalls
+/// store-to-load forwarding).
+void SetLeaderRotation(double psi_rad, double theta_rad, double phi_rad, bool attitude,
+                       Eigen::Matrix3d* r);
 
 }  // namespace wingman

@@ -57,14 +57,33 @@ struct AircraftStepMetrics {
                                                double bank_offset_rad, const Vec3& drift_ned_mps,
                                                bool advance, AircraftLoop* a);
 
-/// One aircraft handed to the aircraft stage: StepAircraft's arguments, by pointer.
+/// An APF follower's formation control at t (UpdateApfControl's inputs that are not the
+/// follower's own state: its heading and height come from the stage's lanes).
+struct ApfFormationInput {
+  const ApfCommand* command{nullptr};         ///< the APF's velocity commands, held between ticks
+  const LeaderData* leader{nullptr};          ///< the leader's data at t, of the follower's run
+  Vec2 ground_velocity_ne_mps{Vec2::Zero()};  ///< the follower's, at t
+  double slot_height_m{0};
+};
+
+/// One aircraft handed to the aircraft stage: StepAircraft's arguments, by pointer, and an APF
+/// follower's formation control.
 struct AircraftLane {
   AircraftLoop* loop{nullptr};
   const AutopilotGains* autopilot{nullptr};
-  const AutopilotTargets* targets{nullptr};
-  double bank_offset_rad{0};
+  /// Read, unless `formation` is set: then the stage makes the targets (UpdateApfControl's) and
+  /// writes them here at traced steps and at Sync.
+  AutopilotTargets* targets{nullptr};
+  double bank_offset_rad{0};  ///< read unless `formation` is set
   Vec3 drift_ned_mps{Vec3::Zero()};
   AircraftStepMetrics* metrics{nullptr};  ///< written
+  /// Set at a step where this aircraft is an APF follower in formation: the stage runs the
+  /// formation control (guidance, laws::ApfControl) ahead of the autopilot, for its targets and
+  /// bank offset.
+  const ApfFormationInput* formation{nullptr};
+  /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
+  ApfControlMemory* formation_memory{nullptr};
+  bool reset_formation_memory{false};  ///< the stage's copy is zeroed at the next Step
 };
 
 /// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
@@ -75,11 +94,12 @@ struct AircraftLane {
 /// SimulateBatch); not shared between threads.
 ///
 /// The stage keeps its aircraft's state and memories in its own layout between steps. `Bind`
-/// takes them from the loops; each `Step` reads every lane's targets, bank offset and drift
-/// (and its autopilot gains when the pointer changed), and writes back the metrics, the loop's
-/// state and its flight condition but gamma, the course, cos gamma and the altitude; with
-/// `outputs` also those, the autopilot output and the command. `Sync` writes back all of these and
-/// the autopilot and inner-loop memories. The span must outlive the binding.
+/// takes them from the loops; each `Step` reads every lane's drift and either its targets and
+/// bank offset or its formation inputs (and its autopilot gains when the pointer changed),
+/// and writes back the metrics, the loop's state and its flight condition but gamma, the
+/// course, cos gamma and the altitude; with `outputs` also those, the autopilot output, the
+/// command and the formation control's targets. `Sync` writes back all of these and the
+/// autopilot, inner-loop and formation memories. The span must outlive the binding.
 class AircraftStage {
  public:
   /// Throws std::invalid_argument when this CPU cannot run `path`.
@@ -91,7 +111,8 @@ class AircraftStage {
   void Sync();
   [[nodiscard]] SimdPath path() const { return path_; }
   /// Whether aircraft of `s` on `plant` can share this stage: the constants it holds (the
-  /// plant in the kernel's layout, the step, the envelope) are the same bits.
+  /// plant in the kernel's layout, the step, the envelope, the APF control gains and
+  /// planarity) are the same bits.
   [[nodiscard]] bool Shares(const ScenarioSpec& s, const PreparedPlant& plant) const;
 
  private:
@@ -315,14 +336,15 @@ struct BatchRun {
   std::string error;                ///< what it threw, when it did not
 };
 
-/// Whether runs of `a` and `b` can fly in one batch on `plant`: the same step and number of
-/// steps, the same APF control gains and planarity, and aircraft constants that share one
-/// AircraftStage (AircraftStage::Shares).
+/// Whether runs of `a` and `b` can fly in one batch on `plant`: the same number of steps and
+/// constants that share one AircraftStage (AircraftStage::Shares: the plant, the step, the
+/// envelope, the APF control gains and planarity).
 [[nodiscard]] bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b,
                                const PreparedPlant& plant);
 
 /// Simulates runs side by side (docs/ARCHITECTURE.md, "Runs side by side"): every stage per
-/// run but the aircraft stage and the APF control, which all the batch's runs share, so that
+/// run but the aircraft stage (with the APF followers' formation control) and the leader's
+/// pilot, which all the batch's runs share, so that
 /// their aircraft fill the SIMD lanes. Each run's result is bit for bit Simulate's, whatever
 /// the batch; a run that throws records its error and leaves the others flying. A run's
 /// wall-clock budget is its own times the batch's size (the batch shares the clock). Throws
