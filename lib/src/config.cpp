@@ -581,6 +581,22 @@ World ReadWorld(std::optional<Map> m) {
   return w;
 }
 
+/// A heading manoeuvre (a schedule entry's or a run-time command's, `key` its place) for a
+/// leader flown on a route is refused: the pilot orders the heading, and the command would
+/// fight it.
+void CheckNoHeadingOnRoute(const ScenarioSpec& s, const ScheduleEntry& e, const std::string& file,
+                           int line, const std::string& key) {
+  const ManoeuvreCommand* mc = e.manoeuvre ? &*e.manoeuvre : nullptr;
+  if (mc && s.leader_guidance.mode == LeaderGuidanceMode::kRoute &&
+      (mc->mode == FlightMode::kHeadingConstantAltitude ||
+       mc->mode == FlightMode::kHeadingVariableAltitude)) {
+    throw ConfigError(file, line, key + "heading_deg",
+                      std::string("the leader flies a route (leader_guidance.mode: route): a ") +
+                          (key.empty() ? "commanded" : "scheduled") +
+                          " heading would fight it; give the turn as a waypoint");
+  }
+}
+
 }  // namespace
 
 ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file) {
@@ -781,15 +797,7 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
     for (std::size_t i = 0; i < sc.size(); ++i) {
       const std::string key = "schedule[" + std::to_string(i) + "]";
       s.schedule.push_back(ReadEntry(Map(file, sc[i], key), s));
-      const ManoeuvreCommand* mc =
-          s.schedule.back().manoeuvre ? &*s.schedule.back().manoeuvre : nullptr;
-      if (mc && s.leader_guidance.mode == LeaderGuidanceMode::kRoute &&
-          (mc->mode == FlightMode::kHeadingConstantAltitude ||
-           mc->mode == FlightMode::kHeadingVariableAltitude)) {
-        throw ConfigError(file, LineOf(sc[i]), key + ".heading_deg",
-                          "the leader flies a route (leader_guidance.mode: route): a scheduled "
-                          "heading would fight it; give the turn as a waypoint");
-      }
+      CheckNoHeadingOnRoute(s, s.schedule.back(), file, LineOf(sc[i]), key + ".");
       if (apf && s.schedule.back().shape) {
         CheckSlotsInGrid(s.apf, *s.schedule.back().shape, sc[i], file, key + ".shape");
       }
@@ -818,13 +826,15 @@ ScheduleEntry ParseCommand(const ScenarioSpec& s, const std::string& text,
     throw ConfigError(source, line, "",
                       "not a valid command (a YAML flow mapping): " + ce.message());
   }
+  ScheduleEntry e;
   try {
-    ScheduleEntry e = ReadEntry(Map(source, n, ""), s);
+    e = ReadEntry(Map(source, n, ""), s);
     e.origin = source + ":" + std::to_string(line);
-    return e;
   } catch (const ConfigError& ce) {
     throw ConfigError(source, line, ce.key(), ce.message());
   }
+  CheckNoHeadingOnRoute(s, e, source, line, "");
+  return e;
 }
 
 }  // namespace wingman

@@ -223,5 +223,22 @@ TEST(Config, CommandLinesParseWithTheirOwnLocation) {
   }
 }
 
+// A leader on a route takes no heading: not from the schedule (refused at load) and not from
+// a run-time command (`--commands`, `wingman live`), which is refused at its line.
+TEST(Config, HeadingCommandsForALeaderOnARouteAreRefused) {
+  const ScenarioSpec s =
+      LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/apf-2d-nofly-route.yaml");
+  ASSERT_EQ(s.leader_guidance.mode, LeaderGuidanceMode::kRoute);
+  EXPECT_EQ(ParseCommand(s, "time_s: 30, shape: box", "stdin", 3).shape->name, "box");
+  try {
+    (void)ParseCommand(s, "time_s: 30, heading_deg: 90", "stdin", 4);
+    ADD_FAILURE() << "a heading command on a route was accepted";
+  } catch (const ConfigError& ce) {
+    EXPECT_EQ(ce.line(), 4);
+    EXPECT_EQ(ce.key(), "heading_deg");
+    EXPECT_NE(ce.message().find("flies a route"), std::string::npos) << ce.message();
+  }
+}
+
 }  // namespace
 }  // namespace wingman
