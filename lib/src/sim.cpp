@@ -84,7 +84,6 @@ struct Craft {
   ApfControlMemory apf_control;
   ApfCommand apf;                  ///< held between APF ticks
   ApfFormationInput formation_in;  ///< its formation control's inputs at t, for the aircraft stage
-  Kinematics kin;
   AutopilotTargets targets;
   FollowerMode mode{FollowerMode::kFormation};
   double slot_error_m{std::numeric_limits<double>::quiet_NaN()};
@@ -563,10 +562,16 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
 // Every aircraft's kinematics at t (ground velocity), the leader's data and frame, its pilot.
 void Flight::Sense(std::vector<PilotLane>* pilots) {
   for (int i = 0; i < n; ++i) {
-    crafts[i].kin = KinematicsFrom(crafts[i].loop.x, crafts[i].loop.f);
-    position[i] = crafts[i].loop.x.pos_ned_m;
-    crafts[i].kin.vel_ned_mps += dist.wind_mean_ned_mps + crafts[i].gust_ned_mps;  // ground
-    kinematics[i] = crafts[i].kin;
+    // KinematicsFrom, written into its place, with the ground velocity.
+    const AircraftLoop& a = crafts[i].loop;
+    Kinematics& k = kinematics[i];
+    k.pos_ned_m = a.x.pos_ned_m;
+    k.vel_ned_mps = a.f.vel_ned_mps + (dist.wind_mean_ned_mps + crafts[i].gust_ned_mps);
+    k.speed_mps = a.f.speed_mps;
+    k.psi_rad = a.f.psi_rad;
+    k.theta_rad = a.f.theta_rad;
+    k.phi_rad = a.f.phi_rad;
+    position[i] = a.x.pos_ned_m;
   }
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
   // Once for every slot (ApfLeaderRotation, into its place).
@@ -602,6 +607,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
     double deepest = 0.0;
     for (int j = 0; j < nf; ++j) {
       const Craft& c = crafts[followers_of[j]];
+      const Kinematics& kin = kinematics[followers_of[j]];
       if (c.mode != FollowerMode::kFormation) continue;
       const Vec3& pos = c.loop.x.pos_ned_m;
       for (int q = 0; q < n_objects; ++q) {
@@ -612,8 +618,8 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
           // With the time-to-contact variant, that radius at the follower's state now.
           const double r0 = s.apf.time_to_contact_s > 0
                                 ? ClosingSpeedRadius(ob.repulsive_radius_m, ob.radius_m,
-                                                     CentreAt(ob, t) - c.kin.pos_ned_m,
-                                                     ob.velocity_ned_mps - c.kin.vel_ned_mps,
+                                                     CentreAt(ob, t) - kin.pos_ned_m,
+                                                     ob.velocity_ned_mps - kin.vel_ned_mps,
                                                      s.apf.time_to_contact_s, s.apf.planar)
                                 : ob.repulsive_radius_m;
           within = Clearance(ob, t, pos) - (r0 - ob.radius_m);
@@ -758,7 +764,8 @@ bool Flight::LinkTick() {
       c.apf = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
                        seen[i].psi_rad);
       // Local-minimum watch: far from the slot with the attraction cancelled.
-      const double e = (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - c.kin.pos_ned_m).norm();
+      const double e =
+          (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm();
       // The exact force at the follower's position: the grid's nearest-point
       // answer hops between cells around an equilibrium.
       const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
@@ -774,7 +781,7 @@ bool Flight::LinkTick() {
         ev.duration_s = c.stalled_s;
         ev.worst = e;
         ev.worst_time_s = t;
-        Place(&ev, c.kin.pos_ned_m);
+        Place(&ev, kinematics[i].pos_ned_m);
         m.events.push_back(ev);
         std::ostringstream why;
         why << std::setprecision(4) << Label(i) << " stalled in a local minimum " << e
@@ -919,11 +926,18 @@ void Flight::Guidance() {
   all_in_slot = s.followers > 0;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+  // The slot errors first, side by side (their square roots overlap).
+  crafts[0].slot_error_m = std::numeric_limits<double>::quiet_NaN();
+  for (int i = 1; i < n; ++i) {
+    Craft& c = crafts[i];
+    c.slot_error_m = c.mode == FollowerMode::kFormation
+                         ? (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - position[i]).norm()
+                         : std::numeric_limits<double>::quiet_NaN();
+  }
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     AircraftLoop& a = c.loop;
     AircraftLane& al = lanes[i];
-    c.slot_error_m = std::numeric_limits<double>::quiet_NaN();
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
     al.formation = nullptr;
     al.bank_offset_rad = 0.0;
@@ -944,10 +958,9 @@ void Flight::Guidance() {
         c.targets = fs.targets;
       } else {
         // The APF law's formation control: in the aircraft stage, ahead of the autopilot.
-        c.formation_in = {&c.apf, &leader, c.kin.vel_ned_mps.head<2>(), slot.z()};
+        c.formation_in = {&c.apf, &leader, kinematics[i].vel_ned_mps.head<2>(), slot.z()};
         al.formation = &c.formation_in;
       }
-      c.slot_error_m = (SlotAt(lk, leader_rotation, slot) - a.x.pos_ned_m).norm();
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
       all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
@@ -1037,7 +1050,7 @@ void Flight::EnvelopeExit() {
         i, -1, -1, t + dt);
     ev.worst = std::numeric_limits<double>::quiet_NaN();
     ev.worst_time_s = t + dt;
-    Place(&ev, crafts[i].kin.pos_ned_m);
+    Place(&ev, kinematics[i].pos_ned_m);
     m.events.push_back(ev);
   }
 }
