@@ -509,6 +509,9 @@ void Flight::Apply(const ScheduleEntry& e) {
         crafts[i].formation = {};
         crafts[i].apf_control = {};
         lanes[i].reset_formation_memory = true;  // the aircraft stage's copy
+        // Its formation control's targets are no longer its own: a rebind before guidance
+        // (another run ending at this step) must not write them over these.
+        lanes[i].formation = nullptr;
         reset_formation = true;
         crafts[i].apf = {};
       }

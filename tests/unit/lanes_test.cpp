@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -342,6 +343,18 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       // A budget meant as none: times the batch's size it is past the clock's range.
       if (k % 3 == 1) batch[k].options.wall_budget_s = 2e9;
     }
+    // Run 4's followers leave formation at the step at which run 3 leaves the batch (its step
+    // budget ends it there, before guidance: the stage rebinds), and rejoin at run 6's.
+    for (const auto& [step, mode] :
+         {std::pair{1333, FollowerMode::kAutonomous}, std::pair{2333, FollowerMode::kFormation}}) {
+      ScheduleEntry e;
+      e.time_s = step * base.dt_s;
+      e.follower_mode = mode;
+      specs[4].schedule.push_back(e);
+    }
+    std::stable_sort(
+        specs[4].schedule.begin(), specs[4].schedule.end(),
+        [](const ScheduleEntry& a, const ScheduleEntry& b) { return a.time_s < b.time_s; });
     ASSERT_TRUE(FlyTogether(specs[0], specs[1], plant));
     for (SimdPath path : SupportedSimdPaths()) {
       SCOPED_TRACE(std::string(SimdPathName(path)) + " " + file);
