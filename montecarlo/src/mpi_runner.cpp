@@ -14,7 +14,6 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
-#include <cstdint>
 #include <cstdlib>
 #include <iostream>
 #include <map>
@@ -29,34 +28,6 @@ namespace {
 
 constexpr int kTagResult = 1;  // worker -> master: a batch's records, framed (empty: a request)
 constexpr int kTagWork = 2;    // master -> worker: up to kRunsPerBatch run ids; none: stop
-
-/// Records one after the other, each after its length in 8 bytes, least significant first.
-void AppendFrame(const std::string& record, std::string* out) {
-  std::uint64_t n = record.size();
-  for (int i = 0; i < 8; ++i, n >>= 8) out->push_back(static_cast<char>(n & 0xff));
-  out->append(record);
-}
-
-/// The records of a message of AppendFrame's; throws StoreError naming the rank when the
-/// message or a record in it is malformed.
-std::vector<RunRecord> ReadFrames(const std::string& m, int rank) {
-  std::vector<RunRecord> out;
-  const auto bad = [&] {
-    return StoreError("a malformed message of records from rank " + std::to_string(rank));
-  };
-  for (std::size_t at = 0; at < m.size();) {
-    if (m.size() - at < 8) throw bad();
-    std::uint64_t n = 0;
-    for (int i = 7; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(m[at + i]);
-    at += 8;
-    if (n > m.size() - at) throw bad();
-    RunRecord r;
-    if (!Deserialize(m.substr(at, n), &r)) throw bad();
-    out.push_back(std::move(r));
-    at += n;
-  }
-  return out;
-}
 
 /// Test hook (docs/RELIABILITY.md): WINGMAN_TEST_MPI_KILL=R:K makes rank R raise SIGKILL when
 /// it is handed its (K+1)-th batch, after sending the records of K: a rank dying with a batch in
@@ -120,8 +91,7 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
       if (count <= 0) break;
       if (batches == kill_after) std::raise(SIGKILL);
       const std::vector<long> runs(ids, ids + count);
-      out.clear();
-      for (const RunRecord& r : ExecuteRuns(c, ctx, runs)) AppendFrame(Serialize(r), &out);
+      out = SerializeBatch(ExecuteRuns(c, ctx, runs));
       sum.executed += count;
       ++batches;
     }
@@ -160,7 +130,11 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     std::string buf(static_cast<std::size_t>(bytes), '\0');
     MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
              MPI_STATUS_IGNORE);
-    for (RunRecord& r : ReadFrames(buf, st.MPI_SOURCE)) {
+    std::vector<RunRecord> records;
+    if (!DeserializeBatch(buf, &records)) {
+      throw StoreError("a malformed message of records from rank " + std::to_string(st.MPI_SOURCE));
+    }
+    for (RunRecord& r : records) {
       if (r.status != "ok") ++sum.failures;
       ++sum.executed;
       writer.Push(std::move(r));

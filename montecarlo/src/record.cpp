@@ -300,4 +300,31 @@ bool Deserialize(const std::string& in, RunRecord* r) {
   return at == in.size();
 }
 
+std::string SerializeBatch(const std::vector<RunRecord>& records) {
+  std::string out;
+  for (const RunRecord& r : records) {
+    const std::string one = Serialize(r);
+    std::uint64_t n = one.size();
+    for (int i = 0; i < 8; ++i, n >>= 8) out.push_back(static_cast<char>(n & 0xff));
+    out += one;
+  }
+  return out;
+}
+
+bool DeserializeBatch(const std::string& in, std::vector<RunRecord>* out) {
+  out->clear();
+  for (std::size_t at = 0; at < in.size();) {
+    if (in.size() - at < 8) return false;
+    std::uint64_t n = 0;
+    for (int i = 7; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(in[at + i]);
+    at += 8;
+    if (n > in.size() - at) return false;
+    RunRecord r;
+    if (!Deserialize(in.substr(at, n), &r)) return false;
+    out->push_back(std::move(r));
+    at += n;
+  }
+  return true;
+}
+
 }  // namespace wingman::mc

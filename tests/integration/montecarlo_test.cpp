@@ -12,6 +12,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -618,8 +620,8 @@ TEST(Runner, MpiModeEqualsThreadedMode) {
 }
 
 // A worker rank killed mid-campaign (SIGKILL, through the WINGMAN_TEST_MPI_KILL hook: rank 2
-// dies when handed its second run, after sending one: early, so that a loaded machine cannot
-// let rank 1 finish the campaign first): Open MPI ends the job, rank 0 commits
+// dies when handed its second batch of run ids, after sending one: early, so that a loaded
+// machine cannot let rank 1 finish the campaign first): Open MPI ends the job, rank 0 commits
 // what it received and says so, the job exits nonzero, and a resume without MPI completes the
 // campaign with the rows of an uninterrupted run.
 TEST(Runner, MpiRankKilledStopsTheJobResumably) {
@@ -667,6 +669,51 @@ TEST(Stats, ClopperPearsonKnownValues) {
   ClopperPearson(5, 100, &lo, &hi);  // tabulated: [0.01643, 0.11284]
   EXPECT_NEAR(lo, 0.01643, 5e-5);
   EXPECT_NEAR(hi, 0.11284, 5e-5);
+}
+
+// The MPI runner's messages: a batch's records framed one after the other. They read back to
+// the same bytes; every truncation reads back as the whole records before it, or is refused;
+// a length past the end is refused.
+TEST(Record, BatchMessagesReadBackExactlyAndRefuseDamage) {
+  std::vector<RunRecord> records;
+  for (int i = 0; i < 3; ++i) {
+    RunResult r;
+    r.metrics.pairs = {{0, 1, 10.0 + i, 0.5 * i}};
+    r.metrics.min_separation = r.metrics.pairs[0];
+    r.metrics.rms_formation_error_m = std::numeric_limits<double>::quiet_NaN();
+    Event e;
+    e.kind = EventKind::kSeparation;
+    e.a = 0;
+    e.b = 1;
+    e.worst = 3.0 + i;
+    for (int k = 0; k < i; ++k) r.metrics.events.push_back(e);
+    r.steps = 10 * i;
+    records.push_back(MakeRecord(40 + i, ScenarioSpec{}, r, 0.25 * i, "{\"k\": 1}"));
+  }
+  const std::string message = SerializeBatch(records);
+  std::vector<RunRecord> back;
+  ASSERT_TRUE(DeserializeBatch(message, &back));
+  ASSERT_EQ(back.size(), records.size());
+  std::set<std::size_t> ends = {0};
+  std::size_t end = 0;
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    EXPECT_EQ(Serialize(back[k]), Serialize(records[k])) << k;
+    end += 8 + Serialize(records[k]).size();
+    ends.insert(end);
+  }
+  ASSERT_EQ(end, message.size());
+  for (std::size_t n = 0; n < message.size(); ++n) {
+    const bool whole = ends.count(n) > 0;
+    ASSERT_EQ(DeserializeBatch(message.substr(0, n), &back), whole) << n;
+    if (whole) {
+      EXPECT_EQ(back.size(), static_cast<std::size_t>(std::distance(ends.begin(), ends.find(n))));
+    }
+  }
+  std::string long_length = message;
+  long_length[7] = static_cast<char>(0x7f);  // the first record's length, far past the end
+  EXPECT_FALSE(DeserializeBatch(long_length, &back));
+  EXPECT_TRUE(DeserializeBatch("", &back));
+  EXPECT_TRUE(back.empty());
 }
 
 TEST(Stats, QuantilesAndGate) {

@@ -88,6 +88,12 @@ struct RunRecord {
 [[nodiscard]] std::string Serialize(const RunRecord& r);
 /// Returns false on a truncated or malformed buffer.
 bool Deserialize(const std::string& bytes, RunRecord* r);
+/// Records one after the other, each Serialize'd after its length (8 bytes, least significant
+/// first): a batch's records in one message (the MPI runner's).
+[[nodiscard]] std::string SerializeBatch(const std::vector<RunRecord>& records);
+/// The records of a SerializeBatch message; false on a truncated or malformed one (a length
+/// past its end, a record that does not read back), with `out` then holding those before it.
+bool DeserializeBatch(const std::string& bytes, std::vector<RunRecord>* out);
 
 /// FNV-1a 64 (hex) of the record's exact values as a store holds them (wall time included; a
 /// NaN as NULL, a zero without its sign): what the store's `checksum` column keeps.
