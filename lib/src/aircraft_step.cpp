@@ -119,18 +119,9 @@ void GatherLoop(const AircraftLane& a, int l, LaneData& d) {
 }
 
 /// What the stage writes back at traced steps and at Sync only: the autopilot output, the
-/// command, the whole condition, the formation control's targets.
+/// command, the whole condition.
 void ScatterOutputs(const LaneData& d, int l, const AircraftLane& a) {
   auto get = [&](int row) { return d.v[row][l]; };
-  if (a.formation) {
-    AutopilotTargets& t = *a.targets;
-    t.hold_altitude = get(lane::kTarget0) == 1.0;
-    t.altitude_m = get(lane::kTarget0 + 1);
-    t.vertical_speed_mps = get(lane::kTarget0 + 2);
-    t.heading_rad = get(lane::kTarget0 + 3);
-    t.sideslip_rad = get(lane::kTarget0 + 4);
-    t.speed_mps = get(lane::kTarget0 + 5);
-  }
   AircraftLoop& c = *a.loop;
   c.ap = {get(lane::kAp0), get(lane::kAp0 + 1), get(lane::kAp0 + 2), get(lane::kAp0 + 3)};
   c.u = {get(lane::kU0), get(lane::kU0 + 1), get(lane::kU0 + 2), get(lane::kU0 + 3)};
@@ -159,7 +150,19 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
     for (int i : {0, 1, 2, 4, 5, 6, 9, 10, 11}) *cond[i] = get(lane::kCond0 + i);
   }
   // Without an advance the condition rows still hold the state's: the same values.
-  if (outputs) ScatterOutputs(d, l, a);
+  if (!outputs) return;
+  ScatterOutputs(d, l, a);
+  // The formation control's targets, for the trace only: nothing else reads them, and a Sync
+  // must not write this step's over targets that the run has set since.
+  if (a.formation) {
+    AutopilotTargets& t = *a.targets;
+    t.hold_altitude = get(lane::kTarget0) == 1.0;
+    t.altitude_m = get(lane::kTarget0 + 1);
+    t.vertical_speed_mps = get(lane::kTarget0 + 2);
+    t.heading_rad = get(lane::kTarget0 + 3);
+    t.sideslip_rad = get(lane::kTarget0 + 4);
+    t.speed_mps = get(lane::kTarget0 + 5);
+  }
 }
 
 /// What the stage keeps or did not write back at each step (Sync): the memories and

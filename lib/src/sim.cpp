@@ -347,8 +347,7 @@ class Flight {
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
-  std::vector<Vec3> position = std::vector<Vec3>(n);  ///< every aircraft's at t, side by side
-  const Kinematics& lk = kinematics[0];               ///< the leader's, at the step at hand
+  const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
   const Disturbances& dist = s.disturbances;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
   RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
@@ -509,9 +508,6 @@ void Flight::Apply(const ScheduleEntry& e) {
         crafts[i].formation = {};
         crafts[i].apf_control = {};
         lanes[i].reset_formation_memory = true;  // the aircraft stage's copy
-        // Its formation control's targets are no longer its own: a rebind before guidance
-        // (another run ending at this step) must not write them over these.
-        lanes[i].formation = nullptr;
         reset_formation = true;
         crafts[i].apf = {};
       }
@@ -574,7 +570,6 @@ void Flight::Sense(std::vector<PilotLane>* pilots) {
     k.psi_rad = a.f.psi_rad;
     k.theta_rad = a.f.theta_rad;
     k.phi_rad = a.f.phi_rad;
-    position[i] = a.x.pos_ned_m;
   }
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
   // Once for every slot (ApfLeaderRotation, into its place).
@@ -842,8 +837,8 @@ void Flight::WorldMetrics() {
   const double sep = s.metrics.separation_distance_m;
   for (std::size_t q = 0; q < m.pairs.size(); ++q) {
     PairSeparation& pr = m.pairs[q];
-    const Vec3& pa = position[pr.a];
-    const Vec3& pb = position[pr.b];
+    const Vec3& pa = kinematics[pr.a].pos_ned_m;
+    const Vec3& pb = kinematics[pr.b].pos_ned_m;
     const double d2 = (pa - pb).squaredNorm();
     if (!open_separation.on[q] && SurelyBeyond(d2, std::max(pr.min_m, sep))) continue;
     const double d = std::sqrt(d2);  // Eigen's norm()
@@ -851,7 +846,7 @@ void Flight::WorldMetrics() {
       pr.min_m = d;
       pr.time_s = t;
     }
-    const bool within = d < s.metrics.separation_distance_m;
+    const bool within = d < sep;
     if (within || open_separation.on[q]) {
       const Vec3 mid = 0.5 * (pa + pb);
       Track(&open_separation, q, within, d, mid, EventKind::kSeparation, pr.a, pr.b, -1);
@@ -876,7 +871,7 @@ void Flight::WorldMetrics() {
     const bool zone = q < n_zones;
     const int o = zone ? q : q - n_zones;  // index among its kind
     for (int i = 0; i < n; ++i) {
-      const Vec3& pos = position[i];
+      const Vec3& pos = kinematics[i].pos_ned_m;
       const std::size_t slot = static_cast<std::size_t>(q) * n + i;
       AircraftClearance& ac = clearance[slot];
       const bool open = open_object.on[slot];
@@ -933,9 +928,10 @@ void Flight::Guidance() {
   crafts[0].slot_error_m = std::numeric_limits<double>::quiet_NaN();
   for (int i = 1; i < n; ++i) {
     Craft& c = crafts[i];
-    c.slot_error_m = c.mode == FollowerMode::kFormation
-                         ? (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - position[i]).norm()
-                         : std::numeric_limits<double>::quiet_NaN();
+    c.slot_error_m =
+        c.mode == FollowerMode::kFormation
+            ? (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm()
+            : std::numeric_limits<double>::quiet_NaN();
   }
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];

@@ -102,9 +102,8 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   PendingRuns p = PrepareStore(c, MakeRunContext(c), opt, &sum);
   StoreWriter writer(*p.store);
-  long next = 0;  // shard index of the next run id to consider
-  long left = 0;  // pending run ids not handed out yet
-  for (long i = 0; i < p.size(); ++i) left += p.Pending(i) ? 1 : 0;
+  long next = 0;        // shard index of the next run id to consider
+  long left = p.count;  // pending run ids not handed out yet
   const long workers = size - 1;
   int active = size - 1;
   std::map<int, std::vector<long>> in_flight;  // rank -> the run ids it holds

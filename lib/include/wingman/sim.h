@@ -72,7 +72,7 @@ struct AircraftLane {
   AircraftLoop* loop{nullptr};
   const AutopilotGains* autopilot{nullptr};
   /// Read, unless `formation` is set: then the stage makes the targets (UpdateApfControl's) and
-  /// writes them here at traced steps and at Sync.
+  /// writes them here at traced steps.
   AutopilotTargets* targets{nullptr};
   double bank_offset_rad{0};  ///< read unless `formation` is set
   Vec3 drift_ned_mps{Vec3::Zero()};
@@ -98,8 +98,9 @@ struct AircraftLane {
 /// bank offset or its formation inputs (and its autopilot gains when the pointer changed),
 /// and writes back the metrics, the loop's state and its flight condition but gamma, the
 /// course, cos gamma and the altitude; with `outputs` also those, the autopilot output, the
-/// command and the formation control's targets. `Sync` writes back all of these and the
-/// autopilot, inner-loop and formation memories. The span must outlive the binding.
+/// command and the formation control's targets. `Sync` writes back all of these but the
+/// targets, and the autopilot, inner-loop and formation memories. The span must outlive the
+/// binding.
 class AircraftStage {
  public:
   /// Throws std::invalid_argument when this CPU cannot run `path`.
