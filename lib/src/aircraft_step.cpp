@@ -20,6 +20,7 @@ void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advan
   StepLanes<double>(c, d, count, advance);
 }
 void PilotLanesScalar(PilotData& d, int count) { PilotLanes<double>(d, count); }
+void NormalLanesScalar(NormalData& d, int count) { NormalLanes<double>(d, count); }
 }  // namespace lane
 
 namespace {
@@ -208,15 +209,29 @@ lane::StageConstants ConstantsOf(const ScenarioSpec& s, const PreparedPlant& pla
 struct Kernels {
   void (*aircraft)(const lane::StageConstants&, LaneData&, int, bool);
   void (*pilot)(lane::PilotData&, int);
+  RandomStream::BoxMuller box_muller;
 };
+
+/// RandomStream::BoxMuller through `kernel`'s lanes.
+template <void (*kernel)(lane::NormalData&, int)>
+void BoxMullerIn(const double* u_open, const double* u, double* r_cos, double* r_sin, int pairs) {
+  static_assert(RandomStream::kPairsPerCall <= lane::kMaxLanes);
+  lane::NormalData d{};
+  std::copy(u_open, u_open + pairs, d.v[lane::kNormalUOpen]);
+  std::copy(u, u + pairs, d.v[lane::kNormalU]);
+  kernel(d, pairs);
+  std::copy(d.v[lane::kNormalCos], d.v[lane::kNormalCos] + pairs, r_cos);
+  std::copy(d.v[lane::kNormalSin], d.v[lane::kNormalSin] + pairs, r_sin);
+}
 
 /// Throws std::invalid_argument when this CPU cannot run `p`.
 const Kernels& KernelsOf(SimdPath p) {
-  static constexpr Kernels kByPath[] = {// by SimdPath
-                                        {lane::StepLanesScalar, lane::PilotLanesScalar},
-                                        {lane::StepLanesSse2, lane::PilotLanesSse2},
-                                        {lane::StepLanesAvx2, lane::PilotLanesAvx2},
-                                        {lane::StepLanesAvx512, lane::PilotLanesAvx512}};
+  static constexpr Kernels kByPath[] = {
+      // by SimdPath
+      {lane::StepLanesScalar, lane::PilotLanesScalar, BoxMullerIn<lane::NormalLanesScalar>},
+      {lane::StepLanesSse2, lane::PilotLanesSse2, BoxMullerIn<lane::NormalLanesSse2>},
+      {lane::StepLanesAvx2, lane::PilotLanesAvx2, BoxMullerIn<lane::NormalLanesAvx2>},
+      {lane::StepLanesAvx512, lane::PilotLanesAvx512, BoxMullerIn<lane::NormalLanesAvx512>}};
   CheckSimdPath(p);
   return kByPath[static_cast<int>(p)];
 }
@@ -279,6 +294,8 @@ void AircraftStage::Sync() {
     ScatterHeld(m.blocks[i / lane::kMaxLanes], static_cast<int>(i % lane::kMaxLanes), m.lanes[i]);
   }
 }
+
+RandomStream::BoxMuller BoxMullerOf(SimdPath path) { return KernelsOf(path).box_muller; }
 
 struct PilotStage::Impl {
   decltype(Kernels::pilot) kernel;

@@ -11,6 +11,7 @@
 #include "step_laws.h"
 #include "wingman/formation.h"
 #include "wingman/leader.h"
+#include "wingman/random.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
 
@@ -41,5 +42,9 @@ class PilotStage {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// RandomStream::Normals' transcendental part on `path`'s lanes (the same bits as
+/// RandomStream::BoxMullerScalar). Throws std::invalid_argument when this CPU cannot run `path`.
+RandomStream::BoxMuller BoxMullerOf(SimdPath path);
 
 }  // namespace wingman

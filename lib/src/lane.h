@@ -9,8 +9,8 @@
 ///   functions),
 ///   <, >, <=, == (ordered compares; `!=` is written Not(a == b), because SSE2's cmpneq and
 ///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch (Any to skip a law no lane needs),
-///   Abs, and SinCos, Sin, Cos, Atan, Asin and Hypot from SLEEF, which return the same bits at
-///   every width.
+///   Abs, Sqrt (IEEE-exact), and SinCos, Sin, Cos, Atan, Asin, Hypot and Log from SLEEF, which
+///   return the same bits at every width.
 
 #include <cmath>
 #include <numbers>
@@ -46,6 +46,8 @@ WINGMAN_LANE double Atan(double x) { return math::Atan(x); }
 WINGMAN_LANE double Asin(double x) { return math::Asin(x); }
 WINGMAN_LANE double WrapPi(double a) { return math::WrapPi(a); }
 WINGMAN_LANE double Hypot(double x, double y) { return math::Hypot(x, y); }
+WINGMAN_LANE double Log(double x) { return math::Log(x); }
+WINGMAN_LANE double Sqrt(double x) { return std::sqrt(x); }
 
 #if defined(WINGMAN_LANE_SIMD)
 // ---- W lanes: xsimd batches (each SIMD translation unit is built for its own target) --------
@@ -95,6 +97,10 @@ WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind8_u35avx512fnofma
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd8_u35avx512fnofma(x); }
 WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand8_u35avx512fnofma(x); }
 WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind8_u35avx512fnofma(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd8_u10avx512fnofma(x); }
+/// IEEE-exact, as std::sqrt (masked with every lane on: GCC 12 warns about the unmasked form's
+/// undefined source operand).
+WINGMAN_LANE Batch Sqrt(const Batch& x) { return _mm512_mask_sqrt_pd(x, 0xFF, x); }
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -107,6 +113,8 @@ WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind4_u35avx(x); }
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd4_u35avx(x); }
 WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand4_u35avx(x); }
 WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind4_u35avx(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd4_u10avx(x); }
+WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -121,6 +129,8 @@ WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind2_u35sse2(x); }
 WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd2_u35sse2(x); }
 WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand2_u35sse2(x); }
 WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind2_u35sse2(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd2_u10sse2(x); }
+WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 #endif
 /// WrapPi in every lane: the lanes already in (-pi, pi) are themselves (math::WrapPi's
 /// common case); the others take the scalar function one by one.

@@ -12,4 +12,6 @@ void StepLanesAvx2(const StageConstants& c, LaneData& d, int count, bool advance
 
 void PilotLanesAvx2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
+void NormalLanesAvx2(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
+
 }  // namespace wingman::lane

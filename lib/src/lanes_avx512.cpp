@@ -12,4 +12,6 @@ void StepLanesAvx512(const StageConstants& c, LaneData& d, int count, bool advan
 
 void PilotLanesAvx512(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
+void NormalLanesAvx512(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
+
 }  // namespace wingman::lane

@@ -12,4 +12,6 @@ void StepLanesSse2(const StageConstants& c, LaneData& d, int count, bool advance
 
 void PilotLanesSse2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
+void NormalLanesSse2(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
+
 }  // namespace wingman::lane

@@ -111,14 +111,21 @@ struct OpenEvents {
 
 std::string Label(int i) { return AircraftLabel(i); }
 
-/// Three standard normals from `r` (the third 0 without `vertical`), drawn third, second,
-/// first: the order in which the GCC build has always drawn them (it evaluates a call's
-/// arguments right to left), written out so that every compiler draws the same bits.
-Vec3 Normals(RandomStream* r, bool vertical) {
-  const double z = vertical ? r->Normal() : 0.0;
-  const double y = r->Normal();
-  const double x = r->Normal();
-  return {x, y, z};
+/// One standard normal vector from each of `out`'s entries' draws from `r` (the third
+/// component 0 without `vertical`). Each is drawn third, second, first component: the order in
+/// which the GCC build has always drawn them (it evaluates a call's arguments right to left),
+/// written out so that every compiler draws the same bits. `box_muller` does the pairs'
+/// transcendental part (RandomStream::Normals: the bits of one Normal() at a time).
+template <class Out>
+void DrawNormals(RandomStream* r, bool vertical, RandomStream::BoxMuller box_muller,
+                 std::vector<double>* draws, Out&& out, int count) {
+  const int per = vertical ? 3 : 2;
+  draws->resize(static_cast<std::size_t>(per) * count);
+  r->Normals(draws->data(), per * count, box_muller);
+  for (int i = 0; i < count; ++i) {
+    const double* d = draws->data() + per * i;
+    out(i, vertical ? Vec3(d[2], d[1], d[0]) : Vec3(d[1], d[0], 0.0));
+  }
 }
 
 bool Finite(const AircraftState& x) {
@@ -295,6 +302,8 @@ class Flight {
   [[nodiscard]] bool tracing_step() const { return tracing; }
   /// This flight's aircraft in the aircraft stage's lanes (its own, until a driver moves them).
   std::span<AircraftLane> lanes;
+  /// The normal draws' transcendental part (the driver's SIMD path; the same bits on each).
+  RandomStream::BoxMuller box_muller = RandomStream::BoxMullerScalar;
 
  private:
   // The stages of a step.
@@ -352,6 +361,7 @@ class Flight {
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
   RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
   RandomStream wind{s.random_seed, s.random_run, kStreamWind};
+  std::vector<double> draws;  // a tick's normal draws (capacity kept)
   // The link that carries the shared data: the APF's ticks, or, when a link effect is set, the
   // same link (rate, noise, latency, dropouts) carrying the leader's state to the PID law.
   const bool pid_link =
@@ -715,10 +725,9 @@ bool Flight::LinkTick() {
     std::vector<Kinematics> shared = kinematics;
     if (dist.position_noise_m > 0) {
       const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
-      for (Kinematics& k : shared) {
-        const Vec3 draw = Normals(&noise, !planar);
-        k.pos_ned_m += dist.position_noise_m * draw;
-      }
+      DrawNormals(
+          &noise, !planar, box_muller, &draws,
+          [&](int i, const Vec3& draw) { shared[i].pos_ned_m += dist.position_noise_m * draw; }, n);
     }
     link.push_back(std::move(shared));
     while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
@@ -795,10 +804,13 @@ bool Flight::LinkTick() {
 void Flight::Gusts() {
   // Turbulence: first-order Gauss-Markov gusts, drawn at their own rate.
   if (gust_every > 0 && step % gust_every == 0) {
-    for (Craft& c : crafts) {
-      const Vec3 draw = Normals(&wind, true);
-      c.gust_ned_mps = gust_decay * c.gust_ned_mps + gust_sd * draw;
-    }
+    DrawNormals(
+        &wind, true, box_muller, &draws,
+        [&](int i, const Vec3& draw) {
+          Craft& c = crafts[i];
+          c.gust_ned_mps = gust_decay * c.gust_ned_mps + gust_sd * draw;
+        },
+        n);
   }
 }
 
@@ -1110,6 +1122,8 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   std::vector<std::size_t> live(flights.size());
   for (std::size_t k = 0; k < live.size(); ++k) live[k] = k;
   std::vector<AircraftLane> lanes, next;
+  const RandomStream::BoxMuller box_muller = BoxMullerOf(stage.path());
+  for (const std::unique_ptr<Flight>& f : flights) f->box_muller = box_muller;
   // The stage's lanes: every live flight's aircraft, in order. A flight that ends leaves its
   // lanes; the stage puts the memories it keeps back into the loops and takes them again.
   auto bind = [&] {

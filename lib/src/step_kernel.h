@@ -264,6 +264,25 @@ inline void PilotLanes(PilotData& d, int count) {
   for (int l = 0; l < count; l += w) PilotBlock<V>(d, l);
 }
 
+// ---- Box-Muller's transcendental part, W pairs at a time (RandomStream::Normals) ----------
+enum NormalRow : int { kNormalUOpen = 0, kNormalU, kNormalCos, kNormalSin, kNormalRows };
+
+struct alignas(64) NormalData {
+  double v[kNormalRows][kMaxLanes];
+};
+
+/// RandomStream::BoxMullerScalar's operations for lanes 0 .. count - 1 of `d`.
+template <class V>
+inline void NormalLanes(NormalData& d, int count) {
+  constexpr int w = Traits<V>::kWidth;
+  for (int l = 0; l < count; l += w) {
+    const V r = Sqrt(V(-2.0) * Log(Load<V>(d, kNormalUOpen, l)));
+    const V a = V(2.0 * 3.14159265358979323846) * Load<V>(d, kNormalU, l);
+    Store<V>(d, kNormalCos, l, r * Cos(a));
+    Store<V>(d, kNormalSin, l, r * Sin(a));
+  }
+}
+
 #undef WINGMAN_HOT
 
 /// The kernels of the paths (simd.cpp dispatches): scalar in aircraft_step.cpp, the others in
@@ -276,5 +295,9 @@ void PilotLanesScalar(PilotData& d, int count);
 void PilotLanesSse2(PilotData& d, int count);
 void PilotLanesAvx2(PilotData& d, int count);
 void PilotLanesAvx512(PilotData& d, int count);
+void NormalLanesScalar(NormalData& d, int count);
+void NormalLanesSse2(NormalData& d, int count);
+void NormalLanesAvx2(NormalData& d, int count);
+void NormalLanesAvx512(NormalData& d, int count);
 
 }  // namespace wingman::lane

@@ -18,6 +18,7 @@
 #include "wingman/config.h"
 #include "wingman/formation.h"
 #include "wingman/leader.h"
+#include "wingman/random.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
 
@@ -416,6 +417,30 @@ TEST(Lanes, PilotInLanesIsLeaderHeadingTargetBitForBit) {
       }
     }
     EXPECT_GT(mem[0].leg, 0);  // the route's legs were flown through
+  }
+}
+
+// RandomStream::Normals on every path draws the bits of one Normal() call after another,
+// across batches of every size (odd ones leave a spare for the next batch or call), and
+// leaves the stream where those calls leave it.
+TEST(Lanes, NormalsInLanesAreNormalCallsBitForBit) {
+  for (SimdPath path : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(path));
+    const RandomStream::BoxMuller box_muller = BoxMullerOf(path);
+    RandomStream lanes(11, 3, kStreamWind), calls(11, 3, kStreamWind);
+    std::vector<double> got;
+    long drawn = 0;
+    for (int count : {1, 15, 2, 0, 17, 16, 3, 40, 1, 1, 8, 5}) {
+      got.assign(count, 0.0);
+      lanes.Normals(got.data(), count, box_muller);
+      for (int k = 0; k < count; ++k, ++drawn) {
+        const double want = calls.Normal();
+        ASSERT_TRUE(Same(got[k], want)) << "draw " << drawn << ": " << got[k] << " vs " << want;
+      }
+      ASSERT_TRUE(Same(lanes.Normal(), calls.Normal())) << "after " << drawn << " draws";
+      ++drawn;
+    }
+    EXPECT_EQ(drawn, 121);
   }
 }
 

@@ -5,6 +5,7 @@
 
 #include <Random123/philox.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -56,6 +57,51 @@ class RandomStream {
     spare_ = r * math::Sin(a);
     has_spare_ = true;
     return r * math::Cos(a);
+  }
+
+  /// Box-Muller's transcendental part for `pairs` (at most kPairsPerCall) pairs of uniforms:
+  /// r = sqrt(-2 log(u_open[k])), a = 2 pi u[k], r_cos[k] = r cos(a), r_sin[k] = r sin(a),
+  /// with Normal()'s operations (SIMD lanes: BoxMullerOf in the library).
+  using BoxMuller = void (*)(const double* u_open, const double* u, double* r_cos, double* r_sin,
+                             int pairs);
+  static constexpr int kPairsPerCall = 8;
+  /// Normal()'s own arithmetic, one pair at a time.
+  static void BoxMullerScalar(const double* u_open, const double* u, double* r_cos, double* r_sin,
+                              int pairs) {
+    for (int k = 0; k < pairs; ++k) {
+      const double r = std::sqrt(-2.0 * math::Log(u_open[k]));
+      const double a = 2.0 * 3.14159265358979323846 * u[k];
+      r_cos[k] = r * math::Cos(a);
+      r_sin[k] = r * math::Sin(a);
+    }
+  }
+  /// `count` standard normals into `out`: the bits of `count` calls of Normal() (the stream
+  /// left where they leave it), their pairs' transcendental part `box_muller`'s, up to
+  /// kPairsPerCall at a time.
+  void Normals(double* out, int count, BoxMuller box_muller = BoxMullerScalar) {
+    int k = 0;
+    if (has_spare_ && count > 0) {
+      has_spare_ = false;
+      out[k++] = spare_;
+    }
+    while (k < count) {
+      const int pairs = std::min((count - k + 1) / 2, kPairsPerCall);
+      double u_open[kPairsPerCall], u[kPairsPerCall], c[kPairsPerCall], s[kPairsPerCall];
+      for (int j = 0; j < pairs; ++j) {
+        u_open[j] = UniformOpen();  // Normal()'s order: the radius's uniform, then the angle's
+        u[j] = Uniform();
+      }
+      box_muller(u_open, u, c, s, pairs);
+      for (int j = 0; j < pairs; ++j) {
+        out[k++] = c[j];
+        if (k < count) {
+          out[k++] = s[j];
+        } else {
+          spare_ = s[j];
+          has_spare_ = true;
+        }
+      }
+    }
   }
 
  private:
