@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <iomanip>
+#include <vector>
+
 #include "fly.h"
 
 namespace wingman {
@@ -236,3 +242,33 @@ TEST(FlightModes, EveryModeSetsItsChannels) {
 
 }  // namespace
 }  // namespace wingman
+
+// WrapPi's one-turn shortcut (pi < |a| < 6: a -+ 2 pi) is remainder's result bit for bit, at
+// the shortcut's edges and across many turns.
+TEST(Math, WrapPiIsRemaindersResultBitForBit) {
+  constexpr double kPi = 3.14159265358979323846;
+  auto reference = [&](double a) {
+    if (std::fabs(a) < kPi) return a;
+    double w = std::remainder(a, 2.0 * kPi);
+    if (w <= -kPi) w += 2.0 * kPi;
+    return w;
+  };
+  std::vector<double> angles;
+  for (double edge : {kPi, 6.0, 2.0 * kPi, 3.0 * kPi}) {
+    double a = edge;
+    for (int k = 0; k < 4; ++k) a = std::nextafter(a, 0.0);
+    for (int k = 0; k < 9; ++k, a = std::nextafter(a, 100.0)) {
+      angles.push_back(a);
+      angles.push_back(-a);
+    }
+  }
+  for (int k = -4000; k <= 4000; ++k) angles.push_back(k * 0.00731 + 1e-3 * std::sin(k));
+  int shortcut = 0;
+  for (double a : angles) {
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(wingman::WrapPi(a)),
+              std::bit_cast<std::uint64_t>(reference(a)))
+        << std::setprecision(17) << a;
+    shortcut += std::fabs(a) > kPi && std::fabs(a) < 6.0;
+  }
+  EXPECT_GT(shortcut, 700);
+}

@@ -74,6 +74,10 @@ inline void SinCos(double x, double* s, double* c) {
   // remainder(a, 2 pi) is a itself for |a| <= pi: the common case skips libm's slow remainder
   // (same bits: remainder is exact).
   if (std::fabs(a_rad) < kPi) return a_rad;
+  // One turn off (pi < |a| < 6, the quotient of remainder then 1): a -+ 2 pi, which is exact
+  // (Sterbenz: a is within a factor 2 of 2 pi), so it is remainder's own result.
+  if (a_rad > kPi && a_rad < 6.0) return a_rad - 2.0 * kPi;
+  if (a_rad < -kPi && a_rad > -6.0) return a_rad + 2.0 * kPi;
   double w = std::remainder(a_rad, 2.0 * kPi);
   if (w <= -kPi) w += 2.0 * kPi;
   return w;
