@@ -300,8 +300,9 @@ class Flight {
   [[nodiscard]] bool advance() const { return advance_; }
   /// Whether this step is traced (the aircraft stage then writes back all it computed).
   [[nodiscard]] bool tracing_step() const { return tracing; }
-  /// This flight's aircraft in the aircraft stage's lanes (its own, until a driver moves them).
-  std::span<AircraftLane> lanes;
+  /// This flight's aircraft in the aircraft stage's lanes, aircraft i at lanes[i] (its own,
+  /// until a driver moves them).
+  std::vector<AircraftLane*> lanes;
   /// The normal draws' transcendental part (the driver's SIMD path; the same bits on each).
   RandomStream::BoxMuller box_muller = RandomStream::BoxMullerScalar;
 
@@ -450,7 +451,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
     own_lanes[i].autopilot = &s.autopilot;
     own_lanes[i].formation_memory = &crafts[i].apf_control;
   }
-  lanes = own_lanes;
+  for (AircraftLane& l : own_lanes) lanes.push_back(&l);
 }
 
 void Flight::Start(std::vector<PilotLane>* pilots) {
@@ -470,7 +471,7 @@ bool Flight::Before() {
 
 bool Flight::After() {
   if (reset_formation) {
-    for (AircraftLane& l : lanes) l.reset_formation_memory = false;
+    for (AircraftLane* l : lanes) l->reset_formation_memory = false;
     reset_formation = false;
   }
   AircraftMetrics();
@@ -517,7 +518,7 @@ void Flight::Apply(const ScheduleEntry& e) {
         crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
         crafts[i].formation = {};
         crafts[i].apf_control = {};
-        lanes[i].reset_formation_memory = true;  // the aircraft stage's copy
+        lanes[i]->reset_formation_memory = true;  // the aircraft stage's copy
         reset_formation = true;
         crafts[i].apf = {};
       }
@@ -948,7 +949,7 @@ void Flight::Guidance() {
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     AircraftLoop& a = c.loop;
-    AircraftLane& al = lanes[i];
+    AircraftLane& al = *lanes[i];
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
     al.formation = nullptr;
     al.bank_offset_rad = 0.0;
@@ -1124,19 +1125,27 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   std::vector<AircraftLane> lanes, next;
   const RandomStream::BoxMuller box_muller = BoxMullerOf(stage.path());
   for (const std::unique_ptr<Flight>& f : flights) f->box_muller = box_muller;
-  // The stage's lanes: every live flight's aircraft, in order. A flight that ends leaves its
-  // lanes; the stage puts the memories it keeps back into the loops and takes them again.
+  // The stage's lanes: every live flight's aircraft, aircraft-major (every flight's leader,
+  // then every flight's first follower, ...), so that with eight flights a block holds one
+  // aircraft of each and the leaders' block skips the formation control. A flight that ends
+  // leaves its lanes; the stage puts the memories it keeps back into the loops and takes them
+  // again.
   auto bind = [&] {
     stage.Sync();
     next.clear();
-    for (std::size_t k : live)
-      next.insert(next.end(), flights[k]->lanes.begin(), flights[k]->lanes.end());
+    std::size_t most = 0;
+    for (std::size_t k : live) most = std::max(most, flights[k]->lanes.size());
+    for (std::size_t i = 0; i < most; ++i) {
+      for (std::size_t k : live) {
+        if (i < flights[k]->lanes.size()) next.push_back(*flights[k]->lanes[i]);
+      }
+    }
     lanes.swap(next);
     std::size_t at = 0;
-    for (std::size_t k : live) {
-      Flight& f = *flights[k];
-      f.lanes = std::span<AircraftLane>(lanes).subspan(at, f.lanes.size());
-      at += f.lanes.size();
+    for (std::size_t i = 0; i < most; ++i) {
+      for (std::size_t k : live) {
+        if (i < flights[k]->lanes.size()) flights[k]->lanes[i] = &lanes[at++];
+      }
     }
     stage.Bind(lanes);
   };
