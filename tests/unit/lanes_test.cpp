@@ -334,7 +334,7 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
     base.disturbances.position_noise_m = 0.5;
     base.disturbances.dropout_probability = 0.1;
     const PreparedPlant plant = Prepare(base);
-    constexpr int kRuns = 11;  // more than a block of runs: 55 aircraft, 44 followers
+    constexpr int kRuns = 11;  // more than a block of runs: 53 aircraft, 42 followers
     std::vector<ScenarioSpec> specs(kRuns, base);
     std::vector<BatchRun> batch(kRuns);
     for (int k = 0; k < kRuns; ++k) {
@@ -344,6 +344,9 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       // A budget meant as none: times the batch's size it is past the clock's range.
       if (k % 3 == 1) batch[k].options.wall_budget_s = 2e9;
     }
+    // Run 9 flies two followers fewer: the stage's aircraft-major lanes are then uneven.
+    specs[9].followers -= 2;
+    specs[9].follower_init.resize(specs[9].followers);
     // Run 4's followers leave formation at the step at which run 3 leaves the batch (its step
     // budget ends it there, before guidance: the stage rebinds), and rejoin at run 6's.
     for (const auto& [step, mode] :
