@@ -141,7 +141,18 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
   m.load_factor = get(lane::kOutLoad);
   m.saturated = c.saturated;
   m.inside = !advance || get(lane::kOutInside) == 1.0;
-  if (advance) {
+  if (advance && a.kinematics) {
+    // Sense's: the state's position, the condition's speed and angles, the ground velocity.
+    Kinematics& k = *a.kinematics;
+    for (int i = 0; i < 3; ++i) k.pos_ned_m[i] = get(lane::kPos0 + i);
+    for (int i = 0; i < 3; ++i)
+      k.vel_ned_mps[i] = get(lane::kCond0 + 9 + i) + get(lane::kDrift0 + i);
+    k.speed_mps = get(lane::kCond0);
+    k.psi_rad = get(lane::kCond0 + 5);
+    k.theta_rad = get(lane::kCond0 + 2);
+    k.phi_rad = get(lane::kCond0 + 4);
+  }
+  if (advance && (!a.kinematics || a.full_state || !m.inside)) {
     for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
     for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
     for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
@@ -166,7 +177,7 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
   }
 }
 
-/// What the stage keeps or did not write back at each step (Sync): the memories and
+/// What the stage keeps or did not write back at each step (Sync): the memories, the state and
 /// ScatterOutputs.
 void ScatterHeld(const LaneData& d, int l, const AircraftLane& a) {
   if (a.formation_memory) {
@@ -178,6 +189,9 @@ void ScatterHeld(const LaneData& d, int l, const AircraftLane& a) {
                  GetPid(d, lane::kPidMem0 + 8, l)};
   c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
              d.v[lane::kInteg0 + 3][l]};
+  for (int i = 0; i < 4; ++i) c.x.lon[i] = d.v[lane::kLon0 + i][l];
+  for (int i = 0; i < 5; ++i) c.x.lat[i] = d.v[lane::kLat0 + i][l];
+  for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = d.v[lane::kPos0 + i][l];
   ScatterOutputs(d, l, a);
 }
 

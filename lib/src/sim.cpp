@@ -322,7 +322,8 @@ class Flight {
   void GrowObjects();
   void CloseEvent(OpenEvents* o, std::size_t slot, double t_end);
   void Place(Event* ev, const Vec3& where) const;
-  Event StartEvent(EventKind k, int a, int b, int object, double t0) const;
+  Event StartEvent(EventKind k, int a, int b, int object, double t0,
+                   const std::vector<Kinematics>& state) const;
   void Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
              EventKind k, int a, int b, int object);
 
@@ -356,7 +357,10 @@ class Flight {
   AutopilotGains formation_autopilot = s.autopilot;
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
+  // Every aircraft's kinematics at the step at hand, and at the next, which the aircraft stage
+  // writes (AircraftLane::kinematics) and sensing takes.
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
+  std::vector<Kinematics> kinematics_next = std::vector<Kinematics>(n);
   const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
   const Disturbances& dist = s.disturbances;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
@@ -450,6 +454,12 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
     own_lanes[i].metrics = &step_metrics[i];
     own_lanes[i].autopilot = &s.autopilot;
     own_lanes[i].formation_memory = &crafts[i].apf_control;
+    // What sensing takes at step 0 (Sense: the ground velocity, no gust yet).
+    const AircraftLoop& a = crafts[i].loop;
+    kinematics_next[i] = KinematicsFrom(a.x, a.f);
+    kinematics_next[i].vel_ned_mps =
+        a.f.vel_ned_mps + (dist.wind_mean_ned_mps + crafts[i].gust_ned_mps);
+    own_lanes[i].kinematics = &kinematics_next[i];
   }
   for (AircraftLane& l : own_lanes) lanes.push_back(&l);
 }
@@ -569,24 +579,15 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
   o->on[slot] = 0;
 }
 
-// Every aircraft's kinematics at t (ground velocity), the leader's data and frame, its pilot.
+// Every aircraft's kinematics at t (ground velocity; the aircraft stage wrote them at the step
+// before), the leader's data and frame, its pilot.
 void Flight::Sense(std::vector<PilotLane>* pilots) {
-  for (int i = 0; i < n; ++i) {
-    // KinematicsFrom, written into its place, with the ground velocity.
-    const AircraftLoop& a = crafts[i].loop;
-    Kinematics& k = kinematics[i];
-    k.pos_ned_m = a.x.pos_ned_m;
-    k.vel_ned_mps = a.f.vel_ned_mps + (dist.wind_mean_ned_mps + crafts[i].gust_ned_mps);
-    k.speed_mps = a.f.speed_mps;
-    k.psi_rad = a.f.psi_rad;
-    k.theta_rad = a.f.theta_rad;
-    k.phi_rad = a.f.phi_rad;
-  }
+  kinematics = kinematics_next;  // one copy, no reallocation
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
   // Once for every slot (ApfLeaderRotation, into its place).
   SetLeaderRotation(lk.psi_rad, lk.theta_rad, lk.phi_rad, AttitudeFrame(s), &leader_rotation);
   if (guided) {
-    const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), crafts[0].loop.x.lat[4],
+    const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), lk.psi_rad,
                           lk.speed_mps};
     // Its heading target comes from the pilot stage, in lanes with the other runs' leaders.
     pilots->push_back(
@@ -601,7 +602,10 @@ void Flight::Place(Event* ev, const Vec3& where) const {
   ev->where_leader_m = leader_rotation.transpose() * (where - lk.pos_ned_m);
 }
 
-Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const {
+// `state`: the kinematics whose positions and headings are the loops' state at the event (at t,
+// or at t + dt for an event at the step's end).
+Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
+                         const std::vector<Kinematics>& state) const {
   Event ev;
   ev.kind = k;
   ev.a = a;
@@ -618,7 +622,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
       const Craft& c = crafts[followers_of[j]];
       const Kinematics& kin = kinematics[followers_of[j]];
       if (c.mode != FollowerMode::kFormation) continue;
-      const Vec3& pos = c.loop.x.pos_ned_m;
+      const Vec3& pos = state[followers_of[j]].pos_ned_m;
       for (int q = 0; q < n_objects; ++q) {
         // Within the repulsive radius: the repulsion acts on the follower.
         double within;
@@ -645,7 +649,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
       }
     }
   }
-  const bool turning = std::abs(crafts[0].targets.heading_rad - crafts[0].loop.x.lat[4]) > Deg(2) ||
+  const bool turning = std::abs(crafts[0].targets.heading_rad - state[0].psi_rad) > Deg(2) ||
                        std::abs(lk.phi_rad) > Deg(5);
   ev.at_start.leader_turning = turning;
   if (ev.phase != Phase::kAvoidance) {
@@ -666,7 +670,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0) const
     return false;
   };
   EventCircumstances& at = ev.at_start;
-  at.leader_inside = inside(crafts[0].loop.x.pos_ned_m);
+  at.leader_inside = inside(state[0].pos_ned_m);
   for (int j = 0; j < nf; ++j) {
     const int f = followers_of[j];
     const Craft& c = crafts[f];
@@ -691,7 +695,7 @@ void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, c
   if (active) {
     if (!o->on[slot]) {
       o->on[slot] = 1;
-      e = StartEvent(k, a, b, object, t);
+      e = StartEvent(k, a, b, object, t, kinematics);
       e.worst = std::numeric_limits<double>::infinity();
     }
     if (value < e.worst) {
@@ -785,7 +789,7 @@ bool Flight::LinkTick() {
       if (s.stall.enabled && c.stalled_s >= s.stall.time_s - 1e-9 &&
           result.status == RunStatus::kOk) {
         result.status = RunStatus::kStalled;
-        Event ev = StartEvent(EventKind::kStall, i, -1, -1, t - c.stalled_s);
+        Event ev = StartEvent(EventKind::kStall, i, -1, -1, t - c.stalled_s, kinematics);
         ev.duration_s = c.stalled_s;
         ev.worst = e;
         ev.worst_time_s = t;
@@ -937,6 +941,13 @@ void Flight::Guidance() {
   all_in_slot = s.followers > 0;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+  // The loops' state at t + dt is read only by a traced step's samples and by the schedule
+  // entries and commands applied at its start (the stage writes it then; AircraftLane).
+  const long next = step + 1;
+  const bool full_state =
+      (trace && (next % std::max(1, opt.trace_every) == 0 || next == steps)) || pending ||
+      !source_done ||
+      (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= next * dt + 1e-9);
   // The slot errors first, side by side (their square roots overlap).
   crafts[0].slot_error_m = std::numeric_limits<double>::quiet_NaN();
   for (int i = 1; i < n; ++i) {
@@ -953,6 +964,7 @@ void Flight::Guidance() {
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
     al.formation = nullptr;
     al.bank_offset_rad = 0.0;
+    al.full_state = full_state;
     if (in_formation) {
       const Vec3& slot = shape.slots[i - 1];
       if (s.law == FormationLaw::kPid) {
@@ -963,9 +975,10 @@ void Flight::Guidance() {
           const Kinematics k = DeadReckoned(c.leader_packet, t - c.data_time_s);
           seen_leader = {k.pos_ned_m, k.psi_rad, k.speed_mps, -k.vel_ned_mps.z(), k.vel_ned_mps};
         }
-        const FormationErrors e = PidFormationErrors(seen_leader, slot, a.x.pos_ned_m, a.x.lat[4]);
+        const Kinematics& me = kinematics[i];  // the loop's position and heading
+        const FormationErrors e = PidFormationErrors(seen_leader, slot, me.pos_ned_m, me.psi_rad);
         const FormationPidStep fs =
-            UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, a.x.lat[4], dt);
+            UpdatePidFormation(s.formation_pid, c.formation, e, seen_leader, me.psi_rad, dt);
         c.formation = fs.memory;
         c.targets = fs.targets;
       } else {
@@ -1059,7 +1072,7 @@ void Flight::EnvelopeExit() {
     result.message = why.str();
     Event ev = StartEvent(
         result.status == RunStatus::kNonFinite ? EventKind::kNonFinite : EventKind::kEnvelopeExit,
-        i, -1, -1, t + dt);
+        i, -1, -1, t + dt, kinematics_next);
     ev.worst = std::numeric_limits<double>::quiet_NaN();
     ev.worst_time_s = t + dt;
     Place(&ev, kinematics[i].pos_ned_m);

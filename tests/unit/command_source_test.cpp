@@ -76,6 +76,37 @@ TEST(CommandSource, EmptyEntriesAskAgainAndChangeNothing) {
   ExpectSameRun(none, idle);
 }
 
+// A command reads the aircraft's state at its step, as the same entry scheduled in the
+// scenario does (the aircraft stage writes the state back only at steps where something will
+// read it): here the leader is mid-turn, so that the turn it orders depends on its heading.
+TEST(CommandSource, ACommandReadsTheStateAtItsStepAsAScheduledEntryDoes) {
+  ScenarioSpec s = Spec();
+  s.schedule.push_back(ParseCommand(s, "time_s: 1, heading_deg: 90, turn: right", "test", 1));
+  s.schedule.push_back(ParseCommand(s, "time_s: 2, follower_mode: autonomous", "test", 2));
+  const PreparedPlant plant = Prepare(s);
+  for (const char* line :
+       {"time_s: 7.3, heading_deg: 30, turn: right", "time_s: 7.3, follower_mode: formation"}) {
+    SCOPED_TRACE(line);
+    const ScheduleEntry e = ParseCommand(s, line, "test", 3);
+    bool given = false;
+    const RunResult commanded = Simulate(s, plant, {}, {}, [&]() -> std::optional<ScheduleEntry> {
+      if (given) return std::nullopt;
+      given = true;
+      return e;
+    });
+    ScenarioSpec scheduled = s;
+    scheduled.schedule.push_back(e);
+    ExpectSameRun(Simulate(scheduled, plant), commanded);
+    // And the command did something.
+    const RunResult plain = Simulate(s, plant);
+    const Metrics& a = plain.metrics;
+    const Metrics& b = commanded.metrics;
+    EXPECT_FALSE(SameBits(a.min_separation.min_m, b.min_separation.min_m) &&
+                 SameBits(a.peak_bank_time_s, b.peak_bank_time_s) &&
+                 SameBits(a.peak_load_factor, b.peak_load_factor));
+  }
+}
+
 TEST(CommandSource, AnObstacleDroppedAtTheStartIsAnObstacleOfTheWorld) {
   const std::string base =
       "duration_s: 30\nfollowers: 2\nformation_law: apf\napf: {dimensions: 2}\n"

@@ -57,6 +57,13 @@ struct AircraftStepMetrics {
                                                double bank_offset_rad, const Vec3& drift_ned_mps,
                                                bool advance, AircraftLoop* a);
 
+/// What the leader-side field generator knows of one aircraft.
+struct Kinematics {
+  Vec3 pos_ned_m{Vec3::Zero()};
+  Vec3 vel_ned_mps{Vec3::Zero()};
+  double speed_mps{0}, psi_rad{0}, theta_rad{0}, phi_rad{0};
+};
+
 /// An APF follower's formation control at t (UpdateApfControl's inputs that are not the
 /// follower's own state: its heading and height come from the stage's lanes).
 struct ApfFormationInput {
@@ -84,6 +91,12 @@ struct AircraftLane {
   /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
   ApfControlMemory* formation_memory{nullptr};
   bool reset_formation_memory{false};  ///< the stage's copy is zeroed at the next Step
+  /// Set: each Step that advances writes here the aircraft's kinematics at t + dt, with the
+  /// ground velocity (the air velocity plus the drift), and writes the loop's state and
+  /// condition only with `full_state`, or when the aircraft leaves the envelope (Sync always
+  /// does). Unset: the loop's, at every step.
+  Kinematics* kinematics{nullptr};
+  bool full_state{true};
 };
 
 /// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
@@ -97,7 +110,8 @@ struct AircraftLane {
 /// takes them from the loops; each `Step` reads every lane's drift and either its targets and
 /// bank offset or its formation inputs (and its autopilot gains when the pointer changed),
 /// and writes back the metrics, the loop's state and its flight condition but gamma, the
-/// course, cos gamma and the altitude; with `outputs` also those, the autopilot output, the
+/// course, cos gamma and the altitude (or the kinematics: AircraftLane::kinematics); with
+/// `outputs` also those, the autopilot output, the
 /// command and the formation control's targets. `Sync` writes back all of these but the
 /// targets, and the autopilot, inner-loop and formation memories. The span must outlive the
 /// binding.
@@ -286,12 +300,6 @@ struct SimOptions {
   double wall_budget_s{0};  ///< stop with kTimeout after this much wall-clock time (0: none)
 };
 
-/// What the leader-side field generator knows of one aircraft.
-struct Kinematics {
-  Vec3 pos_ned_m{Vec3::Zero()};
-  Vec3 vel_ned_mps{Vec3::Zero()};
-  double speed_mps{0}, psi_rad{0}, theta_rad{0}, phi_rad{0};
-};
 [[nodiscard]] Kinematics KinematicsOf(const AirframeParams& p, const AircraftState& x);
 
 /// A state received over the link, dead-reckoned by its age: at its own velocity (position
