@@ -393,6 +393,8 @@ class Flight {
   int n_objects = 0;
   OpenEvents open_collision, open_separation, open_object;
   std::vector<AircraftClearance> clearance;  // [q * n + i]
+  // Each pair's and clearance's Beyond2, as its metrics and events were last left.
+  std::vector<double> pair_beyond2, object_beyond2;
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
@@ -445,6 +447,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
   formation_autopilot.heading.out_max = s.formation_pid.bank_limit_rad;
   m.obstacle_clearance.resize(s.world.obstacles.size());
   m.no_fly_clearance.resize(s.world.no_fly_zones.size());
+  pair_beyond2.assign(m.pairs.size(), std::numeric_limits<double>::infinity());
   open_collision.Grow(m.pairs.size());
   open_separation.Grow(m.pairs.size());
   GrowObjects();
@@ -563,6 +566,7 @@ void Flight::GrowObjects() {
       ac.zone = q < n_zones;
       ac.object = ac.zone ? q : q - n_zones;
       clearance.push_back(ac);
+      object_beyond2.push_back(std::numeric_limits<double>::infinity());
       open_object.Grow(1);
     }
   }
@@ -842,10 +846,12 @@ bool Flight::OverBudget() {
   return false;
 }
 
-/// Whether a length whose square is `d2` is surely above `reach`, rounding included, so that
-/// a metric that only changes below `reach` needs no square root (false for a NaN or an
-/// infinite reach).
-bool SurelyBeyond(double d2, double reach) { return d2 > reach * reach * (1 + 1e-9); }
+/// The squared length above which a metric that only changes below `reach` surely stays as it
+/// is, rounding included, so that it needs no square root: +inf for a NaN or an infinite reach,
+/// and for an open event (`open`), which every step updates. A NaN length is never above it.
+double Beyond2(double reach, bool open) {
+  return open ? std::numeric_limits<double>::infinity() : reach * reach * (1 + 1e-9);
+}
 
 void Flight::WorldMetrics() {
   // Metrics at t that involve more than one aircraft or the world, from the
@@ -857,7 +863,7 @@ void Flight::WorldMetrics() {
     const Vec3& pa = kinematics[pr.a].pos_ned_m;
     const Vec3& pb = kinematics[pr.b].pos_ned_m;
     const double d2 = (pa - pb).squaredNorm();
-    if (!open_separation.on[q] && SurelyBeyond(d2, std::max(pr.min_m, sep))) continue;
+    if (d2 > pair_beyond2[q]) continue;
     const double d = std::sqrt(d2);  // Eigen's norm()
     if (d < pr.min_m) {
       pr.min_m = d;
@@ -872,6 +878,7 @@ void Flight::WorldMetrics() {
         Track(&open_collision, q, hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
       }
     }
+    pair_beyond2[q] = Beyond2(std::max(pr.min_m, sep), open_separation.on[q]);
   }
   // Every aircraft's clearances, the leader's included (its own events). The run's
   // obstacle and no-fly metrics are the followers' business: the manned leader
@@ -887,22 +894,22 @@ void Flight::WorldMetrics() {
   for (int q = 0; q < n_objects; ++q) {
     const bool zone = q < n_zones;
     const int o = zone ? q : q - n_zones;  // index among its kind
+    const Vec3 centre = zone ? Vec3(s.world.no_fly_zones[o].centre_ne_m.x(),
+                                    s.world.no_fly_zones[o].centre_ne_m.y(), 0.0)
+                             : CentreAt(s.world.obstacles[o], t);
+    const double radius = zone ? s.world.no_fly_zones[o].radius_m : s.world.obstacles[o].radius_m;
     for (int i = 0; i < n; ++i) {
       const Vec3& pos = kinematics[i].pos_ned_m;
       const std::size_t slot = static_cast<std::size_t>(q) * n + i;
-      AircraftClearance& ac = clearance[slot];
-      const bool open = open_object.on[slot];
       // Every figure below changes only at a clearance under max(least so far, 0) (a
       // follower's least bounds the object's from above); the clearance is at least the
-      // horizontal (zone) or full (obstacle) distance to the centre less the radius.
-      if (!open) {
-        const Vec3 centre = zone ? Vec3(s.world.no_fly_zones[o].centre_ne_m.x(),
-                                        s.world.no_fly_zones[o].centre_ne_m.y(), pos.z())
-                                 : CentreAt(s.world.obstacles[o], t);
-        const double radius =
-            zone ? s.world.no_fly_zones[o].radius_m : s.world.obstacles[o].radius_m;
-        if (SurelyBeyond((pos - centre).squaredNorm(), std::max(ac.min_m, 0.0) + radius)) continue;
-      }
+      // horizontal (zone: the centre at the aircraft's height) or full (obstacle) distance to
+      // the centre less the radius.
+      const double d2 = zone ? (pos - Vec3(centre.x(), centre.y(), pos.z())).squaredNorm()
+                             : (pos - centre).squaredNorm();
+      if (d2 > object_beyond2[slot]) continue;
+      AircraftClearance& ac = clearance[slot];
+      const bool open = open_object.on[slot];
       const double c =
           zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
       if (c < ac.min_m) {
@@ -914,6 +921,7 @@ void Flight::WorldMetrics() {
         Track(&open_object, slot, c < 0.0, c, pos,
               zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
       }
+      object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + radius, open_object.on[slot]);
       if (i == 0) continue;
       if (!zone) {
         if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
