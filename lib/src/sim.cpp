@@ -950,12 +950,16 @@ void Flight::Guidance() {
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
   // The loops' state at t + dt is read only by a traced step's samples and by the schedule
-  // entries and commands applied at its start (the stage writes it then; AircraftLane).
+  // entries and commands applied at its start (ApplyDueEntries' tests: a command not yet
+  // pulled is pulled only once the pending one is applied), and the stage writes it back only
+  // then (AircraftLane::full_state). Any other reader of a loop's state or condition must join
+  // this rule: a traced step writes the whole condition at t + dt, while the state may stay at t.
   const long next = step + 1;
+  const double next_t = next * dt + 1e-9;  // ApplyDueEntries' t + 1e-9 at the next step
   const bool full_state =
-      (trace && (next % std::max(1, opt.trace_every) == 0 || next == steps)) || pending ||
-      !source_done ||
-      (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= next * dt + 1e-9);
+      (trace && (next % std::max(1, opt.trace_every) == 0 || next == steps)) ||
+      (pending && pending->time_s <= next_t) ||
+      (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= next_t);
   // The slot errors first, side by side (their square roots overlap).
   crafts[0].slot_error_m = std::numeric_limits<double>::quiet_NaN();
   for (int i = 1; i < n; ++i) {
