@@ -104,6 +104,8 @@ void GatherLoop(const AircraftLane& a, int l, LaneData& d) {
   PutPid(f.lateral, lane::kApfMem0, l, d);
   PutPid(f.forward, lane::kApfMem0 + 4, l, d);
   PutPid(f.height, lane::kApfMem0 + 8, l, d);
+  d.v[lane::kFramePsi][l] = a.frame ? 1.0 : 0.0;
+  d.v[lane::kFrameAttitude][l] = a.frame && a.frame_attitude ? 1.0 : 0.0;
   AircraftLoop& c = *a.loop;
   auto put = [&](int row, double v) { d.v[row][l] = v; };
   for (int i = 0; i < 4; ++i) put(lane::kLon0 + i, c.x.lon[i]);
@@ -151,6 +153,9 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
     k.psi_rad = get(lane::kCond0 + 5);
     k.theta_rad = get(lane::kCond0 + 2);
     k.phi_rad = get(lane::kCond0 + 4);
+  }
+  if (advance && a.frame) {
+    for (int i = 0; i < (a.frame_attitude ? 6 : 2); ++i) a.frame[i] = get(lane::kFrame0 + i);
   }
   if (advance && (!a.kinematics || a.full_state || !m.inside)) {
     for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);

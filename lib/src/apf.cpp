@@ -437,20 +437,29 @@ double RMax(const RadiusLaw& law, bool leader, double min_figure_dist_m) {
 }
 
 void SetLeaderRotation(double psi, double theta, double phi, bool attitude, Eigen::Matrix3d* r) {
-  // R = Rz(psi) Ry(theta) Rx(phi), the elementary rotations written out (Eigen's AngleAxis
-  // would call libm's sincos, outside wingman/math.h).
-  double s, c;
-  math::SinCos(psi, &s, &c);
+  // Eigen's AngleAxis would call libm's sincos, outside wingman/math.h.
+  double sc[6] = {0, 1, 0, 1, 0, 1};
+  math::SinCos(psi, &sc[0], &sc[1]);
+  if (attitude) {
+    math::SinCos(theta, &sc[2], &sc[3]);
+    math::SinCos(phi, &sc[4], &sc[5]);
+  }
+  SetLeaderRotationFrom(sc, attitude, r);
+}
+
+void SetLeaderRotationFrom(const double* sc, bool attitude, Eigen::Matrix3d* r) {
+  // R = Rz(psi) Ry(theta) Rx(phi), the elementary rotations written out.
+  double s = sc[0], c = sc[1];
   if (!attitude) {
     *r << c, -s, 0, s, c, 0, 0, 0, 1;
     return;
   }
   Eigen::Matrix3d rz;
   rz << c, -s, 0, s, c, 0, 0, 0, 1;
-  math::SinCos(theta, &s, &c);
+  s = sc[2], c = sc[3];
   Eigen::Matrix3d ry;
   ry << c, 0, s, 0, 1, 0, -s, 0, c;
-  math::SinCos(phi, &s, &c);
+  s = sc[4], c = sc[5];
   Eigen::Matrix3d rx;
   rx << 1, 0, 0, 0, c, -s, 0, s, c;
   *r = rz * ry * rx;

@@ -407,6 +407,7 @@ class Flight {
   double t = 0;
   LeaderData leader;
   Eigen::Matrix3d leader_rotation;
+  double leader_frame[6] = {0, 1, 0, 1, 0, 1};  // SetLeaderRotationFrom's, at the next step
   bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
   bool reset_formation = false;  // a lane's formation memory is to be zeroed at this step
   int left_envelope = -1;        // the first aircraft whose new state is outside the envelope
@@ -464,6 +465,15 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
         a.f.vel_ned_mps + (dist.wind_mean_ned_mps + crafts[i].gust_ned_mps);
     own_lanes[i].kinematics = &kinematics_next[i];
   }
+  // The leader frame's sines and cosines at step 0; the aircraft stage takes them after.
+  const Kinematics& l0 = kinematics_next[0];
+  math::SinCos(l0.psi_rad, &leader_frame[0], &leader_frame[1]);
+  if (AttitudeFrame(s)) {
+    math::SinCos(l0.theta_rad, &leader_frame[2], &leader_frame[3]);
+    math::SinCos(l0.phi_rad, &leader_frame[4], &leader_frame[5]);
+  }
+  own_lanes[0].frame = leader_frame;
+  own_lanes[0].frame_attitude = AttitudeFrame(s);
   for (AircraftLane& l : own_lanes) lanes.push_back(&l);
 }
 
@@ -588,8 +598,9 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
 void Flight::Sense(std::vector<PilotLane>* pilots) {
   kinematics = kinematics_next;  // one copy, no reallocation
   leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
-  // Once for every slot (ApfLeaderRotation, into its place).
-  SetLeaderRotation(lk.psi_rad, lk.theta_rad, lk.phi_rad, AttitudeFrame(s), &leader_rotation);
+  // Once for every slot (ApfLeaderRotation, into its place), from the sines and cosines the
+  // aircraft stage took in the leader's lane.
+  SetLeaderRotationFrom(leader_frame, AttitudeFrame(s), &leader_rotation);
   if (guided) {
     const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), lk.psi_rad,
                           lk.speed_mps};

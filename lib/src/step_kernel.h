@@ -34,7 +34,10 @@ enum Row : int {
   kOutLoad,
   kOutSaturated,
   kOutInside,
-  kRows
+  kFramePsi,       // masks: the leader frame's sines and cosines of psi, and of theta and phi
+  kFrameAttitude,  //
+  kFrame0,         // sin psi, cos psi, sin theta, cos theta, sin phi, cos phi at t + dt
+  kRows = kFrame0 + 6
 };
 
 struct alignas(64) LaneData {
@@ -206,6 +209,21 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
            Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
            Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
   StoreMask<V>(d, kOutInside, l, inside);
+  // The leader frame's sines and cosines at t + dt, in the lanes that want them (leaders).
+  if (Any(LoadMask<V>(d, kFramePsi, l))) {
+    V sn, cs;
+    SinCos(f.psi, &sn, &cs);
+    Store<V>(d, kFrame0, l, sn);
+    Store<V>(d, kFrame0 + 1, l, cs);
+    if (Any(LoadMask<V>(d, kFrameAttitude, l))) {
+      SinCos(f.theta, &sn, &cs);
+      Store<V>(d, kFrame0 + 2, l, sn);
+      Store<V>(d, kFrame0 + 3, l, cs);
+      SinCos(f.phi, &sn, &cs);
+      Store<V>(d, kFrame0 + 4, l, sn);
+      Store<V>(d, kFrame0 + 5, l, cs);
+    }
+  }
   for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
   for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
   for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -18,6 +19,7 @@
 #include "wingman/config.h"
 #include "wingman/formation.h"
 #include "wingman/leader.h"
+#include "wingman/math.h"
 #include "wingman/random.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"
@@ -57,6 +59,15 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path) {
     gains[i].heading.out_min = -gains[i].heading.out_max;
     lanes[i] = {&a[i], &gains[i], &t[i], 0.0, Vec3(0.3 * i, -0.2 * i, 0.05 * i), &m[i]};
   }
+  // Leader-frame lanes: sin and cos of psi at t + dt (i % 3 != 2), of theta and phi too
+  // (i % 3 == 0); the others' entries stay as set.
+  constexpr double kUntouched = 7.0;
+  std::vector<std::array<double, 6>> frame(kAircraft);
+  for (int i = 0; i < kAircraft; ++i) {
+    frame[i].fill(kUntouched);
+    if (i % 3 != 2) lanes[i].frame = frame[i].data();
+    lanes[i].frame_attitude = i % 3 == 0;
+  }
   AircraftStage stage(s, plant, path);
   stage.Bind(lanes);
   Flight out;
@@ -85,6 +96,17 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path) {
       lanes[i].bank_offset_rad = k > 500 ? Deg(2) * std::sin(0.01 * k + i) : 0.0;
     }
     stage.Step(k + 1 < kSteps);
+    for (int i = 0; k + 1 < kSteps && i < kAircraft; ++i) {
+      double want[6] = {kUntouched, kUntouched, kUntouched, kUntouched, kUntouched, kUntouched};
+      if (i % 3 != 2) math::SinCos(a[i].f.psi_rad, &want[0], &want[1]);
+      if (i % 3 == 0) {
+        math::SinCos(a[i].f.theta_rad, &want[2], &want[3]);
+        math::SinCos(a[i].f.phi_rad, &want[4], &want[5]);
+      }
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_TRUE(Same(frame[i][j], want[j])) << "step " << k << ", aircraft " << i << ", " << j;
+      }
+    }
     std::vector<double> row;
     for (int i = 0; i < kAircraft; ++i) {
       const AircraftLoop& c = a[i];

@@ -168,5 +168,8 @@ struct ApfCommand {
 /// store-to-load forwarding).
 void SetLeaderRotation(double psi_rad, double theta_rad, double phi_rad, bool attitude,
                        Eigen::Matrix3d* r);
+/// The same from the angles' sines and cosines, `sc` = {sin psi, cos psi, sin theta, cos theta,
+/// sin phi, cos phi} (the last four read only with `attitude`).
+void SetLeaderRotationFrom(const double* sc, bool attitude, Eigen::Matrix3d* r);
 
 }  // namespace wingman

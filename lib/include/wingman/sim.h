@@ -97,6 +97,10 @@ struct AircraftLane {
   /// does). Unset: the loop's, at every step.
   Kinematics* kinematics{nullptr};
   bool full_state{true};
+  /// Set (read at Bind): each Step that advances writes here sin and cos of psi at t + dt, and
+  /// with `frame_attitude` of theta and phi too (SetLeaderRotationFrom's order).
+  double* frame{nullptr};
+  bool frame_attitude{false};
 };
 
 /// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
