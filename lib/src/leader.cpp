@@ -28,6 +28,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
       mem->leg_course_rad = course_of(k);
       mem->leg_sin = math::Sin(mem->leg_course_rad);
       mem->leg_cos = math::Cos(mem->leg_course_rad);
+      mem->leg_unit = (g.waypoints_ne_m[k] - leg_from(k)).normalized();
       if (k + 1 < count) {
         const double turn = std::abs(WrapPi(course_of(k + 1) - mem->leg_course_rad));
         mem->turn_tan_half = math::Tan(0.5 * turn);
@@ -44,8 +45,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
   while (mem->leg + 1 < count) {
     const int k = mem->leg;
     leg(k);
-    const Vec2 d = g.waypoints_ne_m[k] - leg_from(k);
-    const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(d.normalized());
+    const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(mem->leg_unit);
     const double radius = ground_speed * ground_speed / (kG0 * mem->tan_bank);
     const double lead = radius * mem->turn_tan_half + g.turn_lead_s * ground_speed;
     if (remaining > lead) break;
