@@ -121,6 +121,13 @@ void GatherLoop(const AircraftLane& a, int l, LaneData& d) {
   for (int i = 0; i < 4; ++i) put(lane::kInteg0 + i, integ[i]);
 }
 
+/// The state's rows into `x`.
+void ScatterState(const LaneData& d, int l, AircraftState* x) {
+  for (int i = 0; i < 4; ++i) x->lon[i] = d.v[lane::kLon0 + i][l];
+  for (int i = 0; i < 5; ++i) x->lat[i] = d.v[lane::kLat0 + i][l];
+  for (int i = 0; i < 3; ++i) x->pos_ned_m[i] = d.v[lane::kPos0 + i][l];
+}
+
 /// What the stage writes back at traced steps and at Sync only: the autopilot output, the
 /// command, the whole condition.
 void ScatterOutputs(const LaneData& d, int l, const AircraftLane& a) {
@@ -158,9 +165,7 @@ void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const Air
     for (int i = 0; i < (a.frame_attitude ? 6 : 2); ++i) a.frame[i] = get(lane::kFrame0 + i);
   }
   if (advance && (!a.kinematics || a.full_state || !m.inside)) {
-    for (int i = 0; i < 4; ++i) c.x.lon[i] = get(lane::kLon0 + i);
-    for (int i = 0; i < 5; ++i) c.x.lat[i] = get(lane::kLat0 + i);
-    for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = get(lane::kPos0 + i);
+    ScatterState(d, l, &c.x);
     // What Kinematics and the next step's trace sample take: speed, alpha, theta, phi, psi,
     // beta, the velocity (not gamma, the course, cos gamma, the altitude).
     const std::array<double*, 13> cond = ConditionFields(c.f);
@@ -194,9 +199,7 @@ void ScatterHeld(const LaneData& d, int l, const AircraftLane& a) {
                  GetPid(d, lane::kPidMem0 + 8, l)};
   c.inner = {d.v[lane::kInteg0][l], d.v[lane::kInteg0 + 1][l], d.v[lane::kInteg0 + 2][l],
              d.v[lane::kInteg0 + 3][l]};
-  for (int i = 0; i < 4; ++i) c.x.lon[i] = d.v[lane::kLon0 + i][l];
-  for (int i = 0; i < 5; ++i) c.x.lat[i] = d.v[lane::kLat0 + i][l];
-  for (int i = 0; i < 3; ++i) c.x.pos_ned_m[i] = d.v[lane::kPos0 + i][l];
+  ScatterState(d, l, &c.x);
   ScatterOutputs(d, l, a);
 }
 

@@ -436,14 +436,18 @@ double RMax(const RadiusLaw& law, bool leader, double min_figure_dist_m) {
                            std::min(law.r_max_follower_cap_m, min_figure_dist_m));
 }
 
-void SetLeaderRotation(double psi, double theta, double phi, bool attitude, Eigen::Matrix3d* r) {
+void LeaderFrameSinCos(double psi, double theta, double phi, bool attitude, double* sc) {
   // Eigen's AngleAxis would call libm's sincos, outside wingman/math.h.
-  double sc[6] = {0, 1, 0, 1, 0, 1};
   math::SinCos(psi, &sc[0], &sc[1]);
   if (attitude) {
     math::SinCos(theta, &sc[2], &sc[3]);
     math::SinCos(phi, &sc[4], &sc[5]);
   }
+}
+
+void SetLeaderRotation(double psi, double theta, double phi, bool attitude, Eigen::Matrix3d* r) {
+  double sc[6];
+  LeaderFrameSinCos(psi, theta, phi, attitude, sc);
   SetLeaderRotationFrom(sc, attitude, r);
 }
 

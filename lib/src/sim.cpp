@@ -467,11 +467,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
   }
   // The leader frame's sines and cosines at step 0; the aircraft stage takes them after.
   const Kinematics& l0 = kinematics_next[0];
-  math::SinCos(l0.psi_rad, &leader_frame[0], &leader_frame[1]);
-  if (AttitudeFrame(s)) {
-    math::SinCos(l0.theta_rad, &leader_frame[2], &leader_frame[3]);
-    math::SinCos(l0.phi_rad, &leader_frame[4], &leader_frame[5]);
-  }
+  LeaderFrameSinCos(l0.psi_rad, l0.theta_rad, l0.phi_rad, AttitudeFrame(s), leader_frame);
   own_lanes[0].frame = leader_frame;
   own_lanes[0].frame_attitude = AttitudeFrame(s);
   for (AircraftLane& l : own_lanes) lanes.push_back(&l);

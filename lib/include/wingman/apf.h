@@ -168,8 +168,10 @@ struct ApfCommand {
 /// store-to-load forwarding).
 void SetLeaderRotation(double psi_rad, double theta_rad, double phi_rad, bool attitude,
                        Eigen::Matrix3d* r);
-/// The same from the angles' sines and cosines, `sc` = {sin psi, cos psi, sin theta, cos theta,
-/// sin phi, cos phi} (the last four read only with `attitude`).
+/// The angles' sines and cosines that SetLeaderRotationFrom takes: `sc` = {sin psi, cos psi,
+/// sin theta, cos theta, sin phi, cos phi} (the last four only with `attitude`).
+void LeaderFrameSinCos(double psi_rad, double theta_rad, double phi_rad, bool attitude, double* sc);
+/// SetLeaderRotation from LeaderFrameSinCos's `sc`.
 void SetLeaderRotationFrom(const double* sc, bool attitude, Eigen::Matrix3d* r);
 
 }  // namespace wingman

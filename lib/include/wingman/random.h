@@ -52,11 +52,12 @@ class RandomStream {
       has_spare_ = false;
       return spare_;
     }
-    const double r = std::sqrt(-2.0 * math::Log(UniformOpen()));
-    const double a = 2.0 * 3.14159265358979323846 * Uniform();
-    spare_ = r * math::Sin(a);
+    const double u_open = UniformOpen();  // the radius's uniform, then the angle's
+    const double u = Uniform();
+    double r_cos;
+    BoxMullerScalar(&u_open, &u, &r_cos, &spare_, 1);
     has_spare_ = true;
-    return r * math::Cos(a);
+    return r_cos;
   }
 
   /// Box-Muller's transcendental part for `pairs` (at most kPairsPerCall) pairs of uniforms:
@@ -65,7 +66,7 @@ class RandomStream {
   using BoxMuller = void (*)(const double* u_open, const double* u, double* r_cos, double* r_sin,
                              int pairs);
   static constexpr int kPairsPerCall = 8;
-  /// Normal()'s own arithmetic, one pair at a time.
+  /// Box-Muller's arithmetic, one pair at a time (Normal()'s).
   static void BoxMullerScalar(const double* u_open, const double* u, double* r_cos, double* r_sin,
                               int pairs) {
     for (int k = 0; k < pairs; ++k) {
