@@ -27,10 +27,10 @@ std::string Config(const char* name) {
 // One aircraft-step, exactly as Simulate does it (the aircraft stage, AircraftStage):
 // autopilots, LQR inner loops, the per-step metrics (bank, load factor, saturation), the exact
 // ZOH step with navigation, the wind drift and the envelope check, gather and scatter
-// included. `aircraft` aircraft of the PID scenario, each turning to its own heading while
-// climbing at 2 m/s, stepped side by side on SIMD path `path` (0 scalar, 1 sse2, 2 avx2,
-// 3 avx512). The ns_per_aircraft_step counter is the cost of one aircraft-step, amortised
-// over the lanes.
+// included, and the peak load factor over the aircraft kept as a run keeps it. `aircraft` aircraft
+// of the PID scenario, each turning to its own heading while climbing at 2 m/s, stepped side by
+// side on SIMD path `path` (0 scalar, 1 sse2, 2 avx2, 3 avx512). The ns_per_aircraft_step counter
+// is the cost of one aircraft-step, amortised over the lanes.
 void BM_AircraftStep(benchmark::State& state) {
   const auto path = static_cast<SimdPath>(state.range(0));
   const int n = static_cast<int>(state.range(1));
@@ -54,12 +54,16 @@ void BM_AircraftStep(benchmark::State& state) {
     t[i] = ApplyCommand(s.airframe, a[i].x, HoldCurrent(s.airframe, a[i].x), c);
     lanes[i] = {&a[i], &s.autopilot, &t[i], 0.0, Vec3::Zero(), &m[i]};
   }
+  // The peak load factor over every aircraft, as a run's (AircraftLane::load_floor).
+  double peak = 1;
+  for (AircraftLane& l : lanes) l.load_floor = &peak;
   AircraftStage stage(s, plant, path);
   stage.Bind(lanes);
-  double peak = 0;
   for (auto _ : state) {
     stage.Step(true);
-    peak = std::max(peak, m[0].load_factor);
+    for (const AircraftStepMetrics& x : m) {
+      if (x.load_factor > peak) peak = x.load_factor;
+    }
     benchmark::DoNotOptimize(peak);
   }
   for (const AircraftLoop& x : a) {

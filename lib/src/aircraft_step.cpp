@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -68,6 +69,7 @@ void GatherGains(const AutopilotGains& g, int l, LaneData& d) {
 /// hold, no sideslip).
 void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
   for (int i = 0; i < 3; ++i) d.v[lane::kDrift0 + i][l] = a.drift_ned_mps[i];
+  d.v[lane::kLoadFloor][l] = a.load_floor ? *a.load_floor : 0.0;
   if (a.reset_formation_memory) {
     for (int k = 0; k < 3; ++k) PutPid(PidMemory{}, lane::kApfMem0 + 4 * k, l, d);
   }
@@ -290,6 +292,11 @@ void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
   m.gains.assign(n, nullptr);
   for (std::size_t i = 0; i < n; ++i) {
     GatherLoop(lanes[i], static_cast<int>(i % lane::kMaxLanes), m.blocks[i / lane::kMaxLanes]);
+  }
+  // A last block's unused lanes never need the load factor's hypot.
+  for (std::size_t i = n; i % lane::kMaxLanes != 0; ++i) {
+    m.blocks.back().v[lane::kLoadFloor][i % lane::kMaxLanes] =
+        std::numeric_limits<double>::infinity();
   }
 }
 

@@ -36,6 +36,7 @@ struct Traits<double> {
 
 WINGMAN_LANE double Select(bool c, double a, double b) { return c ? a : b; }
 WINGMAN_LANE bool Any(bool m) { return m; }
+WINGMAN_LANE bool All(bool m) { return m; }
 WINGMAN_LANE double Abs(double x) { return std::fabs(x); }
 WINGMAN_LANE bool Not(bool m) { return !m; }
 WINGMAN_LANE double Neg(double x) { return -x; }
@@ -66,6 +67,10 @@ WINGMAN_LANE xsimd::batch<double, A> Select(const xsimd::batch_bool<double, A>& 
 template <class A>
 WINGMAN_LANE bool Any(const xsimd::batch_bool<double, A>& m) {
   return xsimd::any(m);
+}
+template <class A>
+WINGMAN_LANE bool All(const xsimd::batch_bool<double, A>& m) {
+  return xsimd::all(m);
 }
 template <class A>
 WINGMAN_LANE xsimd::batch<double, A> Abs(const xsimd::batch<double, A>& x) {

@@ -458,6 +458,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
     own_lanes[i].metrics = &step_metrics[i];
     own_lanes[i].autopilot = &s.autopilot;
     own_lanes[i].formation_memory = &crafts[i].apf_control;
+    own_lanes[i].load_floor = &m.peak_load_factor;  // AircraftMetrics' peak, aircraft by aircraft
     // What sensing takes at step 0 (Sense: the ground velocity, no gust yet).
     const AircraftLoop& a = crafts[i].loop;
     kinematics_next[i] = KinematicsFrom(a.x, a.f);

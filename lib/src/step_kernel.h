@@ -4,6 +4,8 @@
 /// the kernel steps W lanes at a time with the laws of step_laws.h over the lane type of its
 /// path, and the stage scatters the block back (aircraft_step.cpp). No Eigen here (step_laws.h).
 
+#include <limits>
+
 #include "step_laws.h"
 
 namespace wingman::lane {
@@ -37,7 +39,8 @@ enum Row : int {
   kFramePsi,       // masks: the leader frame's sines and cosines of psi, and of theta and phi
   kFrameAttitude,  //
   kFrame0,         // sin psi, cos psi, sin theta, cos theta, sin phi, cos phi at t + dt
-  kRows = kFrame0 + 6
+  kLoadFloor = kFrame0 + 6,  // the load factor to beat (AircraftLane::load_floor), 0: none
+  kRows
 };
 
 struct alignas(64) LaneData {
@@ -187,7 +190,15 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   const V chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
   const V g0(laws::kGravity);
   const V cg = f.cos_gamma;
-  Store<V>(d, kOutLoad, l, Hypot(f.speed * chi_dot * cg, f.speed * gamma_dot + g0 * cg) / g0);
+  const V across = f.speed * chi_dot * cg, up = f.speed * gamma_dot + g0 * cg;
+  // Surely below the floor: the squared sum (a few ulps off the exact one, as Hypot is) under
+  // the floor's square by a relative 1e-9. Such a lane reports NaN whatever its neighbours, and
+  // a block of such lanes skips the hypot.
+  const V floor_g = Load<V>(d, kLoadFloor, l) * g0;
+  const Mask<V> below =
+      V(0.0) < floor_g && across * across + up * up < floor_g * floor_g * V(1.0 - 1e-9);
+  const V none(std::numeric_limits<double>::quiet_NaN());
+  Store<V>(d, kOutLoad, l, All(below) ? none : Select(below, none, Hypot(across, up) / g0));
   StoreMask<V>(d, kOutSaturated, l, saturated);
 
   for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kPidMem0 + 4 * k, l, mem[k]);

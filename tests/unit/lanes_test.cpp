@@ -41,7 +41,11 @@ struct Flight {
   std::vector<std::vector<double>> trace;  // per step: every lane's state, condition, outputs
 };
 
-Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path) {
+// The load floor of lane i at step k with `floors` (all lanes but lane 3): 1, 1.02 or 1.04 g,
+// changing every 100 steps, so that level flight falls below it and turns rise above it.
+double FloorOf(int i, int k) { return 1.0 + 0.02 * ((k / 100 + i) % 3); }
+
+Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path, bool floors = false) {
   const AirframeParams& p = s.airframe;
   std::vector<AircraftLoop> a(kAircraft);
   std::vector<AutopilotTargets> t(kAircraft);
@@ -68,11 +72,16 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path) {
     if (i % 3 != 2) lanes[i].frame = frame[i].data();
     lanes[i].frame_attitude = i % 3 == 0;
   }
+  std::vector<double> floor(kAircraft);
+  for (int i = 0; floors && i < kAircraft; ++i) {
+    if (i != 3) lanes[i].load_floor = &floor[i];
+  }
   AircraftStage stage(s, plant, path);
   stage.Bind(lanes);
   Flight out;
   for (int k = 0; k < kSteps; ++k) {
     for (int i = 0; i < kAircraft; ++i) {
+      floor[i] = FloorOf(i, k);
       ManoeuvreCommand c;
       if (k == 10 * i) {  // a turn, alternately climbing and descending
         c.mode = FlightMode::kHeadingVariableAltitude;
@@ -174,6 +183,41 @@ TEST(Lanes, EveryPathStepsTheScalarPathsBits) {
       EXPECT_TRUE(Same(a.inner.int_beta, b.inner.int_beta));
       EXPECT_TRUE(Same(a.inner.int_phi, b.inner.int_phi));
     }
+  }
+}
+
+// A load floor (AircraftLane::load_floor, the run's peak so far in Simulate) changes nothing
+// but the load factors surely below it, which read NaN, on every path and whatever the lanes'
+// neighbours (lane 3 has no floor).
+TEST(Lanes, ALoadFloorLeavesOnlyLoadFactorsBelowItUnworkedOut) {
+  const ScenarioSpec s =
+      LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/pid-formation.yaml");
+  const PreparedPlant plant = Prepare(s);
+  const Flight exact = Fly(s, plant, SimdPath::kScalar);
+  const Flight scalar = Fly(s, plant, SimdPath::kScalar, true);
+  for (SimdPath path : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(path));
+    const Flight f = Fly(s, plant, path, true);
+    int skipped = 0, kept = 0;
+    for (int k = 0; k < kSteps; ++k) {
+      for (std::size_t j = 0; j < f.trace[k].size(); ++j) {
+        const int i = static_cast<int>(j / 32);
+        ASSERT_TRUE(Same(f.trace[k][j], scalar.trace[k][j]))
+            << "step " << k << ", aircraft " << i << ", value " << j % 32;
+        const double want = exact.trace[k][j];
+        if (j % 32 == 29 && std::isnan(f.trace[k][j]) && !std::isnan(want)) {
+          ASSERT_NE(i, 3) << "step " << k;
+          ASSERT_LT(want, FloorOf(i, k)) << "step " << k << ", aircraft " << i;
+          ++skipped;
+          continue;
+        }
+        if (j % 32 == 29 && i != 3 && want >= FloorOf(i, k)) ++kept;
+        ASSERT_TRUE(Same(f.trace[k][j], want))
+            << "step " << k << ", aircraft " << i << ", value " << j % 32;
+      }
+    }
+    EXPECT_GT(skipped, 1000);
+    EXPECT_GT(kept, 1000);
   }
 }
 

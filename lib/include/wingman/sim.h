@@ -38,8 +38,10 @@ struct AircraftLoop {
 
 /// One aircraft's per-step quantities at t, for the run's metrics.
 struct AircraftStepMetrics {
-  double bank_rad{0};     ///< |phi|
-  double load_factor{1};  ///< normal load factor, from the state derivatives under the command
+  double bank_rad{0};  ///< |phi|
+  /// Normal load factor, from the state derivatives under the command; NaN when it is surely
+  /// below the lane's `AircraftLane::load_floor` and was not worked out.
+  double load_factor{1};
   bool saturated{false};  ///< an actuator was clipped
   bool inside{true};      ///< after the advance: finite and inside the envelope
 };
@@ -101,6 +103,10 @@ struct AircraftLane {
   /// with `frame_attitude` of theta and phi too (SetLeaderRotationFrom's order).
   double* frame{nullptr};
   bool frame_attitude{false};
+  /// Set: the load factor to beat (the run's peak so far, read at each Step). A step whose load
+  /// factor is surely below it, by a margin far above the rounding, reports NaN instead, and a
+  /// block whose lanes all are skips the load factor's hypot. Unset: always worked out.
+  const double* load_floor{nullptr};
 };
 
 /// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
