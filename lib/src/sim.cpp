@@ -361,7 +361,8 @@ class Flight {
   // writes (AircraftLane::kinematics) and sensing takes.
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
   std::vector<Kinematics> kinematics_next = std::vector<Kinematics>(n);
-  const Kinematics& lk = kinematics[0];  ///< the leader's, at the step at hand
+  /// The leader's, at the step at hand.
+  const Kinematics& lk() const { return kinematics[0]; }
   const Disturbances& dist = s.disturbances;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
   RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
@@ -593,14 +594,19 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
 // Every aircraft's kinematics at t (ground velocity; the aircraft stage wrote them at the step
 // before), the leader's data and frame, its pilot.
 void Flight::Sense(std::vector<PilotLane>* pilots) {
-  kinematics = kinematics_next;  // one copy, no reallocation
-  leader = LeaderData{lk.pos_ned_m, lk.psi_rad, lk.speed_mps, -lk.vel_ned_mps.z(), lk.vel_ned_mps};
+  // The stage wrote t's into kinematics_next; it writes t + dt's into the other buffer
+  // (Guidance points the lanes at it).
+  // The stage wrote t's into kinematics_next; it writes t + dt's into the other buffer
+  // (Guidance points the lanes at it).
+  kinematics.swap(kinematics_next);
+  leader = LeaderData{lk().pos_ned_m, lk().psi_rad, lk().speed_mps, -lk().vel_ned_mps.z(),
+                      lk().vel_ned_mps};
   // Once for every slot (ApfLeaderRotation, into its place), from the sines and cosines the
   // aircraft stage took in the leader's lane.
   SetLeaderRotationFrom(leader_frame, AttitudeFrame(s), &leader_rotation);
   if (guided) {
-    const LeaderView view{lk.pos_ned_m.head<2>(), lk.vel_ned_mps.head<2>(), lk.psi_rad,
-                          lk.speed_mps};
+    const LeaderView view{lk().pos_ned_m.head<2>(), lk().vel_ned_mps.head<2>(), lk().psi_rad,
+                          lk().speed_mps};
     // Its heading target comes from the pilot stage, in lanes with the other runs' leaders.
     pilots->push_back(
         {PilotInputOf(guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot),
@@ -611,7 +617,7 @@ void Flight::Sense(std::vector<PilotLane>* pilots) {
 // An event's place, phase and circumstances, from the state at t (docs/MONTECARLO.md).
 void Flight::Place(Event* ev, const Vec3& where) const {
   ev->where_ned_m = where;
-  ev->where_leader_m = leader_rotation.transpose() * (where - lk.pos_ned_m);
+  ev->where_leader_m = leader_rotation.transpose() * (where - lk().pos_ned_m);
 }
 
 // `state`: the kinematics whose positions and headings are the loops' state at the event (at t,
@@ -662,7 +668,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
     }
   }
   const bool turning = std::abs(crafts[0].targets.heading_rad - state[0].psi_rad) > Deg(2) ||
-                       std::abs(lk.phi_rad) > Deg(5);
+                       std::abs(lk().phi_rad) > Deg(5);
   ev.at_start.leader_turning = turning;
   if (ev.phase != Phase::kAvoidance) {
     const FormationReach& reach = m.formations.back();
@@ -687,7 +693,7 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
     const int f = followers_of[j];
     const Craft& c = crafts[f];
     if (c.mode != FollowerMode::kFormation) continue;
-    at.slot_inside = at.slot_inside || inside(SlotAt(lk, leader_rotation, shape.slots[f - 1]));
+    at.slot_inside = at.slot_inside || inside(SlotAt(lk(), leader_rotation, shape.slots[f - 1]));
     if (link_period_s > 0) {
       const double age = t - c.data_time_s;
       at.link_age_s = std::max(at.link_age_s, age);
@@ -789,7 +795,7 @@ bool Flight::LinkTick() {
                        seen[i].psi_rad);
       // Local-minimum watch: far from the slot with the attraction cancelled.
       const double e =
-          (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm();
+          (SlotAt(lk(), leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm();
       // The exact force at the follower's position: the grid's nearest-point
       // answer hops between cells around an equilibrium.
       const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
@@ -974,7 +980,7 @@ void Flight::Guidance() {
     Craft& c = crafts[i];
     c.slot_error_m =
         c.mode == FollowerMode::kFormation
-            ? (SlotAt(lk, leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm()
+            ? (SlotAt(lk(), leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm()
             : std::numeric_limits<double>::quiet_NaN();
   }
   for (int i = 0; i < n; ++i) {
@@ -985,6 +991,7 @@ void Flight::Guidance() {
     al.formation = nullptr;
     al.bank_offset_rad = 0.0;
     al.full_state = full_state;
+    al.kinematics = &kinematics_next[i];
     if (in_formation) {
       const Vec3& slot = shape.slots[i - 1];
       if (s.law == FormationLaw::kPid) {
@@ -1210,18 +1217,26 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   };
   bind();
   while (!live.empty()) {
+    // Sensing, link, world metrics and guidance, flight by flight: none of them reads the
+    // leader's heading target, which the pilot stage writes after them for every guided leader.
     pilots.clear();
     each([&](Flight& f) {
-      f.Start(&pilots);
+      const std::size_t guided = pilots.size();
+      try {
+        f.Start(&pilots);
+        if (!f.Before()) {
+          pilots.resize(guided);  // it ends here: its leader needs no heading
+          return false;
+        }
+        f.Guidance();
+      } catch (...) {
+        pilots.resize(guided);
+        throw;
+      }
       return true;
     });
-    if (!pilots.empty()) pilot.Step(pilots);
-    each([](Flight& f) { return f.Before(); });
     if (live.empty()) break;
-    each([](Flight& f) {
-      f.Guidance();
-      return true;
-    });
+    if (!pilots.empty()) pilot.Step(pilots);
     // Formation control, control and dynamics: the aircraft stage, every aircraft side by side
     // in SIMD lanes.
     if (!live.empty()) {
