@@ -17,11 +17,11 @@
 
 namespace wingman {
 
-/// The pilot's inputs after its scalar part (LeaderHeadingTarget is laws::PilotHeading of
-/// them); advances `memory` (the route's leg).
-laws::PilotInput<double> PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m,
-                                      double bank_rad, const Vec2& wind_ne_mps, const LeaderView& v,
-                                      LeaderPilotMemory* memory);
+/// The pilot's inputs after its scalar part into `*in` (LeaderHeadingTarget is
+/// laws::PilotHeading of them); advances `memory` (the route's leg).
+void PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
+                  const Vec2& wind_ne_mps, const LeaderView& v, LeaderPilotMemory* memory,
+                  laws::PilotInput<double>* in);
 
 /// One guided leader: the pilot's inputs at t, and where its heading target goes.
 struct PilotLane {

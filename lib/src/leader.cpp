@@ -62,10 +62,12 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
 
 }  // namespace
 
-laws::PilotInput<double> PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m,
-                                      double bank_rad, const Vec2& wind_ne_mps, const LeaderView& v,
-                                      LeaderPilotMemory* mem) {
-  laws::PilotInput<double> in{};
+void PilotInputOf(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
+                  const Vec2& wind_ne_mps, const LeaderView& v, LeaderPilotMemory* mem,
+                  laws::PilotInput<double>* out) {
+  // Written in place: a copy of it, bools and all, stalls on the stores just made.
+  laws::PilotInput<double>& in = *out;
+  in = {};
   in.route = g.mode == LeaderGuidanceMode::kRoute;
   in.track = g.mode == LeaderGuidanceMode::kTrack;
   in.capture_distance = 1.0;  // read in route mode only
@@ -75,7 +77,6 @@ laws::PilotInput<double> PilotInputOf(const LeaderGuidance& g, const Vec2& start
   in.wind[1] = wind_ne_mps.y();
   in.airspeed = v.airspeed_mps;
   in.psi = v.psi_rad;
-  return in;
 }
 
 double WindCorrectedHeading(double course_rad, const Vec2& wind_ne_mps, double airspeed_mps) {
@@ -93,7 +94,9 @@ double RouteCourse(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_
 
 double LeaderHeadingTarget(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad,
                            const Vec2& wind_ne_mps, const LeaderView& v, LeaderPilotMemory* mem) {
-  return laws::PilotHeading(PilotInputOf(g, start_ne_m, bank_rad, wind_ne_mps, v, mem));
+  laws::PilotInput<double> in;
+  PilotInputOf(g, start_ne_m, bank_rad, wind_ne_mps, v, mem, &in);
+  return laws::PilotHeading(in);
 }
 
 }  // namespace wingman

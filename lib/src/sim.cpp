@@ -608,9 +608,10 @@ void Flight::Sense(std::vector<PilotLane>* pilots) {
     const LeaderView view{lk().pos_ned_m.head<2>(), lk().vel_ned_mps.head<2>(), lk().psi_rad,
                           lk().speed_mps};
     // Its heading target comes from the pilot stage, in lanes with the other runs' leaders.
-    pilots->push_back(
-        {PilotInputOf(guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot),
-         &crafts[0].targets.heading_rad});
+    PilotLane& lane = pilots->emplace_back();
+    lane.heading_rad = &crafts[0].targets.heading_rad;
+    PilotInputOf(guidance, route_start_ne_m, pilot_bank_rad, known_wind_ne_mps, view, &pilot,
+                 &lane.in);
   }
 }
 

@@ -475,7 +475,9 @@ TEST(Lanes, PilotInLanesIsLeaderHeadingTargetBitForBit) {
         const Vec2 wind(3.0 * k - 10, 4.0 - k);
         const double bank = 0.2 + 0.02 * k;
         const Vec2 start(-100.0 * k, 50.0 * k);
-        lanes.push_back({PilotInputOf(g, start, bank, wind, v, &mem[k]), &got[k]});
+        PilotLane& lane = lanes.emplace_back();
+        lane.heading_rad = &got[k];
+        PilotInputOf(g, start, bank, wind, v, &mem[k], &lane.in);
         want.push_back(LeaderHeadingTarget(g, start, bank, wind, v, &ref[k]));
         ASSERT_EQ(mem[k].leg, ref[k].leg);
       }
