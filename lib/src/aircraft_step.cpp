@@ -22,6 +22,7 @@ void StepLanesScalar(const StageConstants& c, LaneData& d, int count, bool advan
 }
 void PilotLanesScalar(PilotData& d, int count) { PilotLanes<double>(d, count); }
 void NormalLanesScalar(NormalData& d, int count) { NormalLanes<double>(d, count); }
+void NearLanesScalar(const NearData& d) { NearLanes<double>(d); }
 }  // namespace lane
 
 namespace {
@@ -74,13 +75,19 @@ void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
     for (int k = 0; k < 3; ++k) PutPid(PidMemory{}, lane::kApfMem0 + 4 * k, l, d);
   }
   if (a.formation) {
-    const ApfFormationInput& f = *a.formation;
-    const LeaderData& leader = *f.leader;
-    const double in[12] = {
-        f.ground_velocity_ne_mps.x(), f.ground_velocity_ne_mps.y(), leader.vel_ned_mps.x(),
-        leader.vel_ned_mps.y(),       leader.heading_rad,           leader.speed_mps,
-        leader.vertical_speed_mps,    leader.pos_ned_m.z(),         f.slot_height_m,
-        f.command->forward_mps,       f.command->lateral_mps,       f.command->up_mps};
+    const ApfFormationInput& f = a.formation_in;
+    const double in[12] = {f.ground_velocity_ne_mps[0],
+                           f.ground_velocity_ne_mps[1],
+                           f.leader_velocity_ne_mps[0],
+                           f.leader_velocity_ne_mps[1],
+                           f.leader_heading_rad,
+                           f.leader_speed_mps,
+                           f.leader_vertical_speed_mps,
+                           f.leader_down_m,
+                           f.slot_height_m,
+                           f.forward_mps,
+                           f.lateral_mps,
+                           f.up_mps};
     d.v[lane::kApfOn][l] = 1.0;
     for (int i = 0; i < 12; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
     d.v[lane::kTarget0][l] = 0.0;
@@ -234,6 +241,7 @@ struct Kernels {
   void (*aircraft)(const lane::StageConstants&, LaneData&, int, bool);
   void (*pilot)(lane::PilotData&, int);
   RandomStream::BoxMuller box_muller;
+  void (*near)(const lane::NearData&);
 };
 
 /// RandomStream::BoxMuller through `kernel`'s lanes.
@@ -252,10 +260,14 @@ void BoxMullerIn(const double* u_open, const double* u, double* r_cos, double* r
 const Kernels& KernelsOf(SimdPath p) {
   static constexpr Kernels kByPath[] = {
       // by SimdPath
-      {lane::StepLanesScalar, lane::PilotLanesScalar, BoxMullerIn<lane::NormalLanesScalar>},
-      {lane::StepLanesSse2, lane::PilotLanesSse2, BoxMullerIn<lane::NormalLanesSse2>},
-      {lane::StepLanesAvx2, lane::PilotLanesAvx2, BoxMullerIn<lane::NormalLanesAvx2>},
-      {lane::StepLanesAvx512, lane::PilotLanesAvx512, BoxMullerIn<lane::NormalLanesAvx512>}};
+      {lane::StepLanesScalar, lane::PilotLanesScalar, BoxMullerIn<lane::NormalLanesScalar>,
+       lane::NearLanesScalar},
+      {lane::StepLanesSse2, lane::PilotLanesSse2, BoxMullerIn<lane::NormalLanesSse2>,
+       lane::NearLanesSse2},
+      {lane::StepLanesAvx2, lane::PilotLanesAvx2, BoxMullerIn<lane::NormalLanesAvx2>,
+       lane::NearLanesAvx2},
+      {lane::StepLanesAvx512, lane::PilotLanesAvx512, BoxMullerIn<lane::NormalLanesAvx512>,
+       lane::NearLanesAvx512}};
   CheckSimdPath(p);
   return kByPath[static_cast<int>(p)];
 }
@@ -325,6 +337,39 @@ void AircraftStage::Sync() {
 }
 
 RandomStream::BoxMuller BoxMullerOf(SimdPath path) { return KernelsOf(path).box_muller; }
+
+static_assert(NearStage::kRuns == lane::kMaxLanes);
+
+void NearStage::Bind(int aircraft, std::span<const std::pair<int, int>> pairs, int zones) {
+  aircraft_ = aircraft;
+  zones_ = zones;
+  pair_a_.clear();
+  pair_b_.clear();
+  for (const auto& [a, b] : pairs) {
+    pair_a_.push_back(a);
+    pair_b_.push_back(b);
+  }
+  threshold_.assign(pairs.size() + static_cast<std::size_t>(zones) * aircraft, Row{});
+  centre_.assign(2 * static_cast<std::size_t>(zones), Row{});
+}
+
+void NearStage::SetZoneCentre(int l, int z, double north_m, double east_m) {
+  centre_[2 * z].v[l] = north_m;
+  centre_[2 * z + 1].v[l] = east_m;
+}
+
+void NearStage::Run(const AircraftStage& stage) {
+  const lane::NearData d{stage.impl_->blocks.data(),
+                         pair_a_.data(),
+                         pair_b_.data(),
+                         static_cast<int>(pair_a_.size()),
+                         zones_,
+                         aircraft_,
+                         threshold_.empty() ? nullptr : threshold_[0].v,
+                         centre_.empty() ? nullptr : centre_[0].v,
+                         near_};
+  KernelsOf(stage.path()).near(d);
+}
 
 struct PilotStage::Impl {
   decltype(Kernels::pilot) kernel;

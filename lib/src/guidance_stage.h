@@ -5,8 +5,11 @@
 /// laws::PilotHeading). The APF followers' formation control runs in the aircraft stage
 /// (AircraftLane::formation).
 
+#include <cstdint>
 #include <memory>
 #include <span>
+#include <utility>
+#include <vector>
 
 #include "step_laws.h"
 #include "wingman/formation.h"
@@ -41,6 +44,45 @@ class PilotStage {
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
+};
+
+/// The world metrics' pre-filter for eight runs flown side by side with the same aircraft
+/// count, pairs and zones, aircraft-major (block i of the aircraft stage holds aircraft i of
+/// run l in lane l): after each advance, from the blocks' positions, which of each run's pair
+/// separations and no-fly clearances could change a metric or an event at the next step. A
+/// check is "far", and skipped, when its squared distance exceeds its threshold (the run's
+/// Beyond2 for it, which the run writes into Threshold as it changes) by a relative 1e-12,
+/// so that the run's own test, d2 > threshold, surely skips it too, rounding included; NaN
+/// is never far. Checks are numbered pairs first, then zone z's clearance of aircraft i at
+/// pairs + z * aircraft + i; at most 64 (Fits).
+class NearStage {
+ public:
+  static constexpr int kRuns = 8;  ///< lane::kMaxLanes
+  [[nodiscard]] static bool Fits(int aircraft, int pairs, int zones) {
+    const int checks = pairs + zones * aircraft;
+    return checks > 0 && checks <= kMaxChecks;
+  }
+  /// `pairs`: aircraft indices (a, b) of every run's pairs, in its order.
+  void Bind(int aircraft, std::span<const std::pair<int, int>> pairs, int zones);
+  /// Check k's threshold of run l: Threshold(l)[k * kRuns].
+  [[nodiscard]] double* Threshold(int l) { return &threshold_[0].v[l]; }
+  /// Zone z's centre (north, east) of run l.
+  void SetZoneCentre(int l, int z, double north_m, double east_m);
+  /// The near checks of every run, from the stage's positions now (on the stage's path).
+  void Run(const AircraftStage& stage);
+  /// Check k is near for run l when bit l of Near()[k] is set.
+  [[nodiscard]] const unsigned char* Near() const { return near_; }
+
+ private:
+  static constexpr int kMaxChecks = 64;
+  struct alignas(64) Row {
+    double v[kRuns];
+  };
+  int aircraft_ = 0, zones_ = 0;
+  std::vector<int> pair_a_, pair_b_;
+  std::vector<Row> threshold_;  // [check][run]
+  std::vector<Row> centre_;     // [2 z + axis][run]
+  unsigned char near_[kMaxChecks] = {};
 };
 
 /// RandomStream::Normals' transcendental part on `path`'s lanes (the same bits as

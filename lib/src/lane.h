@@ -37,6 +37,7 @@ struct Traits<double> {
 WINGMAN_LANE double Select(bool c, double a, double b) { return c ? a : b; }
 WINGMAN_LANE bool Any(bool m) { return m; }
 WINGMAN_LANE bool All(bool m) { return m; }
+WINGMAN_LANE unsigned Bits(bool m) { return m ? 1u : 0u; }  ///< lane l's mask at bit l
 WINGMAN_LANE double Abs(double x) { return std::fabs(x); }
 WINGMAN_LANE bool Not(bool m) { return !m; }
 WINGMAN_LANE double Neg(double x) { return -x; }
@@ -106,6 +107,9 @@ WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd8_u10avx512fnofma
 /// IEEE-exact, as std::sqrt (masked with every lane on: GCC 12 warns about the unmasked form's
 /// undefined source operand).
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return _mm512_mask_sqrt_pd(x, 0xFF, x); }
+WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx512f>& m) {
+  return static_cast<__mmask8>(m);
+}
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -120,6 +124,9 @@ WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand4_u35avx(x); }
 WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind4_u35avx(x); }
 WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd4_u10avx(x); }
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
+WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx2>& m) {
+  return static_cast<unsigned>(_mm256_movemask_pd(m));
+}
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
@@ -136,6 +143,9 @@ WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand2_u35sse2(x); }
 WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind2_u35sse2(x); }
 WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd2_u10sse2(x); }
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
+WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::sse2>& m) {
+  return static_cast<unsigned>(_mm_movemask_pd(m));
+}
 #endif
 /// WrapPi in every lane: the lanes already in (-pi, pi) are themselves (math::WrapPi's
 /// common case); the others take the scalar function one by one.

@@ -14,4 +14,6 @@ void PilotLanesAvx2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 void NormalLanesAvx2(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
 
+void NearLanesAvx2(const NearData& d) { NearLanes<Batch>(d); }
+
 }  // namespace wingman::lane

@@ -14,4 +14,6 @@ void PilotLanesAvx512(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 void NormalLanesAvx512(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
 
+void NearLanesAvx512(const NearData& d) { NearLanes<Batch>(d); }
+
 }  // namespace wingman::lane

@@ -14,4 +14,6 @@ void PilotLanesSse2(PilotData& d, int count) { PilotLanes<Batch>(d, count); }
 
 void NormalLanesSse2(NormalData& d, int count) { NormalLanes<Batch>(d, count); }
 
+void NearLanesSse2(const NearData& d) { NearLanes<Batch>(d); }
+
 }  // namespace wingman::lane

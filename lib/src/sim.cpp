@@ -82,8 +82,7 @@ struct Craft {
   AircraftLoop loop;  ///< state, its flight condition, autopilot and inner-loop memory, controls
   FormationPidMemory formation;
   ApfControlMemory apf_control;
-  ApfCommand apf;                  ///< held between APF ticks
-  ApfFormationInput formation_in;  ///< its formation control's inputs at t, for the aircraft stage
+  ApfCommand apf;  ///< held between APF ticks
   AutopilotTargets targets;
   FollowerMode mode{FollowerMode::kFormation};
   double slot_error_m{std::numeric_limits<double>::quiet_NaN()};
@@ -305,6 +304,15 @@ class Flight {
   std::vector<AircraftLane*> lanes;
   /// The normal draws' transcendental part (the driver's SIMD path; the same bits on each).
   RandomStream::BoxMuller box_muller = RandomStream::BoxMullerScalar;
+  /// The world metrics' pre-filter: `near` flies this run in lane `l` (its thresholds and zone
+  /// centres go there now, and as they change), or with a null `near` in none.
+  void BindNear(NearStage* near, int l);
+  /// After `near` ran at an advance: the next step's world metrics look at its near checks only.
+  void NearComputed() { near_valid = near_bits != nullptr; }
+  /// The pairs (a, b) of aircraft whose separation the run watches, in its order.
+  [[nodiscard]] std::vector<std::pair<int, int>> Pairs() const;
+  [[nodiscard]] int zones() const { return n_zones; }
+  [[nodiscard]] int aircraft() const { return n; }
 
  private:
   // The stages of a step.
@@ -396,6 +404,12 @@ class Flight {
   std::vector<AircraftClearance> clearance;  // [q * n + i]
   // Each pair's and clearance's Beyond2, as its metrics and events were last left.
   std::vector<double> pair_beyond2, object_beyond2;
+  // The pre-filter's (BindNear): this run's column of thresholds (check k at
+  // [k * NearStage::kRuns]) and near checks, which hold at the step after an advance.
+  double* near_threshold = nullptr;
+  const unsigned char* near_bits = nullptr;
+  int near_lane = 0;
+  bool near_valid = false;
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
@@ -868,12 +882,46 @@ double Beyond2(double reach, bool open) {
   return open ? std::numeric_limits<double>::infinity() : reach * reach * (1 + 1e-9);
 }
 
+std::vector<std::pair<int, int>> Flight::Pairs() const {
+  std::vector<std::pair<int, int>> out;
+  for (const PairSeparation& pr : m.pairs) out.emplace_back(pr.a, pr.b);
+  return out;
+}
+
+void Flight::BindNear(NearStage* near, int l) {
+  near_valid = false;
+  near_threshold = near ? near->Threshold(l) : nullptr;
+  near_bits = near ? near->Near() : nullptr;
+  near_lane = l;
+  if (!near) return;
+  const std::size_t pairs = m.pairs.size();
+  for (std::size_t q = 0; q < pairs; ++q) near_threshold[q * NearStage::kRuns] = pair_beyond2[q];
+  for (int z = 0; z < n_zones; ++z) {
+    const Vec2& c = s.world.no_fly_zones[z].centre_ne_m;
+    near->SetZoneCentre(l, z, c.x(), c.y());
+    for (int i = 0; i < n; ++i) {
+      const std::size_t slot = static_cast<std::size_t>(z) * n + i;
+      near_threshold[(pairs + slot) * NearStage::kRuns] = object_beyond2[slot];
+    }
+  }
+}
+
 void Flight::WorldMetrics() {
   // Metrics at t that involve more than one aircraft or the world, from the
   // positions at t (before any aircraft advances). A distance is taken only where it can
   // change a metric or an event: below its least so far, a threshold, or in an open event.
+  // With the pre-filter's checks of this step (NearStage), only where they are near.
+  const bool filtered = near_valid;
+  near_valid = false;
+  auto far = [&](std::size_t k) { return filtered && !(near_bits[k] >> near_lane & 1); };
+  const std::size_t n_pairs = m.pairs.size();
+  auto keep = [&](std::size_t k, double beyond2) {  // the pre-filter's copy of check k's
+    if (near_threshold) near_threshold[k * NearStage::kRuns] = beyond2;
+    return beyond2;
+  };
   const double sep = s.metrics.separation_distance_m;
-  for (std::size_t q = 0; q < m.pairs.size(); ++q) {
+  for (std::size_t q = 0; q < n_pairs; ++q) {
+    if (far(q)) continue;
     PairSeparation& pr = m.pairs[q];
     const Vec3& pa = kinematics[pr.a].pos_ned_m;
     const Vec3& pb = kinematics[pr.b].pos_ned_m;
@@ -893,7 +941,7 @@ void Flight::WorldMetrics() {
         Track(&open_collision, q, hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
       }
     }
-    pair_beyond2[q] = Beyond2(std::max(pr.min_m, sep), open_separation.on[q]);
+    pair_beyond2[q] = keep(q, Beyond2(std::max(pr.min_m, sep), open_separation.on[q]));
   }
   // Every aircraft's clearances, the leader's included (its own events). The run's
   // obstacle and no-fly metrics are the followers' business: the manned leader
@@ -916,6 +964,7 @@ void Flight::WorldMetrics() {
     for (int i = 0; i < n; ++i) {
       const Vec3& pos = kinematics[i].pos_ned_m;
       const std::size_t slot = static_cast<std::size_t>(q) * n + i;
+      if (zone && far(n_pairs + slot)) continue;
       // Every figure below changes only at a clearance under max(least so far, 0) (a
       // follower's least bounds the object's from above); the clearance is at least the
       // horizontal (zone: the centre at the aircraft's height) or full (obstacle) distance to
@@ -937,6 +986,7 @@ void Flight::WorldMetrics() {
               zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
       }
       object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + radius, open_object.on[slot]);
+      if (zone) keep(n_pairs + slot, object_beyond2[slot]);
       if (i == 0) continue;
       if (!zone) {
         if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
@@ -989,7 +1039,7 @@ void Flight::Guidance() {
     AircraftLoop& a = c.loop;
     AircraftLane& al = *lanes[i];
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
-    al.formation = nullptr;
+    al.formation = false;
     al.bank_offset_rad = 0.0;
     al.full_state = full_state;
     al.kinematics = &kinematics_next[i];
@@ -1011,8 +1061,9 @@ void Flight::Guidance() {
         c.targets = fs.targets;
       } else {
         // The APF law's formation control: in the aircraft stage, ahead of the autopilot.
-        c.formation_in = {&c.apf, &leader, kinematics[i].vel_ned_mps.head<2>(), slot.z()};
-        al.formation = &c.formation_in;
+        al.formation = true;
+        al.formation_in =
+            FormationInputOf(c.apf, leader, kinematics[i].vel_ned_mps.head<2>(), slot.z());
       }
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
@@ -1164,6 +1215,8 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   std::vector<std::size_t> live(flights.size());
   for (std::size_t k = 0; k < live.size(); ++k) live[k] = k;
   std::vector<AircraftLane> lanes, next;
+  NearStage near;
+  bool near_on = false;
   const RandomStream::BoxMuller box_muller = BoxMullerOf(stage.path());
   for (const std::unique_ptr<Flight>& f : flights) f->box_muller = box_muller;
   // The stage's lanes: every live flight's aircraft, aircraft-major (every flight's leader,
@@ -1189,6 +1242,22 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
       }
     }
     stage.Bind(lanes);
+    // Eight flights alike (aircraft, pairs, zones): block i holds aircraft i of flight live[l]
+    // in lane l, and the world metrics' pre-filter runs on the blocks.
+    near_on = live.size() == NearStage::kRuns;
+    const Flight& first = *flights[live.front()];
+    const std::vector<std::pair<int, int>> pairs = first.Pairs();
+    near_on =
+        near_on && NearStage::Fits(first.aircraft(), static_cast<int>(pairs.size()), first.zones());
+    for (std::size_t k : live) {
+      const Flight& f = *flights[k];
+      near_on = near_on && f.aircraft() == first.aircraft() && f.zones() == first.zones() &&
+                f.Pairs() == pairs;
+    }
+    if (near_on) near.Bind(first.aircraft(), pairs, first.zones());
+    for (std::size_t l = 0; l < live.size(); ++l) {
+      flights[live[l]]->BindNear(near_on ? &near : nullptr, static_cast<int>(l));
+    }
   };
   // Runs one part of every live flight's step; drops (and rebinds without) those it ends.
   auto each = [&](auto&& part) {
@@ -1243,7 +1312,12 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (!live.empty()) {
       bool outputs = false;
       for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
-      stage.Step(flights[live.front()]->advance(), outputs);
+      const bool advance = flights[live.front()]->advance();
+      stage.Step(advance, outputs);
+      if (near_on && advance) {
+        near.Run(stage);
+        for (std::size_t k : live) flights[k]->NearComputed();
+      }
     }
     each([](Flight& f) { return f.After(); });
   }

@@ -312,6 +312,60 @@ inline void NormalLanes(NormalData& d, int count) {
   }
 }
 
+// ---- the world metrics' pre-filter (NearStage): eight runs' checks at once ----------------
+struct NearData {
+  const LaneData* blocks;  ///< aircraft i of run l: blocks[i], lane l
+  const int* pair_a;       ///< pair k: aircraft pair_a[k] and pair_b[k]
+  const int* pair_b;
+  int pairs, zones, aircraft;
+  const double* threshold;  ///< check k of run l: threshold[k * kMaxLanes + l]
+  const double* centre;     ///< zone z's north and east of run l: centre[(2 z + axis) * 8 + l]
+  unsigned char* near;      ///< written: check k, bit l set when run l's is near
+};
+
+template <class V>
+WINGMAN_HOT V LoadAt(const double* p) {
+  if constexpr (Traits<V>::kWidth == 1) {
+    return *p;
+  } else {
+    return V::load_aligned(p);
+  }
+}
+
+/// NearStage::Run: a check is far when its squared distance (the same sum of squares as the
+/// run's) exceeds its threshold by a relative 1e-12; NaN is near.
+template <class V>
+inline void NearLanes(const NearData& d) {
+  constexpr int w = Traits<V>::kWidth;
+  constexpr unsigned kAll = (1u << w) - 1;
+  const V margin(1.0 + 1e-12);
+  const int checks = d.pairs + d.zones * d.aircraft;
+  for (int k = 0; k < checks; ++k) d.near[k] = 0;
+  for (int l = 0; l < kMaxLanes; l += w) {
+    auto mark = [&](int k, const V& d2) {
+      const Mask<V> far = d2 > LoadAt<V>(d.threshold + k * kMaxLanes + l) * margin;
+      d.near[k] = static_cast<unsigned char>(d.near[k] | ((~Bits(far) & kAll) << l));
+    };
+    for (int k = 0; k < d.pairs; ++k) {
+      const LaneData& a = d.blocks[d.pair_a[k]];
+      const LaneData& b = d.blocks[d.pair_b[k]];
+      const V dx = Load<V>(a, kPos0, l) - Load<V>(b, kPos0, l);
+      const V dy = Load<V>(a, kPos0 + 1, l) - Load<V>(b, kPos0 + 1, l);
+      const V dz = Load<V>(a, kPos0 + 2, l) - Load<V>(b, kPos0 + 2, l);
+      mark(k, dx * dx + dy * dy + dz * dz);
+    }
+    for (int z = 0; z < d.zones; ++z) {
+      const V cn = LoadAt<V>(d.centre + 2 * z * kMaxLanes + l);
+      const V ce = LoadAt<V>(d.centre + (2 * z + 1) * kMaxLanes + l);
+      for (int i = 0; i < d.aircraft; ++i) {
+        const V dx = Load<V>(d.blocks[i], kPos0, l) - cn;
+        const V dy = Load<V>(d.blocks[i], kPos0 + 1, l) - ce;
+        mark(d.pairs + z * d.aircraft + i, dx * dx + dy * dy);
+      }
+    }
+  }
+}
+
 #undef WINGMAN_HOT
 
 /// The kernels of the paths (simd.cpp dispatches): scalar in aircraft_step.cpp, the others in
@@ -328,5 +382,9 @@ void NormalLanesScalar(NormalData& d, int count);
 void NormalLanesSse2(NormalData& d, int count);
 void NormalLanesAvx2(NormalData& d, int count);
 void NormalLanesAvx512(NormalData& d, int count);
+void NearLanesScalar(const NearData& d);
+void NearLanesSse2(const NearData& d);
+void NearLanesAvx2(const NearData& d);
+void NearLanesAvx512(const NearData& d);
 
 }  // namespace wingman::lane

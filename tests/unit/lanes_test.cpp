@@ -266,7 +266,6 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
       std::vector<AutopilotTargets> targets(kFollowers), own(kFollowers), ref_t(kFollowers);
       std::vector<ApfControlMemory> mem(kFollowers), ref_mem(kFollowers);
       std::vector<AircraftStepMetrics> m(kFollowers);
-      std::vector<ApfFormationInput> in(kFollowers);
       std::vector<AircraftLane> lanes(kFollowers);
       LeaderData leader;
       for (int k = 0; k < kFollowers; ++k) {
@@ -292,8 +291,8 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
           cmd[k].up_mps = 0.2 * k;
           const bool formation = !(k % 4 == 1 && step >= 100 && step < 200);
           const Vec3 ground = ref[k].f.vel_ned_mps + Vec3(0.5, -0.3, 0.0);
-          in[k] = {&cmd[k], &leader, ground.head<2>(), 5.0 * k - 20};
-          lanes[k].formation = formation ? &in[k] : nullptr;
+          lanes[k].formation = formation;
+          lanes[k].formation_in = FormationInputOf(cmd[k], leader, ground.head<2>(), 5.0 * k - 20);
           lanes[k].reset_formation_memory = k == 3 && step == 150;
           if (lanes[k].reset_formation_memory) ref_mem[k] = {};
           targets[k] = own[k];
@@ -314,7 +313,7 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
         }
         stage.Step(true);
         for (int k = 0; k < kFollowers; ++k) {
-          const bool formation = lanes[k].formation != nullptr;
+          const bool formation = lanes[k].formation;
           if (formation) {  // written back at this traced step
             ASSERT_TRUE(Same(targets[k].heading_rad, ref_t[k].heading_rad)) << step << " " << k;
             ASSERT_TRUE(Same(targets[k].speed_mps, ref_t[k].speed_mps)) << step << " " << k;
@@ -400,7 +399,9 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
     base.disturbances.position_noise_m = 0.5;
     base.disturbances.dropout_probability = 0.1;
     const PreparedPlant plant = Prepare(base);
-    constexpr int kRuns = 11;  // more than a block of runs: 53 aircraft, 42 followers
+    // More than a block of runs: 58 aircraft, 46 followers. From step 3333 on, when run 9
+    // leaves, eight alike runs fly on: the world metrics' pre-filter (NearStage) runs.
+    constexpr int kRuns = 12;
     std::vector<ScenarioSpec> specs(kRuns, base);
     std::vector<BatchRun> batch(kRuns);
     for (int k = 0; k < kRuns; ++k) {

@@ -66,14 +66,35 @@ struct Kinematics {
   double speed_mps{0}, psi_rad{0}, theta_rad{0}, phi_rad{0};
 };
 
-/// An APF follower's formation control at t (UpdateApfControl's inputs that are not the
-/// follower's own state: its heading and height come from the stage's lanes).
+/// An APF follower's formation control at t: UpdateApfControl's inputs that are not the
+/// follower's own state (its heading and height come from the stage's lanes), by value, so
+/// that the stage reads them from the lane alone.
 struct ApfFormationInput {
-  const ApfCommand* command{nullptr};         ///< the APF's velocity commands, held between ticks
-  const LeaderData* leader{nullptr};          ///< the leader's data at t, of the follower's run
-  Vec2 ground_velocity_ne_mps{Vec2::Zero()};  ///< the follower's, at t
+  double ground_velocity_ne_mps[2]{};  ///< the follower's, at t
+  double leader_velocity_ne_mps[2]{};  ///< the leader's data at t, of the follower's run
+  double leader_heading_rad{0}, leader_speed_mps{0}, leader_vertical_speed_mps{0};
+  double leader_down_m{0};
   double slot_height_m{0};
+  double forward_mps{0}, lateral_mps{0}, up_mps{0};  ///< the APF's commands, held between ticks
 };
+
+/// The inputs of a follower with ground velocity `ground_ne_mps` flying the slot at height
+/// `slot_height_m` under the commands `c` behind `leader`.
+[[nodiscard]] inline ApfFormationInput FormationInputOf(const ApfCommand& c,
+                                                        const LeaderData& leader,
+                                                        const Vec2& ground_ne_mps,
+                                                        double slot_height_m) {
+  return {{ground_ne_mps.x(), ground_ne_mps.y()},
+          {leader.vel_ned_mps.x(), leader.vel_ned_mps.y()},
+          leader.heading_rad,
+          leader.speed_mps,
+          leader.vertical_speed_mps,
+          leader.pos_ned_m.z(),
+          slot_height_m,
+          c.forward_mps,
+          c.lateral_mps,
+          c.up_mps};
+}
 
 /// One aircraft handed to the aircraft stage: StepAircraft's arguments, by pointer, and an APF
 /// follower's formation control.
@@ -87,9 +108,10 @@ struct AircraftLane {
   Vec3 drift_ned_mps{Vec3::Zero()};
   AircraftStepMetrics* metrics{nullptr};  ///< written
   /// Set at a step where this aircraft is an APF follower in formation: the stage runs the
-  /// formation control (guidance, laws::ApfControl) ahead of the autopilot, for its targets and
-  /// bank offset.
-  const ApfFormationInput* formation{nullptr};
+  /// formation control (guidance, laws::ApfControl) ahead of the autopilot, from
+  /// `formation_in`, for its targets and bank offset.
+  bool formation{false};
+  ApfFormationInput formation_in{};
   /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
   ApfControlMemory* formation_memory{nullptr};
   bool reset_formation_memory{false};  ///< the stage's copy is zeroed at the next Step
@@ -141,6 +163,7 @@ class AircraftStage {
   [[nodiscard]] bool Shares(const ScenarioSpec& s, const PreparedPlant& plant) const;
 
  private:
+  friend class NearStage;  // reads the blocks' positions (guidance_stage.h)
   struct Impl;
   std::unique_ptr<Impl> impl_;
   SimdPath path_;
