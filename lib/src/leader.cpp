@@ -1,5 +1,6 @@
 #include "wingman/leader.h"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -40,12 +41,26 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
     mem->cached_bank_rad = bank_rad;
     mem->tan_bank = math::Tan(bank_rad);
   }
-  const double ground_speed = v.ground_velocity_ne_mps.norm();
   // Fly-by waypoints: the pilot rolls into the turn where its arc meets the next leg.
+  double ground_speed = -1;  // worked out when needed
   while (mem->leg + 1 < count) {
     const int k = mem->leg;
     leg(k);
     const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(mem->leg_unit);
+    // First a bound without a square root or a division: with s = |v_n| + |v_e|, at least
+    // the ground speed, the lead below is at most s^2 tan(half turn) / (g tan(bank)) +
+    // max(turn lead, 0) s, rounding included by far; a leg left farther than that stays.
+    if (mem->lead_leg != k || std::bit_cast<std::uint64_t>(mem->lead_tan_bank) !=
+                                  std::bit_cast<std::uint64_t>(mem->tan_bank)) {
+      mem->lead_leg = k;
+      mem->lead_tan_bank = mem->tan_bank;
+      mem->lead_per_speed2 = mem->turn_tan_half / (kG0 * mem->tan_bank);
+    }
+    const double s =
+        std::abs(v.ground_velocity_ne_mps.x()) + std::abs(v.ground_velocity_ne_mps.y());
+    const double bound = s * s * mem->lead_per_speed2 + std::max(g.turn_lead_s, 0.0) * s;
+    if (mem->lead_per_speed2 >= 0 && remaining > bound * (1 + 1e-9)) break;
+    if (ground_speed < 0) ground_speed = v.ground_velocity_ne_mps.norm();
     const double radius = ground_speed * ground_speed / (kG0 * mem->tan_bank);
     const double lead = radius * mem->turn_tan_half + g.turn_lead_s * ground_speed;
     if (remaining > lead) break;

@@ -492,6 +492,38 @@ TEST(Lanes, PilotInLanesIsLeaderHeadingTargetBitForBit) {
   }
 }
 
+// The route's fly-by switch (RouteCourse) leaves a leg exactly where the remaining distance
+// falls to the turn's lead R tan(|dchi| / 2) + turn_lead_s Vg, R = Vg^2 / (g tan bank), worked
+// out here as the documentation says: its cheap bound first (|v_n| + |v_e| for Vg) must never
+// change that, with the ground velocity along the leg or across it, early or late turns.
+TEST(Lanes, RouteLeavesALegWhereTheTurnsLeadSays) {
+  LeaderGuidance g;
+  g.mode = LeaderGuidanceMode::kRoute;
+  g.waypoints_ne_m = {Vec2(20000, 0), Vec2(20000, -20000), Vec2(0, -20000)};
+  const double bank = 0.26;  // a turn radius of 2.8 km at 85 m/s
+  int switched = 0;
+  for (double lead_s : {-3.0, 0.0, 4.0}) {
+    for (double angle : {0.0, 0.8, 2.3}) {  // the ground velocity's, from the leg
+      g.turn_lead_s = lead_s;
+      LeaderPilotMemory mem;
+      LeaderView v;
+      v.ground_velocity_ne_mps = Vec2(85 * std::cos(angle), 85 * std::sin(angle));
+      const double gs = v.ground_velocity_ne_mps.norm();
+      const double turn = std::abs(WrapPi(math::Atan2(-20000.0, 0.0) - math::Atan2(0.0, 20000.0)));
+      const double lead = gs * gs / (kG0 * math::Tan(bank)) * math::Tan(0.5 * turn) + lead_s * gs;
+      for (double north = 15000; north < 19000; north += 0.25) {
+        v.pos_ne_m = Vec2(north, 0);
+        static_cast<void>(RouteCourse(g, Vec2::Zero(), bank, v, &mem));
+        const double remaining = (g.waypoints_ne_m[0] - v.pos_ne_m).dot(Vec2(1, 0));
+        ASSERT_EQ(mem.leg, remaining > lead ? 0 : 1)
+            << "lead " << lead_s << " s, angle " << angle << ", north " << north;
+        switched += mem.leg;
+      }
+    }
+  }
+  EXPECT_GT(switched, 1000);
+}
+
 // RandomStream::Normals on every path draws the bits of one Normal() call after another,
 // across batches of every size (odd ones leave a spare for the next batch or call), and
 // leaves the stream where those calls leave it.
