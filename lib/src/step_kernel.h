@@ -5,6 +5,7 @@
 /// path, and the stage scatters the block back (aircraft_step.cpp). No Eigen here (step_laws.h).
 
 #include <limits>
+#include <utility>
 
 #include "step_laws.h"
 
@@ -99,22 +100,23 @@ WINGMAN_HOT void StorePidMem(Block& d, int row, int l, const laws::PidMem<V>& m)
 }
 
 /// UpdateApfControl (formation.h) in the lanes of `on`, from the follower's heading and height
-/// at t (`x`, `f`) and the inputs of its rows: the targets' heading, speed and vertical speed
-/// and the bank offset, also stored in their rows (the other target rows hold what the
+/// at t (`psi`, `down`) and the inputs of its rows: the targets' heading, speed and vertical
+/// speed and the bank offset, stored in their rows (the other target rows hold what the
 /// formation control leaves: no altitude hold, no sideslip), and the advanced memory. The
-/// other lanes keep theirs.
+/// other lanes keep theirs. Called first in the step, before the rows it writes are read, so
+/// that little is live across its sine and cosine (SLEEF's calls clobber every vector
+/// register).
 template <class V>
 WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, const Mask<V>& on,
-                                  const laws::State<V>& x, const laws::Condition<V>& f,
-                                  laws::Targets<V>* t, V* bank_offset) {
+                                  const V& psi, const V& down) {
   laws::ApfControlInput<V> in;
   V* rows[12] = {&in.follower_vel[0],       &in.follower_vel[1], &in.leader_vel[0],
                  &in.leader_vel[1],         &in.leader_heading,  &in.leader_speed,
                  &in.leader_vertical_speed, &in.leader_down,     &in.slot_height,
                  &in.cmd_forward,           &in.cmd_lateral,     &in.cmd_up};
   for (int i = 0; i < 12; ++i) *rows[i] = Load<V>(d, kApfIn0 + i, l);
-  in.follower_psi = f.psi;
-  in.follower_down = x.pos[2];
+  in.follower_psi = psi;
+  in.follower_down = down;
   laws::Pid<V> gains[3];
   laws::PidMem<V> mem[3];
   for (int k = 0; k < 3; ++k) {
@@ -131,23 +133,28 @@ WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, c
                       Select(m.primed, V(1.0), V(0.0))};
     for (int i = 0; i < 4; ++i) Store<V>(d, row + i, l, Select(on, now[i], Load<V>(d, row + i, l)));
   }
-  t->heading = Select(on, out.heading, t->heading);
-  t->speed = Select(on, out.speed, t->speed);
-  t->vertical_speed = Select(on, out.vertical_speed, t->vertical_speed);
-  *bank_offset = Select(on, out.bank_offset, *bank_offset);
-  Store<V>(d, kTarget0 + 2, l, t->vertical_speed);
-  Store<V>(d, kTarget0 + 3, l, t->heading);
-  Store<V>(d, kTarget0 + 5, l, t->speed);
-  Store<V>(d, kBankOffset, l, *bank_offset);
+  const std::pair<int, V> put[4] = {{kTarget0 + 2, out.vertical_speed},
+                                    {kTarget0 + 3, out.heading},
+                                    {kTarget0 + 5, out.speed},
+                                    {kBankOffset, out.bank_offset}};
+  for (const auto& [row, v] : put) Store<V>(d, row, l, Select(on, v, Load<V>(d, row, l)));
 }
 
 /// One aircraft-step of lanes lane0 .. lane0 + W - 1 (StepAircraft, sim.h): the autopilots,
 /// the LQR inner loops and the per-step metrics from the state at t; then, when `advance`,
-/// the ZOH step with navigation, the drift and the envelope check.
+/// the ZOH step with navigation, the drift and the envelope check. Rows are loaded after and
+/// stored before the transcendental calls where the order allows, so that few values are
+/// spilled around them; the operations and their order are the laws'.
 template <class V>
 WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool advance) {
   const laws::Plant& p = c.plant;
   const V dt(c.dt_s);
+  // Guidance's formation control, for the APF followers in formation: their targets.
+  const Mask<V> formation = LoadMask<V>(d, kApfOn, l);
+  if (Any(formation)) {
+    FormationControl<V>(c, d, l, formation, Load<V>(d, kCond0 + 5, l), Load<V>(d, kPos0 + 2, l));
+  }
+
   laws::State<V> x;
   for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
   for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
@@ -165,25 +172,27 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
                 Load<V>(d, g + 3, l), Load<V>(d, g + 4, l), Load<V>(d, g + 5, l)};
   }
   const V speed_limit = Load<V>(d, kGain0 + 18, l);
-  laws::Targets<V> t{LoadMask<V>(d, kTarget0, l), Load<V>(d, kTarget0 + 1, l),
-                     Load<V>(d, kTarget0 + 2, l), Load<V>(d, kTarget0 + 3, l),
-                     Load<V>(d, kTarget0 + 4, l), Load<V>(d, kTarget0 + 5, l)};
-  V bank_offset = Load<V>(d, kBankOffset, l);
+  const laws::Targets<V> t{LoadMask<V>(d, kTarget0, l), Load<V>(d, kTarget0 + 1, l),
+                           Load<V>(d, kTarget0 + 2, l), Load<V>(d, kTarget0 + 3, l),
+                           Load<V>(d, kTarget0 + 4, l), Load<V>(d, kTarget0 + 5, l)};
+  const V bank_offset = Load<V>(d, kBankOffset, l);
   V integ[4];
   for (int i = 0; i < 4; ++i) integ[i] = Load<V>(d, kInteg0 + i, l);
-
-  // Guidance's formation control, for the APF followers in formation: their targets.
-  const Mask<V> formation = LoadMask<V>(d, kApfOn, l);
-  if (Any(formation)) FormationControl<V>(c, d, l, formation, x, f, &t, &bank_offset);
 
   // Controls from the state at t.
   laws::ApOutput<V> ap;
   laws::StepAutopilot(p, gains, speed_limit, mem, x, f, t, dt, bank_offset, &ap);
   laws::Command<V> u;
   const Mask<V> saturated = laws::StepInnerLoops(p, integ, x, ap, dt, &u);
+  for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kPidMem0 + 4 * k, l, mem[k]);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kInteg0 + i, l, integ[i]);
+  const V apv[4] = {ap.theta, ap.phi, ap.beta, ap.speed};
+  for (int i = 0; i < 4; ++i) Store<V>(d, kAp0 + i, l, apv[i]);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kU0 + i, l, u.u[i]);
 
   // Per-step metrics at t: the bank and the normal load factor under the command.
   Store<V>(d, kOutBank, l, Abs(f.phi));
+  StoreMask<V>(d, kOutSaturated, l, saturated);
   V lon_dot[4], lat_dot[5];
   laws::Derivatives(p, x, u, lon_dot, lat_dot);
   const V gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
@@ -198,14 +207,19 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   const Mask<V> below =
       V(0.0) < floor_g && across * across + up * up < floor_g * floor_g * V(1.0 - 1e-9);
   const V none(std::numeric_limits<double>::quiet_NaN());
-  Store<V>(d, kOutLoad, l, All(below) ? none : Select(below, none, Hypot(across, up) / g0));
-  StoreMask<V>(d, kOutSaturated, l, saturated);
-
-  for (int k = 0; k < 3; ++k) StorePidMem<V>(d, kPidMem0 + 4 * k, l, mem[k]);
-  for (int i = 0; i < 4; ++i) Store<V>(d, kInteg0 + i, l, integ[i]);
-  const V apv[4] = {ap.theta, ap.phi, ap.beta, ap.speed};
-  for (int i = 0; i < 4; ++i) Store<V>(d, kAp0 + i, l, apv[i]);
-  for (int i = 0; i < 4; ++i) Store<V>(d, kU0 + i, l, u.u[i]);
+  if (All(below)) {
+    Store<V>(d, kOutLoad, l, none);
+  } else if (!advance) {
+    Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
+  } else {
+    // Across the hypot's call the state and the command stay live: they are reloaded after.
+    Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
+    for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
+    for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
+    for (int i = 0; i < 3; ++i) x.pos[i] = Load<V>(d, kPos0 + i, l);
+    for (int i = 0; i < 3; ++i) f.vel[i] = Load<V>(d, kCond0 + 9 + i, l);
+    for (int i = 0; i < 4; ++i) u.u[i] = Load<V>(d, kU0 + i, l);
+  }
   if (!advance) return;
 
   // Advance to t + dt, drift with the wind, check the envelope.
@@ -220,25 +234,25 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
            Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
            Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
   StoreMask<V>(d, kOutInside, l, inside);
-  // The leader frame's sines and cosines at t + dt, in the lanes that want them (leaders).
-  if (Any(LoadMask<V>(d, kFramePsi, l))) {
-    V sn, cs;
-    SinCos(f.psi, &sn, &cs);
-    Store<V>(d, kFrame0, l, sn);
-    Store<V>(d, kFrame0 + 1, l, cs);
-    if (Any(LoadMask<V>(d, kFrameAttitude, l))) {
-      SinCos(f.theta, &sn, &cs);
-      Store<V>(d, kFrame0 + 2, l, sn);
-      Store<V>(d, kFrame0 + 3, l, cs);
-      SinCos(f.phi, &sn, &cs);
-      Store<V>(d, kFrame0 + 4, l, sn);
-      Store<V>(d, kFrame0 + 5, l, cs);
-    }
-  }
   for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
   for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
   for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);
   for (int i = 0; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);
+  // The leader frame's sines and cosines at t + dt, in the lanes that want them (leaders).
+  if (Any(LoadMask<V>(d, kFramePsi, l))) {
+    V sn, cs;
+    SinCos(Load<V>(d, kCond0 + 5, l), &sn, &cs);
+    Store<V>(d, kFrame0, l, sn);
+    Store<V>(d, kFrame0 + 1, l, cs);
+    if (Any(LoadMask<V>(d, kFrameAttitude, l))) {
+      SinCos(Load<V>(d, kCond0 + 2, l), &sn, &cs);
+      Store<V>(d, kFrame0 + 2, l, sn);
+      Store<V>(d, kFrame0 + 3, l, cs);
+      SinCos(Load<V>(d, kCond0 + 4, l), &sn, &cs);
+      Store<V>(d, kFrame0 + 4, l, sn);
+      Store<V>(d, kFrame0 + 5, l, cs);
+    }
+  }
 }
 
 /// Steps lanes 0 .. count - 1 of `d`, W at a time (a last, partial block steps lanes past
