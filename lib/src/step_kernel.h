@@ -109,6 +109,7 @@ WINGMAN_HOT void StorePidMem(Block& d, int row, int l, const laws::PidMem<V>& m)
 template <class V>
 WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, const Mask<V>& on,
                                   const V& psi, const V& down) {
+  const V cos_psi = Cos(psi), sin_psi = Sin(psi);  // first: nothing else is live yet
   laws::ApfControlInput<V> in;
   V* rows[12] = {&in.follower_vel[0],       &in.follower_vel[1], &in.leader_vel[0],
                  &in.leader_vel[1],         &in.leader_heading,  &in.leader_speed,
@@ -125,7 +126,7 @@ WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, c
     mem[k] = LoadPidMem<V>(d, kApfMem0 + 4 * k, l);
   }
   laws::ApfControlOutput<V> out;
-  laws::ApfControl(gains, c.apf_planar == 1.0, V(c.dt_s), in, mem, &out);
+  laws::ApfControl(gains, c.apf_planar == 1.0, V(c.dt_s), in, cos_psi, sin_psi, mem, &out);
   for (int k = 0; k < 3; ++k) {
     const int row = kApfMem0 + 4 * k;
     const laws::PidMem<V>& m = mem[k];
@@ -222,8 +223,31 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   }
   if (!advance) return;
 
-  // Advance to t + dt, drift with the wind, check the envelope.
-  laws::AdvanceAirframe(p, u, &x, &f);
+  // Advance to t + dt (laws::AdvanceAirframe's parts: the ZOH step, the condition, navigation;
+  // the new state and angles stored before the condition's sincos and reloaded after, the
+  // position and velocity at t read from their rows after), drift with the wind, check the
+  // envelope.
+  {
+    const laws::State<V> s0 = x;
+    laws::ZohStep(p, s0, u, &x);
+  }
+  laws::ConditionAngles(p, x, &f);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
+  for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
+  for (int i = 0; i < 8; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // speed .. course
+  V sin_g, cos_g, sin_c, cos_c;
+  SinCos(f.gamma, &sin_g, &cos_g);
+  SinCos(f.course, &sin_c, &cos_c);
+  f.speed = Load<V>(d, kCond0, l);
+  laws::ConditionVelocity(sin_g, cos_g, sin_c, cos_c, &f);
+  {
+    V pos0[3], v0[3];
+    for (int i = 0; i < 3; ++i) pos0[i] = Load<V>(d, kPos0 + i, l);
+    for (int i = 0; i < 3; ++i) v0[i] = Load<V>(d, kCond0 + 9 + i, l);
+    laws::Navigate(p, pos0, v0, f.vel, x.pos);
+  }
+  for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
+  for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
   for (int i = 0; i < 3; ++i) x.pos[i] = x.pos[i] + dt * Load<V>(d, kDrift0 + i, l);
   f.altitude = Neg(x.pos[2]);
   Mask<V> inside(true);
@@ -234,10 +258,8 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
            Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
            Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
   StoreMask<V>(d, kOutInside, l, inside);
-  for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
-  for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
   for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);
-  for (int i = 0; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);
+  for (int i = 8; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // cos gamma .. altitude
   // The leader frame's sines and cosines at t + dt, in the lanes that want them (leaders).
   if (Any(LoadMask<V>(d, kFramePsi, l))) {
     V sn, cs;

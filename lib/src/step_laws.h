@@ -65,9 +65,9 @@ struct ApOutput {
   V theta, phi, beta, speed;
 };
 
-/// `*f` from the state: speed, angles, the NED velocity (two sincos), the altitude.
+/// The condition's angles and speed from the state (ConditionOf before its trigonometry).
 template <class V>
-WINGMAN_HOT void ConditionOf(const Plant& p, const State<V>& s, Condition<V>* out) {
+WINGMAN_HOT void ConditionAngles(const Plant& p, const State<V>& s, Condition<V>* out) {
   Condition<V>& f = *out;
   f.speed = V(p.trim_speed_mps) + s.lon[0];
   f.alpha = V(p.trim_alpha_rad) + s.lon[1];
@@ -77,14 +77,29 @@ WINGMAN_HOT void ConditionOf(const Plant& p, const State<V>& s, Condition<V>* ou
   f.phi = s.lat[3];
   f.psi = s.lat[4];
   f.course = f.psi + f.beta;
-  V sg, cg, sc, cc;
-  lane::SinCos(f.gamma, &sg, &cg);
-  lane::SinCos(f.course, &sc, &cc);
+}
+
+/// The condition's NED velocity from the speed and the sines and cosines of gamma (`sg`, `cg`)
+/// and of the course (`sc`, `cc`).
+template <class V>
+WINGMAN_HOT void ConditionVelocity(const V& sg, const V& cg, const V& sc, const V& cc,
+                                   Condition<V>* out) {
+  Condition<V>& f = *out;
   f.cos_gamma = cg;
   f.vel[0] = f.speed * cg * cc;
   f.vel[1] = f.speed * cg * sc;
   f.vel[2] = Neg(f.speed) * sg;
-  f.altitude = Neg(s.pos[2]);
+}
+
+/// `*f` from the state: speed, angles, the NED velocity (two sincos), the altitude.
+template <class V>
+WINGMAN_HOT void ConditionOf(const Plant& p, const State<V>& s, Condition<V>* out) {
+  ConditionAngles(p, s, out);
+  V sg, cg, sc, cc;
+  lane::SinCos(out->gamma, &sg, &cg);
+  lane::SinCos(out->course, &sc, &cc);
+  ConditionVelocity(sg, cg, sc, cc, out);
+  out->altitude = Neg(s.pos[2]);
 }
 
 /// Clamps the command to the actuator limits; returns whether any was clipped.
@@ -116,6 +131,13 @@ WINGMAN_HOT void ZohStep(const Plant& p, const State<V>& s, const Command<V>& u,
   Affine<V, 5>(p.phi_lat, p.gamma_lat, s.lat, u.u[2], u.u[3], n->lat);
 }
 
+/// Navigation over the step by the trapezoid of the two velocities: `pos` from `pos0`.
+template <class V>
+WINGMAN_HOT void Navigate(const Plant& p, const V* pos0, const V* v0, const V* v1, V* pos) {
+  const V h = V(0.5 * p.dt_s);
+  for (int k = 0; k < 3; ++k) pos[k] = pos0[k] + h * (v0[k] + v1[k]);
+}
+
 /// One airframe step in place: the ZOH step, the condition of the new state, navigation by
 /// the trapezoid of the two velocities. `*f` is the condition of `*x` on entry and on return.
 template <class V>
@@ -125,8 +147,7 @@ WINGMAN_HOT void AdvanceAirframe(const Plant& p, const Command<V>& u, State<V>* 
   const V v0[3] = {f->vel[0], f->vel[1], f->vel[2]};
   ZohStep(p, s0, u, x);
   ConditionOf(p, *x, f);
-  const V h = V(0.5 * p.dt_s);
-  for (int k = 0; k < 3; ++k) x->pos[k] = s0.pos[k] + h * (v0[k] + f->vel[k]);
+  Navigate(p, s0.pos, v0, f->vel, x->pos);
   f->altitude = Neg(x->pos[2]);
 }
 
@@ -253,14 +274,16 @@ struct ApfControlOutput {
 /// The APF formation-control block (UpdateApfControl): eq 24, the velocity difference in the
 /// follower's heading frame; eqs 25-26, the velocity and (2D) height errors through their
 /// PIDs (`gains`, `memory`: lateral, forward, height).
+/// `cos_psi` and `sin_psi`: FollowerFrame's, Cos and Sin of in.follower_psi (the caller takes
+/// them first, before its other inputs are live).
 template <class V>
 WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
-                            const ApfControlInput<V>& in, PidMem<V>* memory,
-                            ApfControlOutput<V>* out) {
+                            const ApfControlInput<V>& in, const V& cos_psi, const V& sin_psi,
+                            PidMem<V>* memory, ApfControlOutput<V>* out) {
   // eq 24: [dV_N, dV_E] in the follower frame = R(psi_F) (V_F - V_L).
   const V dn = in.follower_vel[0] - in.leader_vel[0];
   const V de = in.follower_vel[1] - in.leader_vel[1];
-  const V c = lane::Cos(in.follower_psi), s = lane::Sin(in.follower_psi);
+  const V &c = cos_psi, &s = sin_psi;
   const V dv_x = c * dn + s * de;
   const V dv_y = Neg(s) * dn + c * de;
   // eq 26: velocity errors against the APF commands.
