@@ -362,6 +362,10 @@ class Flight {
   std::size_t next_entry = 0;
   std::optional<ScheduleEntry> pending;
   bool source_done = !commands;
+  // As ApplyDueEntries last left them: the next schedule entry's time and the pending
+  // command's (+inf for none), so that a step with nothing due reads neither.
+  double entry_due_s = -std::numeric_limits<double>::infinity();
+  double pending_due_s = -std::numeric_limits<double>::infinity();
   AutopilotGains formation_autopilot = s.autopilot;
   const long apf_every =
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
@@ -519,6 +523,8 @@ bool Flight::After() {
 
 // Schedule entries and run-time commands due at or before t.
 void Flight::ApplyDueEntries() {
+  // Nothing due: the loops below would apply nothing (the same tests, on the times they left).
+  if (!(entry_due_s <= t + 1e-9) && pending_due_s > t + 1e-9) return;
   while (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= t + 1e-9) {
     Apply(s.schedule[next_entry++]);
   }
@@ -531,6 +537,10 @@ void Flight::ApplyDueEntries() {
     Apply(*pending);
     pending.reset();
   }
+  // The loop ends with a command pending or the source done.
+  constexpr double kNone = std::numeric_limits<double>::infinity();
+  entry_due_s = next_entry < s.schedule.size() ? s.schedule[next_entry].time_s : kNone;
+  pending_due_s = pending ? pending->time_s : kNone;
 }
 
 void Flight::Apply(const ScheduleEntry& e) {
@@ -1021,10 +1031,8 @@ void Flight::Guidance() {
   // this rule: a traced step writes the whole condition at t + dt, while the state may stay at t.
   const long next = step + 1;
   const double next_t = next * dt + 1e-9;  // ApplyDueEntries' t + 1e-9 at the next step
-  const bool full_state =
-      (trace && (next % std::max(1, opt.trace_every) == 0 || next == steps)) ||
-      (pending && pending->time_s <= next_t) ||
-      (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= next_t);
+  const bool full_state = (trace && (next % std::max(1, opt.trace_every) == 0 || next == steps)) ||
+                          pending_due_s <= next_t || entry_due_s <= next_t;
   // The slot errors first, side by side (their square roots overlap).
   crafts[0].slot_error_m = std::numeric_limits<double>::quiet_NaN();
   for (int i = 1; i < n; ++i) {
