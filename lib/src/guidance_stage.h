@@ -78,6 +78,7 @@ class NearStage {
   struct alignas(64) Row {
     double v[kRuns];
   };
+  static_assert(sizeof(Row) == kRuns * sizeof(double));  // Threshold's stride
   int aircraft_ = 0, zones_ = 0;
   std::vector<int> pair_a_, pair_b_;
   std::vector<Row> threshold_;  // [check][run]
