@@ -620,8 +620,6 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
 void Flight::Sense(std::vector<PilotLane>* pilots) {
   // The stage wrote t's into kinematics_next; it writes t + dt's into the other buffer
   // (Guidance points the lanes at it).
-  // The stage wrote t's into kinematics_next; it writes t + dt's into the other buffer
-  // (Guidance points the lanes at it).
   kinematics.swap(kinematics_next);
   leader = LeaderData{lk().pos_ned_m, lk().psi_rad, lk().speed_mps, -lk().vel_ned_mps.z(),
                       lk().vel_ned_mps};
@@ -1295,26 +1293,21 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   };
   bind();
   while (!live.empty()) {
-    // Sensing, link, world metrics and guidance, flight by flight: none of them reads the
-    // leader's heading target, which the pilot stage writes after them for every guided leader.
+    // Sensing first, then the pilot stage: every guided leader's heading target at t, which
+    // the events that Before opens read (StartEvent: the leader turning); then link, world
+    // metrics and guidance, flight by flight.
     pilots.clear();
     each([&](Flight& f) {
-      const std::size_t guided = pilots.size();
-      try {
-        f.Start(&pilots);
-        if (!f.Before()) {
-          pilots.resize(guided);  // it ends here: its leader needs no heading
-          return false;
-        }
-        f.Guidance();
-      } catch (...) {
-        pilots.resize(guided);
-        throw;
-      }
+      f.Start(&pilots);
+      return true;
+    });
+    if (!pilots.empty()) pilot.Step(pilots);
+    each([](Flight& f) {
+      if (!f.Before()) return false;
+      f.Guidance();
       return true;
     });
     if (live.empty()) break;
-    if (!pilots.empty()) pilot.Step(pilots);
     // Formation control, control and dynamics: the aircraft stage, every aircraft side by side
     // in SIMD lanes.
     if (!live.empty()) {

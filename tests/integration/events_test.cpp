@@ -129,6 +129,23 @@ follower_initial:
   EXPECT_EQ(e->phase, Phase::kJoinUp);
 }
 
+// The leader's pilot orders its heading at t before the events of t open: a route whose first
+// leg is east, flown from a northbound start, has the leader turning from its first instant.
+TEST(Events, AnEventAtTheFirstInstantSeesTheRoutesFirstHeadingTarget) {
+  const RunResult r = Fly(R"(duration_s: 5
+followers: 2
+initial_shape: wall
+follower_initial:
+  - {north_m: 0, east_m: 50, altitude_m: 3048, heading_deg: 0}
+  - {north_m: 0, east_m: 58, altitude_m: 3048, heading_deg: 0}
+leader_guidance: {mode: route, waypoints: [[0, 8000], [8000, 8000]], bank_deg: 15}
+)");
+  const Event* e = Find(r, EventKind::kSeparation);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->start_s, 0.0);
+  EXPECT_TRUE(e->at_start.leader_turning);  // its target is the leg's course, 90 deg off
+}
+
 // An intruder head-on at F1 at 200 m/s: no command of eq 23 gets F1 out of the way in time.
 std::string Intruder(const std::string& disturbances) {
   return R"(duration_s: 30
