@@ -23,6 +23,9 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
     return math::Atan2(d.y(), d.x());
   };
   // What depends on the leg alone and on the bank alone, worked out once (LeaderPilotMemory).
+  auto lead_coefficient = [&] {
+    mem->lead_per_speed2 = mem->turn_tan_half / (kG0 * mem->tan_bank);
+  };
   auto leg = [&](int k) {
     if (mem->cached_leg != k) {
       mem->cached_leg = k;
@@ -33,6 +36,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
       if (k + 1 < count) {
         const double turn = std::abs(WrapPi(course_of(k + 1) - mem->leg_course_rad));
         mem->turn_tan_half = math::Tan(0.5 * turn);
+        lead_coefficient();
       }
     }
   };
@@ -40,6 +44,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
       std::bit_cast<std::uint64_t>(bank_rad)) {
     mem->cached_bank_rad = bank_rad;
     mem->tan_bank = math::Tan(bank_rad);
+    lead_coefficient();
   }
   // Fly-by waypoints: the pilot rolls into the turn where its arc meets the next leg.
   double ground_speed = -1;  // worked out when needed
@@ -50,12 +55,6 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
     // First a bound without a square root or a division: with s = |v_n| + |v_e|, at least
     // the ground speed, the lead below is at most s^2 tan(half turn) / (g tan(bank)) +
     // max(turn lead, 0) s, rounding included by far; a leg left farther than that stays.
-    if (mem->lead_leg != k || std::bit_cast<std::uint64_t>(mem->lead_tan_bank) !=
-                                  std::bit_cast<std::uint64_t>(mem->tan_bank)) {
-      mem->lead_leg = k;
-      mem->lead_tan_bank = mem->tan_bank;
-      mem->lead_per_speed2 = mem->turn_tan_half / (kG0 * mem->tan_bank);
-    }
     const double s =
         std::abs(v.ground_velocity_ne_mps.x()) + std::abs(v.ground_velocity_ne_mps.y());
     const double bound = s * s * mem->lead_per_speed2 + std::max(g.turn_lead_s, 0.0) * s;

@@ -923,9 +923,8 @@ void Flight::WorldMetrics() {
   near_valid = false;
   auto far = [&](std::size_t k) { return filtered && !(near_bits[k] >> near_lane & 1); };
   const std::size_t n_pairs = m.pairs.size();
-  auto keep = [&](std::size_t k, double beyond2) {  // the pre-filter's copy of check k's
+  auto keep = [&](std::size_t k, double beyond2) {  // into the pre-filter: check k's threshold
     if (near_threshold) near_threshold[k * NearStage::kRuns] = beyond2;
-    return beyond2;
   };
   const double sep = s.metrics.separation_distance_m;
   for (std::size_t q = 0; q < n_pairs; ++q) {
@@ -949,7 +948,8 @@ void Flight::WorldMetrics() {
         Track(&open_collision, q, hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
       }
     }
-    pair_beyond2[q] = keep(q, Beyond2(std::max(pr.min_m, sep), open_separation.on[q]));
+    pair_beyond2[q] = Beyond2(std::max(pr.min_m, sep), open_separation.on[q]);
+    keep(q, pair_beyond2[q]);
   }
   // Every aircraft's clearances, the leader's included (its own events). The run's
   // obstacle and no-fly metrics are the followers' business: the manned leader

@@ -210,10 +210,9 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   const V none(std::numeric_limits<double>::quiet_NaN());
   if (All(below)) {
     Store<V>(d, kOutLoad, l, none);
-  } else if (!advance) {
-    Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
   } else {
-    // Across the hypot's call the state and the command stay live: they are reloaded after.
+    // The state and the command the advance takes are reloaded after the hypot's call, not
+    // kept live across it.
     Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
     for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
     for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);

@@ -115,14 +115,16 @@ schedule:
   EXPECT_EQ(r.metrics.collisions, 1);
 }
 
-TEST(Events, FollowersStartingCloseAreInPhaseJoinUp) {
-  const RunResult r = Fly(R"(duration_s: 30
-followers: 2
+// Two followers starting 8 m apart: a separation event from the first instant.
+const char* kFollowersStartingClose = R"(followers: 2
 initial_shape: wall
 follower_initial:
   - {north_m: 0, east_m: 50, altitude_m: 3048, heading_deg: 0}
   - {north_m: 0, east_m: 58, altitude_m: 3048, heading_deg: 0}
-)");
+)";
+
+TEST(Events, FollowersStartingCloseAreInPhaseJoinUp) {
+  const RunResult r = Fly(std::string(kFollowersStartingClose) + "duration_s: 30\n");
   const Event* e = Find(r, EventKind::kSeparation);
   ASSERT_NE(e, nullptr);
   EXPECT_EQ(e->start_s, 0.0);
@@ -132,12 +134,7 @@ follower_initial:
 // The leader's pilot orders its heading at t before the events of t open: a route whose first
 // leg is east, flown from a northbound start, has the leader turning from its first instant.
 TEST(Events, AnEventAtTheFirstInstantSeesTheRoutesFirstHeadingTarget) {
-  const RunResult r = Fly(R"(duration_s: 5
-followers: 2
-initial_shape: wall
-follower_initial:
-  - {north_m: 0, east_m: 50, altitude_m: 3048, heading_deg: 0}
-  - {north_m: 0, east_m: 58, altitude_m: 3048, heading_deg: 0}
+  const RunResult r = Fly(std::string(kFollowersStartingClose) + R"(duration_s: 5
 leader_guidance: {mode: route, waypoints: [[0, 8000], [8000, 8000]], bank_deg: 15}
 )");
   const Event* e = Find(r, EventKind::kSeparation);

@@ -22,10 +22,9 @@ struct LeaderPilotMemory {
   double leg_course_rad{0}, leg_sin{0}, leg_cos{0}, turn_tan_half{0};
   Vec2 leg_unit{Vec2::Zero()};  ///< the leg's direction, normalized
   double cached_bank_rad{std::numeric_limits<double>::quiet_NaN()}, tan_bank{0};
-  /// tan(half turn) / (g tan(bank)) for the leg `lead_leg` and the bank `tan_bank` it was
-  /// worked out with: the turn's lead per squared ground speed, for a cheap bound on it.
-  int lead_leg{-1};
-  double lead_tan_bank{std::numeric_limits<double>::quiet_NaN()}, lead_per_speed2{0};
+  /// turn_tan_half / (g tan_bank), kept with them: the turn's lead per squared ground speed,
+  /// for a cheap bound on it.
+  double lead_per_speed2{0};
 };
 
 /// Where the leader is and how it moves, as its pilot sees it.
