@@ -70,8 +70,8 @@ class NearStage {
   void SetZoneCentre(int l, int z, double north_m, double east_m);
   /// The near checks of every run, from the stage's positions now (on the stage's path).
   void Run(const AircraftStage& stage);
-  /// Check k is near for run l when bit l of Near()[k] is set.
-  [[nodiscard]] const unsigned char* Near() const { return near_; }
+  /// Run l's near checks: bit k of *Near(l) is set when check k is near.
+  [[nodiscard]] const std::uint64_t* Near(int l) const { return &near_[l]; }
 
  private:
   static constexpr int kMaxChecks = 64;
@@ -83,7 +83,7 @@ class NearStage {
   std::vector<int> pair_a_, pair_b_;
   std::vector<Row> threshold_;  // [check][run]
   std::vector<Row> centre_;     // [2 z + axis][run]
-  unsigned char near_[kMaxChecks] = {};
+  std::uint64_t near_[kRuns] = {};
 };
 
 /// RandomStream::Normals' transcendental part on `path`'s lanes (the same bits as

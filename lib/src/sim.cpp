@@ -5,6 +5,7 @@
 #include "wingman/leader.h"
 #include "wingman/random.h"
 
+#include <bit>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -411,8 +412,7 @@ class Flight {
   // The pre-filter's (BindNear): this run's column of thresholds (check k at
   // [k * NearStage::kRuns]) and near checks, which hold at the step after an advance.
   double* near_threshold = nullptr;
-  const unsigned char* near_bits = nullptr;
-  int near_lane = 0;
+  const std::uint64_t* near_bits = nullptr;  // this run's near checks (NearStage::Near)
   bool near_valid = false;
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
@@ -899,8 +899,7 @@ std::vector<std::pair<int, int>> Flight::Pairs() const {
 void Flight::BindNear(NearStage* near, int l) {
   near_valid = false;
   near_threshold = near ? near->Threshold(l) : nullptr;
-  near_bits = near ? near->Near() : nullptr;
-  near_lane = l;
+  near_bits = near ? near->Near(l) : nullptr;
   if (!near) return;
   const std::size_t pairs = m.pairs.size();
   for (std::size_t q = 0; q < pairs; ++q) near_threshold[q * NearStage::kRuns] = pair_beyond2[q];
@@ -918,22 +917,21 @@ void Flight::WorldMetrics() {
   // Metrics at t that involve more than one aircraft or the world, from the
   // positions at t (before any aircraft advances). A distance is taken only where it can
   // change a metric or an event: below its least so far, a threshold, or in an open event.
-  // With the pre-filter's checks of this step (NearStage), only where they are near.
+  // With the pre-filter's checks of this step (NearStage), only the near ones are visited, in
+  // the same order: pairs, then the zones' clearances zone by zone; then the obstacles'.
   const bool filtered = near_valid;
   near_valid = false;
-  auto far = [&](std::size_t k) { return filtered && !(near_bits[k] >> near_lane & 1); };
   const std::size_t n_pairs = m.pairs.size();
   auto keep = [&](std::size_t k, double beyond2) {  // into the pre-filter: check k's threshold
     if (near_threshold) near_threshold[k * NearStage::kRuns] = beyond2;
   };
   const double sep = s.metrics.separation_distance_m;
-  for (std::size_t q = 0; q < n_pairs; ++q) {
-    if (far(q)) continue;
+  auto pair = [&](std::size_t q) {
     PairSeparation& pr = m.pairs[q];
     const Vec3& pa = kinematics[pr.a].pos_ned_m;
     const Vec3& pb = kinematics[pr.b].pos_ned_m;
     const double d2 = (pa - pb).squaredNorm();
-    if (d2 > pair_beyond2[q]) continue;
+    if (d2 > pair_beyond2[q]) return;
     const double d = std::sqrt(d2);  // Eigen's norm()
     if (d < pr.min_m) {
       pr.min_m = d;
@@ -950,7 +948,7 @@ void Flight::WorldMetrics() {
     }
     pair_beyond2[q] = Beyond2(std::max(pr.min_m, sep), open_separation.on[q]);
     keep(q, pair_beyond2[q]);
-  }
+  };
   // Every aircraft's clearances, the leader's included (its own events). The run's
   // obstacle and no-fly metrics are the followers' business: the manned leader
   // flies its schedule and avoids nothing.
@@ -962,51 +960,73 @@ void Flight::WorldMetrics() {
     m.obstacle_clearance.resize(s.world.obstacles.size());
     touched.resize(s.world.obstacles.size() * n, 0);
   }
-  for (int q = 0; q < n_objects; ++q) {
+  // Object q's clearance of aircraft i (q < n_zones: zone q; else obstacle q - n_zones, whose
+  // centre at t is `centre`).
+  auto object = [&](int q, int i, const Vec3& centre) {
     const bool zone = q < n_zones;
     const int o = zone ? q : q - n_zones;  // index among its kind
-    const Vec3 centre = zone ? Vec3(s.world.no_fly_zones[o].centre_ne_m.x(),
-                                    s.world.no_fly_zones[o].centre_ne_m.y(), 0.0)
-                             : CentreAt(s.world.obstacles[o], t);
     const double radius = zone ? s.world.no_fly_zones[o].radius_m : s.world.obstacles[o].radius_m;
-    for (int i = 0; i < n; ++i) {
-      const Vec3& pos = kinematics[i].pos_ned_m;
-      const std::size_t slot = static_cast<std::size_t>(q) * n + i;
-      if (zone && far(n_pairs + slot)) continue;
-      // Every figure below changes only at a clearance under max(least so far, 0) (a
-      // follower's least bounds the object's from above); the clearance is at least the
-      // horizontal (zone: the centre at the aircraft's height) or full (obstacle) distance to
-      // the centre less the radius.
-      const double d2 = zone ? (pos - Vec3(centre.x(), centre.y(), pos.z())).squaredNorm()
-                             : (pos - centre).squaredNorm();
-      if (d2 > object_beyond2[slot]) continue;
-      AircraftClearance& ac = clearance[slot];
-      const bool open = open_object.on[slot];
-      const double c =
-          zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
-      if (c < ac.min_m) {
-        ac.min_m = c;
-        ac.time_s = t;
-      }
-      if (c < 0.0 && interval) ac.inside_s += dt;
-      if (c < 0.0 || open) {
-        Track(&open_object, slot, c < 0.0, c, pos,
-              zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
-      }
-      object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + radius, open_object.on[slot]);
-      if (zone) keep(n_pairs + slot, object_beyond2[slot]);
-      if (i == 0) continue;
-      if (!zone) {
-        if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
-        if (c < 0.0) touched[o * n + i] = 1;
-      } else {
-        if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
-        if (c < 0.0) {
-          any_inside = true;
-          if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
-        }
+    const Vec3& pos = kinematics[i].pos_ned_m;
+    const std::size_t slot = static_cast<std::size_t>(q) * n + i;
+    // Every figure below changes only at a clearance under max(least so far, 0) (a
+    // follower's least bounds the object's from above); the clearance is at least the
+    // horizontal (zone: the centre at the aircraft's height) or full (obstacle) distance to
+    // the centre less the radius.
+    const double d2 = zone ? (pos - Vec3(centre.x(), centre.y(), pos.z())).squaredNorm()
+                           : (pos - centre).squaredNorm();
+    if (d2 > object_beyond2[slot]) return;
+    AircraftClearance& ac = clearance[slot];
+    const bool open = open_object.on[slot];
+    const double c =
+        zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
+    if (c < ac.min_m) {
+      ac.min_m = c;
+      ac.time_s = t;
+    }
+    if (c < 0.0 && interval) ac.inside_s += dt;
+    if (c < 0.0 || open) {
+      Track(&open_object, slot, c < 0.0, c, pos,
+            zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
+    }
+    object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + radius, open_object.on[slot]);
+    if (zone) keep(n_pairs + slot, object_beyond2[slot]);
+    if (i == 0) return;
+    if (!zone) {
+      if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
+      if (c < 0.0) touched[o * n + i] = 1;
+    } else {
+      if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
+      if (c < 0.0) {
+        any_inside = true;
+        if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
       }
     }
+  };
+  auto zone_centre = [&](int z) {
+    const Vec2& c = s.world.no_fly_zones[z].centre_ne_m;
+    return Vec3(c.x(), c.y(), 0.0);
+  };
+  if (filtered) {
+    // Check k: pair k, then zone z's clearance of aircraft i at n_pairs + z * n + i.
+    for (std::uint64_t b = *near_bits; b != 0; b &= b - 1) {
+      const std::size_t k = static_cast<std::size_t>(std::countr_zero(b));
+      if (k < n_pairs) {
+        pair(k);
+      } else {
+        const int z = static_cast<int>(k - n_pairs) / n;
+        object(z, static_cast<int>(k - n_pairs) % n, zone_centre(z));
+      }
+    }
+  } else {
+    for (std::size_t q = 0; q < n_pairs; ++q) pair(q);
+    for (int z = 0; z < n_zones; ++z) {
+      const Vec3 centre = zone_centre(z);
+      for (int i = 0; i < n; ++i) object(z, i, centre);
+    }
+  }
+  for (int q = n_zones; q < n_objects; ++q) {
+    const Vec3 centre = CentreAt(s.world.obstacles[q - n_zones], t);
+    for (int i = 0; i < n; ++i) object(q, i, centre);
   }
   if (any_inside && interval) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
   ++recorded;

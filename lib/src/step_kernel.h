@@ -4,6 +4,8 @@
 /// the kernel steps W lanes at a time with the laws of step_laws.h over the lane type of its
 /// path, and the stage scatters the block back (aircraft_step.cpp). No Eigen here (step_laws.h).
 
+#include <bit>
+#include <cstdint>
 #include <limits>
 #include <utility>
 
@@ -355,7 +357,7 @@ struct NearData {
   int pairs, zones, aircraft;
   const double* threshold;  ///< check k of run l: threshold[k * kMaxLanes + l]
   const double* centre;     ///< zone z's north and east of run l: centre[(2 z + axis) * 8 + l]
-  unsigned char* near;      ///< written: check k, bit l set when run l's is near
+  std::uint64_t* near;      ///< written: run l's near checks, bit k of near[l] for check k
 };
 
 template <class V>
@@ -374,12 +376,13 @@ inline void NearLanes(const NearData& d) {
   constexpr int w = Traits<V>::kWidth;
   constexpr unsigned kAll = (1u << w) - 1;
   const V margin(1.0 + 1e-12);
-  const int checks = d.pairs + d.zones * d.aircraft;
-  for (int k = 0; k < checks; ++k) d.near[k] = 0;
+  for (int l = 0; l < kMaxLanes; ++l) d.near[l] = 0;
   for (int l = 0; l < kMaxLanes; l += w) {
     auto mark = [&](int k, const V& d2) {
       const Mask<V> far = d2 > LoadAt<V>(d.threshold + k * kMaxLanes + l) * margin;
-      d.near[k] = static_cast<unsigned char>(d.near[k] | ((~Bits(far) & kAll) << l));
+      for (unsigned b = ~Bits(far) & kAll; b != 0; b &= b - 1) {
+        d.near[l + std::countr_zero(b)] |= std::uint64_t{1} << k;
+      }
     };
     for (int k = 0; k < d.pairs; ++k) {
       const LaneData& a = d.blocks[d.pair_a[k]];
