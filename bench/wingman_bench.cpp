@@ -3,6 +3,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "aircraft_stage.h"  // lib/src: the aircraft stage is private
 #include "wingman/apf.h"
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
@@ -26,8 +27,9 @@ std::string Config(const char* name) {
 
 // One aircraft-step, exactly as Simulate does it (the aircraft stage, AircraftStage):
 // autopilots, LQR inner loops, the per-step metrics (bank, load factor, saturation), the exact
-// ZOH step with navigation, the wind drift and the envelope check, gather and scatter
-// included, and the peak load factor over the aircraft kept as a run keeps it. `aircraft` aircraft
+// ZOH step with navigation, the wind drift and the envelope check, the inputs a run writes into
+// the stage at each step and the scatter included, and the peak load factor over the aircraft
+// kept as a run keeps it. `aircraft` aircraft
 // of the PID scenario, each turning to its own heading while climbing at 2 m/s, stepped side by
 // side on SIMD path `path` (0 scalar, 1 sse2, 2 avx2, 3 avx512). The ns_per_aircraft_step counter
 // is the cost of one aircraft-step, amortised over the lanes.
@@ -52,7 +54,10 @@ void BM_AircraftStep(benchmark::State& state) {
     c.heading_rad = Deg(170 - 7 * i);
     c.vertical_speed_mps = 2;
     t[i] = ApplyCommand(s.airframe, a[i].x, HoldCurrent(s.airframe, a[i].x), c);
-    lanes[i] = {&a[i], &s.autopilot, &t[i], 0.0, Vec3::Zero(), &m[i]};
+    lanes[i].loop = &a[i];
+    lanes[i].targets = &t[i];
+    lanes[i].metrics = &m[i];
+    lanes[i].autopilot = &s.autopilot;
   }
   // The peak load factor over every aircraft, as a run's (AircraftLane::load_floor).
   double peak = 1;
@@ -60,9 +65,19 @@ void BM_AircraftStep(benchmark::State& state) {
   AircraftStage stage(s, plant, path);
   stage.Bind(lanes);
   for (auto _ : state) {
+    // What a run's guidance writes at every step: the targets, the gains, the drift.
+    for (int i = 0; i < n; ++i) {
+      lanes[i].SetTargets(t[i], 0.0);
+      lanes[i].SetAutopilot(&s.autopilot);
+      lanes[i].SetDrift(Vec3::Zero());
+    }
     stage.Step(true);
+    const double before = peak;
     for (const AircraftStepMetrics& x : m) {
       if (x.load_factor > peak) peak = x.load_factor;
+    }
+    if (peak != before) {
+      for (AircraftLane& l : lanes) l.SetLoadFloor(peak);
     }
     benchmark::DoNotOptimize(peak);
   }

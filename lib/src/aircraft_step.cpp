@@ -1,14 +1,16 @@
-// The aircraft stage (sim.h, AircraftStage): its aircraft gathered into LaneData blocks, stepped
-// by the kernel of the SIMD path in use (step_kernel.h, one source for every path), scattered
-// back. StepAircraft is the stage with one aircraft on the scalar path.
+// The aircraft stage (aircraft_stage.h): its aircraft's state and inputs in LaneData blocks,
+// stepped by the kernel of the SIMD path in use (step_kernel.h, one source for every path),
+// scattered back. StepAircraft is the stage with one aircraft on the scalar path.
 
 #include <algorithm>
 #include <array>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <vector>
 
+#include "aircraft_stage.h"
 #include "guidance_stage.h"
 #include "plant.h"
 #include "step_kernel.h"
@@ -53,58 +55,6 @@ std::array<double*, 13> ConditionFields(FlightCondition& f) {
   return {&f.speed_mps,      &f.alpha_rad,      &f.theta_rad,  &f.gamma_rad, &f.phi_rad,
           &f.psi_rad,        &f.beta_rad,       &f.course_rad, &f.cos_gamma, &f.vel_ned_mps[0],
           &f.vel_ned_mps[1], &f.vel_ned_mps[2], &f.altitude_m};
-}
-
-void GatherGains(const AutopilotGains& g, int l, LaneData& d) {
-  const PidGains* pid[3] = {&g.altitude, &g.vertical_speed, &g.heading};
-  for (int k = 0; k < 3; ++k) {
-    double v[6];
-    PutGains(*pid[k], v);
-    for (int i = 0; i < 6; ++i) d.v[lane::kGain0 + 6 * k + i][l] = v[i];
-  }
-  d.v[lane::kGain0 + 18][l] = g.speed_limit_mps;
-}
-
-/// What changes from step to step outside the stage: the drift, and the targets and the bank
-/// offset or the formation control's inputs (with what it leaves in the targets: no altitude
-/// hold, no sideslip).
-void GatherInputs(const AircraftLane& a, int l, LaneData& d) {
-  for (int i = 0; i < 3; ++i) d.v[lane::kDrift0 + i][l] = a.drift_ned_mps[i];
-  d.v[lane::kLoadFloor][l] = a.load_floor ? *a.load_floor : 0.0;
-  if (a.reset_formation_memory) {
-    for (int k = 0; k < 3; ++k) PutPid(PidMemory{}, lane::kApfMem0 + 4 * k, l, d);
-  }
-  if (a.formation) {
-    const ApfFormationInput& f = a.formation_in;
-    const double in[12] = {f.ground_velocity_ne_mps[0],
-                           f.ground_velocity_ne_mps[1],
-                           f.leader_velocity_ne_mps[0],
-                           f.leader_velocity_ne_mps[1],
-                           f.leader_heading_rad,
-                           f.leader_speed_mps,
-                           f.leader_vertical_speed_mps,
-                           f.leader_down_m,
-                           f.slot_height_m,
-                           f.forward_mps,
-                           f.lateral_mps,
-                           f.up_mps};
-    d.v[lane::kApfOn][l] = 1.0;
-    for (int i = 0; i < 12; ++i) d.v[lane::kApfIn0 + i][l] = in[i];
-    d.v[lane::kTarget0][l] = 0.0;
-    d.v[lane::kTarget0 + 1][l] = AutopilotTargets{}.altitude_m;
-    d.v[lane::kTarget0 + 4][l] = 0.0;
-    return;
-  }
-  d.v[lane::kApfOn][l] = 0.0;
-  const AutopilotTargets& t = *a.targets;
-  const double tv[6] = {t.hold_altitude ? 1.0 : 0.0,
-                        t.altitude_m,
-                        t.vertical_speed_mps,
-                        t.heading_rad,
-                        t.sideslip_rad,
-                        t.speed_mps};
-  for (int i = 0; i < 6; ++i) d.v[lane::kTarget0 + i][l] = tv[i];
-  d.v[lane::kBankOffset][l] = a.bank_offset_rad;
 }
 
 /// The loop's state and memories and the formation control's memory, at Bind.
@@ -276,8 +226,7 @@ const Kernels& KernelsOf(SimdPath p) {
 
 struct AircraftStage::Impl {
   lane::StageConstants constants;
-  std::vector<LaneData> blocks;              // lanes l of block b: aircraft b * kMaxLanes + l
-  std::vector<const AutopilotGains*> gains;  // as gathered, per lane
+  std::vector<LaneData> blocks;  // lanes l of block b: aircraft b * kMaxLanes + l
   std::span<const AircraftLane> lanes;
   decltype(Kernels::aircraft) kernel;
 };
@@ -296,14 +245,34 @@ bool AircraftStage::Shares(const ScenarioSpec& s, const PreparedPlant& plant) co
   return std::memcmp(&impl_->constants, &other, sizeof other) == 0;
 }
 
-void AircraftStage::Bind(std::span<const AircraftLane> lanes) {
+void AircraftStage::Bind(std::span<AircraftLane> lanes) {
   Impl& m = *impl_;
   m.lanes = lanes;
   const std::size_t n = lanes.size();
+  std::vector<LaneData> old = std::move(m.blocks);
   m.blocks.assign((n + lane::kMaxLanes - 1) / lane::kMaxLanes, LaneData{});
-  m.gains.assign(n, nullptr);
+  // Whether a column lies in the blocks of before (std::less: a total order on any pointers).
+  auto held = [&](const double* c) {
+    if (!c || old.empty()) return false;
+    const double* first = old.front().v[0];
+    const double* end = first + old.size() * lane::kRows * lane::kMaxLanes;
+    return !std::less<const double*>()(c, first) && std::less<const double*>()(c, end);
+  };
   for (std::size_t i = 0; i < n; ++i) {
-    GatherLoop(lanes[i], static_cast<int>(i % lane::kMaxLanes), m.blocks[i / lane::kMaxLanes]);
+    AircraftLane& a = lanes[i];
+    const int l = static_cast<int>(i % lane::kMaxLanes);
+    LaneData& d = m.blocks[i / lane::kMaxLanes];
+    const double* was = a.column;
+    a.column = &d.v[0][l];
+    GatherLoop(a, l, d);
+    if (a.autopilot) a.PutGains(*a.autopilot);
+    a.SetLoadFloor(a.load_floor ? *a.load_floor : 0.0);
+    // A rebinding: the inputs its owner set for the next Step, from its column of before.
+    if (held(was)) {
+      for (int r = lane::kTarget0; r < lane::kApfMem0; ++r) {
+        a.Put(r, was[r * lane::kMaxLanes]);
+      }
+    }
   }
   // A last block's unused lanes never need the load factor's hypot.
   for (std::size_t i = n; i % lane::kMaxLanes != 0; ++i) {
@@ -316,14 +285,6 @@ void AircraftStage::Step(bool advance, bool outputs) {
   Impl& m = *impl_;
   InBlocks(m.lanes.size(), [&](std::size_t first, int count) {
     LaneData& d = m.blocks[first / lane::kMaxLanes];
-    for (int l = 0; l < count; ++l) {
-      const AircraftLane& a = m.lanes[first + l];
-      if (a.autopilot != m.gains[first + l]) {
-        GatherGains(*a.autopilot, l, d);
-        m.gains[first + l] = a.autopilot;
-      }
-      GatherInputs(a, l, d);
-    }
     m.kernel(m.constants, d, count, advance);
     for (int l = 0; l < count; ++l) ScatterStep(d, l, advance, outputs, m.lanes[first + l]);
   });
@@ -404,9 +365,13 @@ AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& pla
                                  AircraftLoop* a) {
   AircraftStage stage(s, plant, SimdPath::kScalar);
   AircraftStepMetrics m;
-  AutopilotTargets t = targets;
-  const AircraftLane one{a, &autopilot, &t, bank_offset_rad, drift_ned_mps, &m};
+  AircraftLane one;
+  one.loop = a;
+  one.metrics = &m;
+  one.autopilot = &autopilot;
   stage.Bind({&one, 1});
+  one.SetTargets(targets, bank_offset_rad);
+  one.SetDrift(drift_ned_mps);
   stage.Step(advance);
   stage.Sync();
   return m;

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "aircraft_stage.h"
 #include "step_laws.h"
 #include "wingman/formation.h"
 #include "wingman/leader.h"

@@ -1,5 +1,6 @@
 #include "wingman/sim.h"
 
+#include "aircraft_stage.h"
 #include "guidance_stage.h"
 
 #include "wingman/leader.h"
@@ -428,8 +429,7 @@ class Flight {
   Eigen::Matrix3d leader_rotation;
   double leader_frame[6] = {0, 1, 0, 1, 0, 1};  // SetLeaderRotationFrom's, at the next step
   bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
-  bool reset_formation = false;  // a lane's formation memory is to be zeroed at this step
-  int left_envelope = -1;        // the first aircraft whose new state is outside the envelope
+  int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
 };
 
 Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
@@ -477,7 +477,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
     own_lanes[i].metrics = &step_metrics[i];
     own_lanes[i].autopilot = &s.autopilot;
     own_lanes[i].formation_memory = &crafts[i].apf_control;
-    own_lanes[i].load_floor = &m.peak_load_factor;  // AircraftMetrics' peak, aircraft by aircraft
+    own_lanes[i].load_floor = &m.peak_load_factor;  // then AircraftMetrics sets it
     // What sensing takes at step 0 (Sense: the ground velocity, no gust yet).
     const AircraftLoop& a = crafts[i].loop;
     kinematics_next[i] = KinematicsFrom(a.x, a.f);
@@ -509,10 +509,6 @@ bool Flight::Before() {
 }
 
 bool Flight::After() {
-  if (reset_formation) {
-    for (AircraftLane* l : lanes) l->reset_formation_memory = false;
-    reset_formation = false;
-  }
   AircraftMetrics();
   if (tracing) trace(t, samples);
   if (!advance_) return false;
@@ -563,8 +559,7 @@ void Flight::Apply(const ScheduleEntry& e) {
         crafts[i].targets = HoldCurrent(p, crafts[i].loop.x);
         crafts[i].formation = {};
         crafts[i].apf_control = {};
-        lanes[i]->reset_formation_memory = true;  // the aircraft stage's copy
-        reset_formation = true;
+        lanes[i]->ResetFormationMemory();  // the aircraft stage's copy
         crafts[i].apf = {};
       }
     }
@@ -1065,8 +1060,6 @@ void Flight::Guidance() {
     AircraftLoop& a = c.loop;
     AircraftLane& al = *lanes[i];
     const bool in_formation = i > 0 && c.mode == FollowerMode::kFormation;
-    al.formation = false;
-    al.bank_offset_rad = 0.0;
     al.full_state = full_state;
     al.kinematics = &kinematics_next[i];
     if (in_formation) {
@@ -1087,9 +1080,8 @@ void Flight::Guidance() {
         c.targets = fs.targets;
       } else {
         // The APF law's formation control: in the aircraft stage, ahead of the autopilot.
-        al.formation = true;
-        al.formation_in =
-            FormationInputOf(c.apf, leader, kinematics[i].vel_ned_mps.head<2>(), slot.z());
+        al.SetFormation(
+            FormationInputOf(c.apf, leader, kinematics[i].vel_ned_mps.head<2>(), slot.z()));
       }
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
@@ -1102,13 +1094,17 @@ void Flight::Guidance() {
       samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
                     f.beta_rad,    {},        {},          {},        c.slot_error_m};
     }
-    al.autopilot = in_formation ? &formation_autopilot : i == 0 ? &leader_autopilot : &s.autopilot;
-    al.drift_ned_mps = dist.wind_mean_ned_mps + c.gust_ned_mps;
+    if (!in_formation || s.law != FormationLaw::kApf) al.SetTargets(c.targets, 0.0);
+    al.SetAutopilot(in_formation ? &formation_autopilot
+                    : i == 0     ? &leader_autopilot
+                                 : &s.autopilot);
+    al.SetDrift(dist.wind_mean_ned_mps + c.gust_ned_mps);
   }
 }
 
 void Flight::AircraftMetrics() {
   // Per-aircraft metrics and events of the step.
+  const double peak_load = m.peak_load_factor;
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     const AircraftLoop& a = c.loop;
@@ -1134,6 +1130,10 @@ void Flight::AircraftMetrics() {
       c.last_saturated_s = t;
     }
     if (!sm.inside && left_envelope < 0) left_envelope = i;
+  }
+  // The aircraft stage's load floor (AircraftLane::load_floor): the run's peak.
+  if (m.peak_load_factor != peak_load) {
+    for (AircraftLane* l : lanes) l->SetLoadFloor(m.peak_load_factor);
   }
   if (any_sat) ++sat_steps_any;
   FormationReach& reach = m.formations.back();

@@ -61,7 +61,10 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path, boo
     t[i] = HoldCurrent(p, a[i].x);
     gains[i].heading.out_max = Deg(20 + 3 * i);
     gains[i].heading.out_min = -gains[i].heading.out_max;
-    lanes[i] = {&a[i], &gains[i], &t[i], 0.0, Vec3(0.3 * i, -0.2 * i, 0.05 * i), &m[i]};
+    lanes[i].loop = &a[i];
+    lanes[i].autopilot = &gains[i];
+    lanes[i].targets = &t[i];
+    lanes[i].metrics = &m[i];
   }
   // Leader-frame lanes: sin and cos of psi at t + dt (i % 3 != 2), of theta and phi too
   // (i % 3 == 0); the others' entries stay as set.
@@ -78,10 +81,12 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path, boo
   }
   AircraftStage stage(s, plant, path);
   stage.Bind(lanes);
+  for (int i = 0; i < kAircraft; ++i) lanes[i].SetDrift(Vec3(0.3 * i, -0.2 * i, 0.05 * i));
   Flight out;
   for (int k = 0; k < kSteps; ++k) {
     for (int i = 0; i < kAircraft; ++i) {
       floor[i] = FloorOf(i, k);
+      if (lanes[i].load_floor) lanes[i].SetLoadFloor(floor[i]);
       ManoeuvreCommand c;
       if (k == 10 * i) {  // a turn, alternately climbing and descending
         c.mode = FlightMode::kHeadingVariableAltitude;
@@ -102,7 +107,7 @@ Flight Fly(const ScenarioSpec& s, const PreparedPlant& plant, SimdPath path, boo
         c.sideslip_rad = Deg(3);
         t[i] = ApplyCommand(p, a[i].x, t[i], c);
       }
-      lanes[i].bank_offset_rad = k > 500 ? Deg(2) * std::sin(0.01 * k + i) : 0.0;
+      lanes[i].SetTargets(t[i], k > 500 ? Deg(2) * std::sin(0.01 * k + i) : 0.0);
     }
     stage.Step(k + 1 < kSteps);
     for (int i = 0; k + 1 < kSteps && i < kAircraft; ++i) {
@@ -274,11 +279,16 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
         loop[k].f = Condition(p, loop[k].x);
         ref[k] = loop[k];
         own[k] = HoldCurrent(p, loop[k].x);
-        lanes[k] = {&loop[k], &s.autopilot, &targets[k], 0.0, Vec3(0.1 * k, -0.2, 0.0), &m[k]};
+        lanes[k].loop = &loop[k];
+        lanes[k].autopilot = &s.autopilot;
+        lanes[k].targets = &targets[k];
+        lanes[k].metrics = &m[k];
         lanes[k].formation_memory = &mem[k];
       }
+      auto drift = [](int k) { return Vec3(0.1 * k, -0.2, 0.0); };
       AircraftStage stage(s, plant, path);
       stage.Bind(lanes);
+      for (int k = 0; k < kFollowers; ++k) lanes[k].SetDrift(drift(k));
       for (int step = 0; step < 300; ++step) {
         leader.heading_rad = 0.05 * step - 4;  // through +-pi and beyond
         leader.speed_mps = 80 + 0.01 * step;
@@ -291,10 +301,15 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
           cmd[k].up_mps = 0.2 * k;
           const bool formation = !(k % 4 == 1 && step >= 100 && step < 200);
           const Vec3 ground = ref[k].f.vel_ned_mps + Vec3(0.5, -0.3, 0.0);
-          lanes[k].formation = formation;
-          lanes[k].formation_in = FormationInputOf(cmd[k], leader, ground.head<2>(), 5.0 * k - 20);
-          lanes[k].reset_formation_memory = k == 3 && step == 150;
-          if (lanes[k].reset_formation_memory) ref_mem[k] = {};
+          if (formation) {
+            lanes[k].SetFormation(FormationInputOf(cmd[k], leader, ground.head<2>(), 5.0 * k - 20));
+          } else {
+            lanes[k].SetTargets(own[k], 0.0);
+          }
+          if (k == 3 && step == 150) {
+            lanes[k].ResetFormationMemory();
+            ref_mem[k] = {};
+          }
           targets[k] = own[k];
           // The reference: the formation control, then the aircraft-step, one follower alone.
           AutopilotTargets t = own[k];
@@ -307,8 +322,7 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
             t = r.targets;
             bank = r.bank_offset_rad;
           }
-          static_cast<void>(
-              StepAircraft(s, plant, s.autopilot, t, bank, lanes[k].drift_ned_mps, true, &ref[k]));
+          static_cast<void>(StepAircraft(s, plant, s.autopilot, t, bank, drift(k), true, &ref[k]));
           ref_t[k] = t;
         }
         stage.Step(true);

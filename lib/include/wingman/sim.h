@@ -40,7 +40,7 @@ struct AircraftLoop {
 struct AircraftStepMetrics {
   double bank_rad{0};  ///< |phi|
   /// Normal load factor, from the state derivatives under the command; NaN when it is surely
-  /// below the lane's `AircraftLane::load_floor` and was not worked out.
+  /// below the run's peak so far (the stage's load floor) and was not worked out.
   double load_factor{1};
   bool saturated{false};  ///< an actuator was clipped
   bool inside{true};      ///< after the advance: finite and inside the envelope
@@ -52,7 +52,8 @@ struct AircraftStepMetrics {
 /// then, when `advance`, the exact ZOH step with navigation, the drift by the wind
 /// `drift_ned_mps` over the step and the envelope check. Updates `a` in place; `a->f` must
 /// be the condition of `a->x` (`Condition`). Uses `s.airframe`, `s.dt_s`, `s.envelope`.
-/// The scalar path of AircraftStage, for one aircraft (it builds a stage: in a loop, use one).
+/// The scalar path of the aircraft stage (lib/src/aircraft_stage.h), for one aircraft (it
+/// builds a stage: in a loop, use the stage).
 [[nodiscard]] AircraftStepMetrics StepAircraft(const ScenarioSpec& s, const PreparedPlant& plant,
                                                const AutopilotGains& autopilot,
                                                const AutopilotTargets& targets,
@@ -64,109 +65,6 @@ struct Kinematics {
   Vec3 pos_ned_m{Vec3::Zero()};
   Vec3 vel_ned_mps{Vec3::Zero()};
   double speed_mps{0}, psi_rad{0}, theta_rad{0}, phi_rad{0};
-};
-
-/// An APF follower's formation control at t: UpdateApfControl's inputs that are not the
-/// follower's own state (its heading and height come from the stage's lanes), by value, so
-/// that the stage reads them from the lane alone.
-struct ApfFormationInput {
-  double ground_velocity_ne_mps[2]{};  ///< the follower's, at t
-  double leader_velocity_ne_mps[2]{};  ///< the leader's data at t, of the follower's run
-  double leader_heading_rad{0}, leader_speed_mps{0}, leader_vertical_speed_mps{0};
-  double leader_down_m{0};
-  double slot_height_m{0};
-  double forward_mps{0}, lateral_mps{0}, up_mps{0};  ///< the APF's commands, held between ticks
-};
-
-/// The inputs of a follower with ground velocity `ground_ne_mps` flying the slot at height
-/// `slot_height_m` under the commands `c` behind `leader`.
-[[nodiscard]] inline ApfFormationInput FormationInputOf(const ApfCommand& c,
-                                                        const LeaderData& leader,
-                                                        const Vec2& ground_ne_mps,
-                                                        double slot_height_m) {
-  return {{ground_ne_mps.x(), ground_ne_mps.y()},
-          {leader.vel_ned_mps.x(), leader.vel_ned_mps.y()},
-          leader.heading_rad,
-          leader.speed_mps,
-          leader.vertical_speed_mps,
-          leader.pos_ned_m.z(),
-          slot_height_m,
-          c.forward_mps,
-          c.lateral_mps,
-          c.up_mps};
-}
-
-/// One aircraft handed to the aircraft stage: StepAircraft's arguments, by pointer, and an APF
-/// follower's formation control.
-struct AircraftLane {
-  AircraftLoop* loop{nullptr};
-  const AutopilotGains* autopilot{nullptr};
-  /// Read, unless `formation` is set: then the stage makes the targets (UpdateApfControl's) and
-  /// writes them here at traced steps.
-  AutopilotTargets* targets{nullptr};
-  double bank_offset_rad{0};  ///< read unless `formation` is set
-  Vec3 drift_ned_mps{Vec3::Zero()};
-  AircraftStepMetrics* metrics{nullptr};  ///< written
-  /// Set at a step where this aircraft is an APF follower in formation: the stage runs the
-  /// formation control (guidance, laws::ApfControl) ahead of the autopilot, from
-  /// `formation_in`, for its targets and bank offset.
-  bool formation{false};
-  ApfFormationInput formation_in{};
-  /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
-  ApfControlMemory* formation_memory{nullptr};
-  bool reset_formation_memory{false};  ///< the stage's copy is zeroed at the next Step
-  /// Set: each Step that advances writes here the aircraft's kinematics at t + dt, with the
-  /// ground velocity (the air velocity plus the drift), and writes the loop's state and
-  /// condition only with `full_state`, or when the aircraft leaves the envelope (Sync always
-  /// does). Unset: the loop's, at every step.
-  Kinematics* kinematics{nullptr};
-  bool full_state{true};
-  /// Set (read at Bind): each Step that advances writes here sin and cos of psi at t + dt, and
-  /// with `frame_attitude` of theta and phi too (SetLeaderRotationFrom's order).
-  double* frame{nullptr};
-  bool frame_attitude{false};
-  /// Set: the load factor to beat (the run's peak so far, read at each Step). A step whose load
-  /// factor is surely below it, by a margin far above the rounding, reports NaN instead, and a
-  /// block whose lanes all are skips the load factor's hypot. Unset: always worked out.
-  const double* load_floor{nullptr};
-};
-
-/// The aircraft stage of `Simulate` (docs/ARCHITECTURE.md, "The step in lanes"): StepAircraft
-/// for any number of aircraft of one scenario's plant, stepped side by side in the SIMD lanes
-/// of `path` (8 with AVX-512). Each lane executes exactly the scalar path's operations, so
-/// the results are bit for bit those of StepAircraft on every path, whatever the lanes'
-/// neighbours. Build one per run or per batch of runs that share its constants (Shares;
-/// SimulateBatch); not shared between threads.
-///
-/// The stage keeps its aircraft's state and memories in its own layout between steps. `Bind`
-/// takes them from the loops; each `Step` reads every lane's drift and either its targets and
-/// bank offset or its formation inputs (and its autopilot gains when the pointer changed),
-/// and writes back the metrics, the loop's state and its flight condition but gamma, the
-/// course, cos gamma and the altitude (or the kinematics: AircraftLane::kinematics); with
-/// `outputs` also those, the autopilot output, the
-/// command and the formation control's targets. `Sync` writes back all of these but the
-/// targets, and the autopilot, inner-loop and formation memories. The span must outlive the
-/// binding.
-class AircraftStage {
- public:
-  /// Throws std::invalid_argument when this CPU cannot run `path`.
-  AircraftStage(const ScenarioSpec& s, const PreparedPlant& plant,
-                SimdPath path = ActiveSimdPath());
-  ~AircraftStage();
-  void Bind(std::span<const AircraftLane> lanes);
-  void Step(bool advance, bool outputs = true);
-  void Sync();
-  [[nodiscard]] SimdPath path() const { return path_; }
-  /// Whether aircraft of `s` on `plant` can share this stage: the constants it holds (the
-  /// plant in the kernel's layout, the step, the envelope, the APF control gains and
-  /// planarity) are the same bits.
-  [[nodiscard]] bool Shares(const ScenarioSpec& s, const PreparedPlant& plant) const;
-
- private:
-  friend class NearStage;  // reads the blocks' positions (guidance_stage.h)
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-  SimdPath path_;
 };
 
 struct PairSeparation {
@@ -379,7 +277,7 @@ struct BatchRun {
 };
 
 /// Whether runs of `a` and `b` can fly in one batch on `plant`: the same number of steps and
-/// constants that share one AircraftStage (AircraftStage::Shares: the plant, the step, the
+/// constants that share one aircraft stage (AircraftStage::Shares: the plant, the step, the
 /// envelope, the APF control gains and planarity).
 [[nodiscard]] bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b,
                                const PreparedPlant& plant);
