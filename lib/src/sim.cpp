@@ -1312,15 +1312,18 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (ended && !live.empty()) bind();
   };
   bind();
+  // Three passes over the flights a step: the start of the step (sensing, into the pilot
+  // stage's lanes); then, after the pilot stage (every guided leader's heading target at t,
+  // which the events that Before opens read: StartEvent, the leader turning), link, world
+  // metrics and guidance; then, after the aircraft stage, the end of the step and the start of
+  // the next one, flight by flight.
+  auto start = [&](Flight& f) {
+    f.Start(&pilots);
+    return true;
+  };
+  pilots.clear();
+  each(start);
   while (!live.empty()) {
-    // Sensing first, then the pilot stage: every guided leader's heading target at t, which
-    // the events that Before opens read (StartEvent: the leader turning); then link, world
-    // metrics and guidance, flight by flight.
-    pilots.clear();
-    each([&](Flight& f) {
-      f.Start(&pilots);
-      return true;
-    });
     if (!pilots.empty()) pilot.Step(pilots);
     each([](Flight& f) {
       if (!f.Before()) return false;
@@ -1330,17 +1333,16 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (live.empty()) break;
     // Formation control, control and dynamics: the aircraft stage, every aircraft side by side
     // in SIMD lanes.
-    if (!live.empty()) {
-      bool outputs = false;
-      for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
-      const bool advance = flights[live.front()]->advance();
-      stage.Step(advance, outputs);
-      if (near_on && advance) {
-        near.Run(stage);
-        for (std::size_t k : live) flights[k]->NearComputed();
-      }
+    bool outputs = false;
+    for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
+    const bool advance = flights[live.front()]->advance();
+    stage.Step(advance, outputs);
+    if (near_on && advance) {
+      near.Run(stage);
+      for (std::size_t k : live) flights[k]->NearComputed();
     }
-    each([](Flight& f) { return f.After(); });
+    pilots.clear();
+    each([&](Flight& f) { return f.After() && start(f); });
   }
 }
 
