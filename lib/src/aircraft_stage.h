@@ -95,8 +95,13 @@ struct AircraftLane {
   /// The formation control makes the targets and the bank offset from `in` (with what it
   /// leaves in the targets: no altitude hold, no sideslip).
   void SetFormation(const ApfFormationInput& f) {
-    formation = true;
-    Put(lane::kApfOn, 1.0);
+    if (!formation) {  // what stays while it lasts
+      formation = true;
+      Put(lane::kApfOn, 1.0);
+      Put(lane::kTarget0, 0.0);
+      Put(lane::kTarget0 + 1, AutopilotTargets{}.altitude_m);
+      Put(lane::kTarget0 + 4, 0.0);
+    }
     const double in[12] = {f.ground_velocity_ne_mps[0],
                            f.ground_velocity_ne_mps[1],
                            f.leader_velocity_ne_mps[0],
@@ -110,9 +115,6 @@ struct AircraftLane {
                            f.lateral_mps,
                            f.up_mps};
     for (int i = 0; i < 12; ++i) Put(lane::kApfIn0 + i, in[i]);
-    Put(lane::kTarget0, 0.0);
-    Put(lane::kTarget0 + 1, AutopilotTargets{}.altitude_m);
-    Put(lane::kTarget0 + 4, 0.0);
   }
   /// The autopilot's gains: written into the rows when `g` is not the pointer they hold.
   void SetAutopilot(const AutopilotGains* g) {

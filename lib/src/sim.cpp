@@ -429,6 +429,7 @@ class Flight {
   Eigen::Matrix3d leader_rotation;
   double leader_frame[6] = {0, 1, 0, 1, 0, 1};  // SetLeaderRotationFrom's, at the next step
   bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
+  bool drift_due = true;   // the lanes' drift is to be set at this step (the gusts changed)
   int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
 };
 
@@ -852,6 +853,7 @@ void Flight::Gusts() {
           c.gust_ned_mps = gust_decay * c.gust_ned_mps + gust_sd * draw;
         },
         n);
+    drift_due = true;
   }
 }
 
@@ -1098,8 +1100,9 @@ void Flight::Guidance() {
     al.SetAutopilot(in_formation ? &formation_autopilot
                     : i == 0     ? &leader_autopilot
                                  : &s.autopilot);
-    al.SetDrift(dist.wind_mean_ned_mps + c.gust_ned_mps);
+    if (drift_due) al.SetDrift(dist.wind_mean_ned_mps + c.gust_ned_mps);
   }
+  drift_due = false;  // the lanes keep it (across a rebinding too)
 }
 
 void Flight::AircraftMetrics() {
