@@ -278,7 +278,13 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
   }
 }
 
-YAML::Node NumberNode(double v) { return YAML::Node(v); }
+/// A scalar node of v's shortest text that reads back as v (std::to_chars; yaml-cpp's own
+/// conversion goes through a string stream, a third of sampling a run).
+YAML::Node NumberNode(double v) {
+  char text[32];
+  const std::to_chars_result r = std::to_chars(text, text + sizeof text, v);
+  return YAML::Node(std::string(text, r.ptr));
+}
 
 /// A selector must be able to match something in this campaign: what it names exists in the
 /// scenario (aircraft, pairs, obstacles, zones) and the phase or circumstance can happen.
@@ -809,7 +815,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
         value = NumberNode(xs[0]);
         record = xs[0];
       } else {
-        for (double x : xs) value.push_back(x);
+        for (double x : xs) value.push_back(NumberNode(x));
         record = xs;
       }
     }

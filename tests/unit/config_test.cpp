@@ -1,6 +1,13 @@
 #include "wingman/config.h"
 
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <bit>
+#include <cstdint>
+#include <string>
+
+#include "wingman/detail/yaml_reader.h"
 
 namespace wingman {
 namespace {
@@ -23,6 +30,73 @@ void ExpectRejected(const std::string& yaml, const std::string& key, int line,
     }
     EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("case.yaml:"), std::string::npos) << e.what();
+  }
+}
+
+// The reader's own number parsing (std::from_chars for plain decimals) against yaml-cpp's:
+// every text either reads as the same bits or is rejected by both.
+TEST(Config, NumbersReadAsYamlCppReadsThem) {
+  for (const char* text : {"0",
+                           "-0",
+                           "7",
+                           "017",
+                           "0x1F",
+                           "+5",
+                           "1.",
+                           ".5",
+                           "-.5",
+                           "1e5",
+                           "1E+5",
+                           "2.5e-05",
+                           "78.123456789012345",
+                           "3.14159265358979323846264338",
+                           "1e-320",
+                           "1e999",
+                           "12345678901",
+                           "-9223372036854775808",
+                           "9223372036854775808",
+                           "0.1",
+                           "5 ",
+                           " 5",
+                           "1,5",
+                           "inf",
+                           ".inf",
+                           "nan",
+                           "1_000",
+                           "0.30000000000000004",
+                           "4503599627370497.5"}) {
+    SCOPED_TRACE(text);
+    const YAML::Node root = YAML::Load(std::string("{x: '") + text + "'}");
+    detail::Map m("t.yaml", root, "");
+    bool want_ok = true;
+    double want = 0;
+    try {
+      want = root["x"].as<double>();
+    } catch (const YAML::Exception&) {
+      want_ok = false;
+    }
+    want_ok = want_ok && std::isfinite(want);
+    try {
+      const double got = *m.OptNumber("x", detail::kAny);
+      ASSERT_TRUE(want_ok) << got;
+      EXPECT_EQ(std::bit_cast<std::uint64_t>(got), std::bit_cast<std::uint64_t>(want));
+    } catch (const ConfigError&) {
+      EXPECT_FALSE(want_ok) << want;
+    }
+    bool int_ok = true;
+    long long want_int = 0;
+    try {
+      want_int = root["x"].as<long long>();
+    } catch (const YAML::Exception&) {
+      int_ok = false;
+    }
+    int_ok = int_ok && want_int >= -1000000 && want_int <= 1000000;
+    try {
+      EXPECT_EQ(m.Int("x", 0, -1000000, 1000000), want_int);
+      EXPECT_TRUE(int_ok);
+    } catch (const ConfigError&) {
+      EXPECT_FALSE(int_ok) << want_int;
+    }
   }
 }
 

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +19,8 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <system_error>
+#include <utility>
 #include <vector>
 
 #include "wingman/config.h"
@@ -218,6 +221,7 @@ class Map {
   Map(const std::string& file, const YAML::Node& node, std::string path)
       : file_(file), node_(node), path_(std::move(path)) {
     if (!node_.IsMap()) Fail(node_, path_, "expected a mapping, got " + Describe(node_));
+    for (const auto& kv : node_) entries_.emplace_back(kv.first.Scalar(), kv.second);
   }
 
   [[noreturn]] void Fail(const YAML::Node& at, const std::string& key,
@@ -230,31 +234,28 @@ class Map {
     return path_.empty() ? k : k.empty() ? path_ : path_ + "." + k;
   }
 
-  bool Has(const std::string& k) const { return static_cast<bool>(node_[k]); }
+  bool Has(const std::string& k) const { return static_cast<bool>(Find(k)); }
 
+  /// Key k's node (the first, as yaml-cpp's lookup), or an undefined node: false, as a
+  /// missing key's. Looked up in the keys' index (yaml-cpp's own lookup of a missing key
+  /// builds a string stream for its message).
   YAML::Node Raw(const std::string& k) {
     used_.insert(k);
-    return node_[k];
+    return Find(k);
   }
 
   double ToNumber(const YAML::Node& v, const std::string& key, const Range& r) const {
     double x = 0;
-    if (!v.IsScalar()) Fail(v, key, "expected " + r.Text() + ", got " + Describe(v));
-    try {
-      x = v.as<double>();
-    } catch (const YAML::Exception&) {
-      Fail(v, key, "expected " + r.Text() + ", got " + Describe(v));
-    }
-    if (!std::isfinite(x) || !r.Contains(x)) {
-      Fail(v, key, "expected " + r.Text() + ", got " + Describe(v));
-    }
+    if (!NumberOf(v, r, &x)) Fail(v, key, "expected " + r.Text() + ", got " + Describe(v));
     return x;
   }
 
   std::optional<double> OptNumber(const std::string& k, const Range& r) {
     const YAML::Node v = Raw(k);
     if (!v) return std::nullopt;
-    return ToNumber(v, Key(k), r);
+    double x = 0;
+    if (NumberOf(v, r, &x)) return x;
+    return ToNumber(v, Key(k), r);  // its message
   }
   double Number(const std::string& k, double def, const Range& r) {
     return OptNumber(k, r).value_or(def);
@@ -276,7 +277,7 @@ class Map {
     long long x = 0;
     try {
       if (!v.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
-      x = v.as<long long>();
+      x = PlainInteger(v.Scalar(), &x) ? x : v.as<long long>();
     } catch (const YAML::Exception&) {
       Fail(v, Key(k), "expected " + want + ", got " + Describe(v));
     }
@@ -371,9 +372,63 @@ class Map {
   }
 
  private:
+  YAML::Node Find(const std::string& k) const {
+    for (const auto& [key, value] : entries_) {
+      if (key == k) return value;
+    }
+    return YAML::Node(YAML::NodeType::Undefined);
+  }
+  /// A plain decimal integer (no sign but '-', no leading zero: yaml-cpp reads "017" as
+  /// octal) by std::from_chars, into `*x`; false for any other text, which yaml-cpp reads.
+  static bool PlainInteger(const std::string& t, long long* x) {
+    const std::size_t d = !t.empty() && t[0] == '-' ? 1 : 0;
+    if (t.size() == d || (t[d] == '0' && t.size() > d + 1)) return false;
+    const auto r = std::from_chars(t.data(), t.data() + t.size(), *x);
+    return r.ec == std::errc() && r.ptr == t.data() + t.size();
+  }
+  /// Whether `v` is a finite number in `r`, into `*x`. What yaml-cpp's as<double> reads, with
+  /// a plain decimal ([-]digits[.digits][e[+-]digits]) read by std::from_chars: both round
+  /// correctly, so to the same double.
+  static bool NumberOf(const YAML::Node& v, const Range& r, double* x) {
+    if (!v.IsScalar()) return false;
+    const std::string& t = v.Scalar();
+    if (PlainDecimal(t)) {
+      if (std::from_chars(t.data(), t.data() + t.size(), *x).ec != std::errc()) return false;
+    } else {
+      try {
+        *x = v.as<double>();
+      } catch (const YAML::Exception&) {
+        return false;
+      }
+    }
+    return std::isfinite(*x) && r.Contains(*x);
+  }
+  static bool PlainDecimal(const std::string& t) {
+    std::size_t i = 0;
+    const std::size_t n = t.size();
+    auto digits = [&] {
+      const std::size_t from = i;
+      while (i < n && t[i] >= '0' && t[i] <= '9') ++i;
+      return i > from;
+    };
+    if (i < n && t[i] == '-') ++i;
+    if (!digits()) return false;
+    if (i < n && t[i] == '.') {
+      ++i;
+      if (!digits()) return false;
+    }
+    if (i < n && (t[i] == 'e' || t[i] == 'E')) {
+      ++i;
+      if (i < n && (t[i] == '+' || t[i] == '-')) ++i;
+      if (!digits()) return false;
+    }
+    return i == n;
+  }
+
   std::string file_;
   YAML::Node node_;
   std::string path_;
+  std::vector<std::pair<std::string, YAML::Node>> entries_;  // the keys in order, and values
   std::set<std::string> used_;
 };
 
