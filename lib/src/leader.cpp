@@ -32,7 +32,9 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
       mem->leg_course_rad = course_of(k);
       mem->leg_sin = math::Sin(mem->leg_course_rad);
       mem->leg_cos = math::Cos(mem->leg_course_rad);
-      mem->leg_unit = (g.waypoints_ne_m[k] - leg_from(k)).normalized();
+      mem->leg_from_ne_m = leg_from(k);
+      mem->leg_to_ne_m = g.waypoints_ne_m[k];
+      mem->leg_unit = (mem->leg_to_ne_m - mem->leg_from_ne_m).normalized();
       if (k + 1 < count) {
         const double turn = std::abs(WrapPi(course_of(k + 1) - mem->leg_course_rad));
         mem->turn_tan_half = math::Tan(0.5 * turn);
@@ -51,7 +53,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
   while (mem->leg + 1 < count) {
     const int k = mem->leg;
     leg(k);
-    const double remaining = (g.waypoints_ne_m[k] - v.pos_ne_m).dot(mem->leg_unit);
+    const double remaining = (mem->leg_to_ne_m - v.pos_ne_m).dot(mem->leg_unit);
     // First a bound without a square root or a division: with s = |v_n| + |v_e|, at least
     // the ground speed, the lead below is at most s^2 tan(half turn) / (g tan(bank)) +
     // max(turn lead, 0) s, rounding included by far; a leg left farther than that stays.
@@ -69,7 +71,7 @@ void RouteLeg(const LeaderGuidance& g, const Vec2& start_ne_m, double bank_rad, 
   leg(k);
   const Vec2 right(-mem->leg_sin, mem->leg_cos);
   in->leg_course = mem->leg_course_rad;
-  in->cross_track = (v.pos_ne_m - leg_from(k)).dot(right);
+  in->cross_track = (v.pos_ne_m - mem->leg_from_ne_m).dot(right);
   in->capture_distance = g.capture_distance_m;
   in->max_intercept = g.max_intercept_rad;
 }

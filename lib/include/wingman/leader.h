@@ -20,7 +20,8 @@ struct LeaderPilotMemory {
   // the same operations on the same values, so the same bits.
   int cached_leg{-1};
   double leg_course_rad{0}, leg_sin{0}, leg_cos{0}, turn_tan_half{0};
-  Vec2 leg_unit{Vec2::Zero()};  ///< the leg's direction, normalized
+  Vec2 leg_unit{Vec2::Zero()};                                  ///< the leg's direction, normalized
+  Vec2 leg_from_ne_m{Vec2::Zero()}, leg_to_ne_m{Vec2::Zero()};  ///< its ends
   double cached_bank_rad{std::numeric_limits<double>::quiet_NaN()}, tan_bank{0};
   /// turn_tan_half / (g tan_bank), kept with them: the turn's lead per squared ground speed,
   /// for a cheap bound on it.
