@@ -103,11 +103,10 @@ void ScatterOutputs(const LaneData& d, int l, const AircraftLane& a) {
 void ScatterStep(const LaneData& d, int l, bool advance, bool outputs, const AircraftLane& a) {
   auto get = [&](int row) { return d.v[row][l]; };
   AircraftLoop& c = *a.loop;
-  c.saturated = get(lane::kOutSaturated) == 1.0;
   AircraftStepMetrics& m = *a.metrics;
   m.bank_rad = get(lane::kOutBank);
   m.load_factor = get(lane::kOutLoad);
-  m.saturated = c.saturated;
+  m.saturated = get(lane::kOutSaturated) == 1.0;
   m.inside = !advance || get(lane::kOutInside) == 1.0;
   if (advance && a.kinematics) {
     // Sense's: the state's position, the condition's speed and angles, the ground velocity.

@@ -81,21 +81,23 @@ PreparedPlant Prepare(const ScenarioSpec& s) {
 namespace {
 
 struct Craft {
+  // What every step reads or writes first, together (a few cache lines a step).
+  FollowerMode mode{FollowerMode::kFormation};
+  double slot_error_m{std::numeric_limits<double>::quiet_NaN()};
+  double sq_error_sum{0};
+  long error_samples{0};
+  long saturated_steps{0};
+  double last_saturated_s{-std::numeric_limits<double>::infinity()};
+  ApfCommand apf;  ///< held between APF ticks
+  Vec3 gust_ned_mps{Vec3::Zero()};
+  AutopilotTargets targets;
+  // Then what the aircraft stage holds between steps, the link's and the PID law's.
   AircraftLoop loop;  ///< state, its flight condition, autopilot and inner-loop memory, controls
   FormationPidMemory formation;
   ApfControlMemory apf_control;
-  ApfCommand apf;  ///< held between APF ticks
-  AutopilotTargets targets;
-  FollowerMode mode{FollowerMode::kFormation};
-  double slot_error_m{std::numeric_limits<double>::quiet_NaN()};
-  long saturated_steps{0};
-  double sq_error_sum{0};
-  long error_samples{0};
-  Vec3 gust_ned_mps{Vec3::Zero()};
   double stalled_s{0};
-  double data_time_s{0};  ///< when the data of the follower's command were sampled
-  bool dropped{false};    ///< its latest link message was lost
-  double last_saturated_s{-std::numeric_limits<double>::infinity()};
+  double data_time_s{0};     ///< when the data of the follower's command were sampled
+  bool dropped{false};       ///< its latest link message was lost
   Kinematics leader_packet;  ///< PID law on a link: the leader's state as last received
 };
 

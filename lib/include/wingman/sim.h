@@ -33,7 +33,6 @@ struct AircraftLoop {
   InnerLoopMemory inner;
   AutopilotOutput ap;  ///< the autopilot output of the last step
   ActuatorCommand u;   ///< the saturated command of the last step
-  bool saturated{false};
 };
 
 /// One aircraft's per-step quantities at t, for the run's metrics.
