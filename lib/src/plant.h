@@ -1,7 +1,7 @@
 #pragma once
 /// Private to wingman_core: the public structs (Eigen, AoS) to and from the lane structs of
 /// step_laws.h with V = double, for the wrappers of airframe.h and control.h and for the
-/// aircraft stage's gather and scatter (aircraft_step.cpp).
+/// aircraft stage's binding and scatter (aircraft_step.cpp).
 
 #include "step_laws.h"
 #include "wingman/airframe.h"

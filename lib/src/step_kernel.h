@@ -1,8 +1,9 @@
 #pragma once
 /// Private to wingman_core: the aircraft stage's kernel, one source for every path. The stage
-/// gathers its aircraft into a LaneData block (structure of arrays, one column per lane),
-/// the kernel steps W lanes at a time with the laws of step_laws.h over the lane type of its
-/// path, and the stage scatters the block back (aircraft_step.cpp). No Eigen here (step_laws.h).
+/// keeps its aircraft in LaneData blocks (structure of arrays, one column per lane; their
+/// owners write the inputs in place, aircraft_stage.h), the kernel steps W lanes at a time
+/// with the laws of step_laws.h over the lane type of its path, and the stage scatters what
+/// the rest of the step reads (aircraft_step.cpp). No Eigen here (step_laws.h).
 
 #include <bit>
 #include <cstdint>
