@@ -953,12 +953,6 @@ void Flight::WorldMetrics() {
   // flies its schedule and avoids nothing.
   bool any_inside = false;
   const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-  if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
-    // Obstacles dropped during the run join at the end.
-    GrowObjects();
-    m.obstacle_clearance.resize(s.world.obstacles.size());
-    touched.resize(s.world.obstacles.size() * n, 0);
-  }
   // Object q's clearance of aircraft i (q < n_zones: zone q; else obstacle q - n_zones, whose
   // centre at t is `centre`).
   auto object = [&](int q, int i, const Vec3& centre) {
@@ -1005,19 +999,28 @@ void Flight::WorldMetrics() {
     const Vec2& c = s.world.no_fly_zones[z].centre_ne_m;
     return Vec3(c.x(), c.y(), 0.0);
   };
+  // Check k: pair k, then zone z's clearance of aircraft i at n_pairs + z * n + i (at most 64).
+  const std::uint64_t near = filtered ? *near_bits : 0;
+  const std::uint64_t pair_checks =
+      n_pairs >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n_pairs) - 1;
   if (filtered) {
-    // Check k: pair k, then zone z's clearance of aircraft i at n_pairs + z * n + i.
-    for (std::uint64_t b = *near_bits; b != 0; b &= b - 1) {
-      const std::size_t k = static_cast<std::size_t>(std::countr_zero(b));
-      if (k < n_pairs) {
-        pair(k);
-      } else {
-        const int z = static_cast<int>(k - n_pairs) / n;
-        object(z, static_cast<int>(k - n_pairs) % n, zone_centre(z));
-      }
-    }
+    for (std::uint64_t b = near & pair_checks; b != 0; b &= b - 1) pair(std::countr_zero(b));
   } else {
     for (std::size_t q = 0; q < n_pairs; ++q) pair(q);
+  }
+  // Obstacles dropped during the run join after the pairs (the pair events of the step at
+  // which one is dropped do not see it: StartEvent's phase), before the clearances.
+  if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
+    GrowObjects();
+    m.obstacle_clearance.resize(s.world.obstacles.size());
+    touched.resize(s.world.obstacles.size() * n, 0);
+  }
+  if (filtered) {
+    for (std::uint64_t b = near & ~pair_checks; b != 0; b &= b - 1) {
+      const int slot = std::countr_zero(b) - static_cast<int>(n_pairs);
+      object(slot / n, slot % n, zone_centre(slot / n));
+    }
+  } else {
     for (int z = 0; z < n_zones; ++z) {
       const Vec3 centre = zone_centre(z);
       for (int i = 0; i < n; ++i) object(z, i, centre);

@@ -2,6 +2,7 @@
 
 #include <boost/math/special_functions/erf.hpp>
 #include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -278,11 +279,14 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
   }
 }
 
-/// A scalar node of v's shortest text that reads back as v (std::to_chars; yaml-cpp's own
-/// conversion goes through a string stream, a third of sampling a run).
+/// A scalar node of v's text as yaml-cpp writes it (%.17g, which reads back as v), by
+/// std::to_chars: yaml-cpp's own conversion goes through a string stream, a third of sampling
+/// a run.
 YAML::Node NumberNode(double v) {
-  char text[32];
-  const std::to_chars_result r = std::to_chars(text, text + sizeof text, v);
+  if (!std::isfinite(v)) return YAML::Node(v);  // yaml-cpp's .inf, .nan
+  char text[40];
+  const std::to_chars_result r =
+      std::to_chars(text, text + sizeof text, v, std::chars_format::general, 17);
   return YAML::Node(std::string(text, r.ptr));
 }
 

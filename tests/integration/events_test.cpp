@@ -143,6 +143,26 @@ leader_guidance: {mode: route, waypoints: [[0, 8000], [8000, 8000]], bank_deg: 1
   EXPECT_TRUE(e->at_start.leader_turning);  // its target is the leg's course, 90 deg off
 }
 
+// An obstacle dropped onto F1 at the first instant joins the world after that instant's pair
+// checks: the pair's event, opened then, is in phase JoinUp; F1's contact, checked after, sees it.
+TEST(Events, AnObstacleDroppedAtAnInstantJoinsAfterItsPairEvents) {
+  const RunResult r = Fly(std::string(kFollowersStartingClose) + R"(duration_s: 2
+formation_law: apf
+schedule:
+  - {time_s: 0, obstacle: {north_m: 0, east_m: 50, altitude_m: 3048, radius_m: 5,
+                           repulsive_radius_m: 100}}
+)");
+  const Event* e = Find(r, EventKind::kSeparation);
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->start_s, 0.0);
+  EXPECT_EQ(e->phase, Phase::kJoinUp);
+  const Event* c = Find(r, EventKind::kObstacleContact, 1);
+  ASSERT_NE(c, nullptr);
+  EXPECT_EQ(c->start_s, 0.0);
+  EXPECT_EQ(c->phase, Phase::kAvoidance);
+  EXPECT_EQ(c->phase_object, 0);
+}
+
 // An intruder head-on at F1 at 200 m/s: no command of eq 23 gets F1 out of the way in time.
 std::string Intruder(const std::string& disturbances) {
   return R"(duration_s: 30

@@ -64,6 +64,10 @@ TEST(Config, NumbersReadAsYamlCppReadsThem) {
                            "nan",
                            "1_000",
                            "0.30000000000000004",
+                           "1e-400",
+                           "-1e-400",
+                           "2.4703282292062327e-324",
+                           "4.9406564584124654e-324",
                            "4503599627370497.5"}) {
     SCOPED_TRACE(text);
     const YAML::Node root = YAML::Load(std::string("{x: '") + text + "'}");

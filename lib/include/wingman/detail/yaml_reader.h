@@ -392,9 +392,9 @@ class Map {
   static bool NumberOf(const YAML::Node& v, const Range& r, double* x) {
     if (!v.IsScalar()) return false;
     const std::string& t = v.Scalar();
-    if (PlainDecimal(t)) {
-      if (std::from_chars(t.data(), t.data() + t.size(), *x).ec != std::errc()) return false;
-    } else {
+    // std::from_chars refuses what underflows to zero, which yaml-cpp reads as 0: that, like
+    // any text but a plain decimal, goes to yaml-cpp.
+    if (!PlainDecimal(t) || std::from_chars(t.data(), t.data() + t.size(), *x).ec != std::errc()) {
       try {
         *x = v.as<double>();
       } catch (const YAML::Exception&) {
