@@ -29,10 +29,10 @@ std::string Config(const char* name) {
 // autopilots, LQR inner loops, the per-step metrics (bank, load factor, saturation), the exact
 // ZOH step with navigation, the wind drift and the envelope check, the inputs a run writes into
 // the stage at each step and the scatter included, and the peak load factor over the aircraft
-// kept as a run keeps it. `aircraft` aircraft
-// of the PID scenario, each turning to its own heading while climbing at 2 m/s, stepped side by
-// side on SIMD path `path` (0 scalar, 1 sse2, 2 avx2, 3 avx512). The ns_per_aircraft_step counter
-// is the cost of one aircraft-step, amortised over the lanes.
+// kept as a run keeps it. `aircraft` aircraft of the PID scenario, each turning to its own
+// heading while climbing at 2 m/s, stepped side by side on SIMD path `path` (0 scalar, 1 sse2,
+// 2 avx2, 3 avx512). The ns_per_aircraft_step counter is the cost of one aircraft-step,
+// amortised over the lanes.
 void BM_AircraftStep(benchmark::State& state) {
   const auto path = static_cast<SimdPath>(state.range(0));
   const int n = static_cast<int>(state.range(1));

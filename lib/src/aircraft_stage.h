@@ -13,33 +13,10 @@
 
 namespace wingman {
 
-/// An APF follower's formation control at t: UpdateApfControl's inputs that are not the
-/// follower's own state (its heading and height come from the stage's lanes).
-struct ApfFormationInput {
-  double ground_velocity_ne_mps[2]{};  ///< the follower's, at t
-  double leader_velocity_ne_mps[2]{};  ///< the leader's data at t, of the follower's run
-  double leader_heading_rad{0}, leader_speed_mps{0}, leader_vertical_speed_mps{0};
-  double leader_down_m{0};
-  double slot_height_m{0};
-  double forward_mps{0}, lateral_mps{0}, up_mps{0};  ///< the APF's commands, held between ticks
-};
-
-/// The inputs of a follower with ground velocity `ground_ne_mps` flying the slot at height
-/// `slot_height_m` under the commands `c` behind `leader`.
-[[nodiscard]] inline ApfFormationInput FormationInputOf(const ApfCommand& c,
-                                                        const LeaderData& leader,
-                                                        const Vec2& ground_ne_mps,
-                                                        double slot_height_m) {
-  return {{ground_ne_mps.x(), ground_ne_mps.y()},
-          {leader.vel_ned_mps.x(), leader.vel_ned_mps.y()},
-          leader.heading_rad,
-          leader.speed_mps,
-          leader.vertical_speed_mps,
-          leader.pos_ned_m.z(),
-          slot_height_m,
-          c.forward_mps,
-          c.lateral_mps,
-          c.up_mps};
+/// A PID's gains in the kernel's order: kp, ki, kd, filter, min, max.
+inline void PutGains(const PidGains& g, double* out) {
+  const double v[6] = {g.kp, g.ki, g.kd, g.derivative_filter_s, g.out_min, g.out_max};
+  for (int i = 0; i < 6; ++i) out[i] = v[i];
 }
 
 /// One aircraft in the aircraft stage: where the stage takes its loop from and writes its
@@ -92,9 +69,12 @@ struct AircraftLane {
     for (int i = 0; i < 6; ++i) Put(lane::kTarget0 + i, v[i]);
     Put(lane::kBankOffset, bank_offset_rad);
   }
-  /// The formation control makes the targets and the bank offset from `in` (with what it
-  /// leaves in the targets: no altitude hold, no sideslip).
-  void SetFormation(const ApfFormationInput& f) {
+  /// The formation control makes the targets and the bank offset (with what it leaves in the
+  /// targets: no altitude hold, no sideslip) from UpdateApfControl's inputs that are not the
+  /// follower's own state: its ground velocity at t, the leader's data, the slot's height and
+  /// the APF's commands (held between ticks).
+  void SetFormation(const ApfCommand& c, const LeaderData& leader, const Vec2& ground_ne_mps,
+                    double slot_height_m) {
     if (!formation) {  // what stays while it lasts
       formation = true;
       Put(lane::kApfOn, 1.0);
@@ -102,18 +82,18 @@ struct AircraftLane {
       Put(lane::kTarget0 + 1, AutopilotTargets{}.altitude_m);
       Put(lane::kTarget0 + 4, 0.0);
     }
-    const double in[12] = {f.ground_velocity_ne_mps[0],
-                           f.ground_velocity_ne_mps[1],
-                           f.leader_velocity_ne_mps[0],
-                           f.leader_velocity_ne_mps[1],
-                           f.leader_heading_rad,
-                           f.leader_speed_mps,
-                           f.leader_vertical_speed_mps,
-                           f.leader_down_m,
-                           f.slot_height_m,
-                           f.forward_mps,
-                           f.lateral_mps,
-                           f.up_mps};
+    const double in[12] = {ground_ne_mps.x(),
+                           ground_ne_mps.y(),
+                           leader.vel_ned_mps.x(),
+                           leader.vel_ned_mps.y(),
+                           leader.heading_rad,
+                           leader.speed_mps,
+                           leader.vertical_speed_mps,
+                           leader.pos_ned_m.z(),
+                           slot_height_m,
+                           c.forward_mps,
+                           c.lateral_mps,
+                           c.up_mps};
     for (int i = 0; i < 12; ++i) Put(lane::kApfIn0 + i, in[i]);
   }
   /// The autopilot's gains: written into the rows when `g` is not the pointer they hold.
@@ -132,8 +112,8 @@ struct AircraftLane {
   void PutGains(const AutopilotGains& g) const {
     const PidGains* pid[3] = {&g.altitude, &g.vertical_speed, &g.heading};
     for (int k = 0; k < 3; ++k) {
-      const PidGains& p = *pid[k];
-      const double v[6] = {p.kp, p.ki, p.kd, p.derivative_filter_s, p.out_min, p.out_max};
+      double v[6];
+      wingman::PutGains(*pid[k], v);
       for (int i = 0; i < 6; ++i) Put(lane::kGain0 + 6 * k + i, v[i]);
     }
     Put(lane::kGain0 + 18, g.speed_limit_mps);

@@ -44,12 +44,6 @@ PidMemory GetPid(const Block& d, int row, int l) {
   return {d.v[row][l], d.v[row + 1][l], d.v[row + 2][l], d.v[row + 3][l] == 1.0};
 }
 
-/// A PID's gains in the kernel's order: kp, ki, kd, filter, min, max.
-void PutGains(const PidGains& g, double* out) {
-  const double v[6] = {g.kp, g.ki, g.kd, g.derivative_filter_s, g.out_min, g.out_max};
-  std::copy(v, v + 6, out);
-}
-
 /// The flight condition's fields in the rows' order (kCond0 ..).
 std::array<double*, 13> ConditionFields(FlightCondition& f) {
   return {&f.speed_mps,      &f.alpha_rad,      &f.theta_rad,  &f.gamma_rad, &f.phi_rad,

@@ -1087,8 +1087,7 @@ void Flight::Guidance() {
         c.targets = fs.targets;
       } else {
         // The APF law's formation control: in the aircraft stage, ahead of the autopilot.
-        al.SetFormation(
-            FormationInputOf(c.apf, leader, kinematics[i].vel_ned_mps.head<2>(), slot.z()));
+        al.SetFormation(c.apf, leader, kinematics[i].vel_ned_mps.head<2>(), slot.z());
       }
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
@@ -1276,8 +1275,9 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
       }
     }
     stage.Bind(lanes);
-    // Eight flights alike (aircraft, pairs, zones): block i holds aircraft i of flight live[l]
-    // in lane l, and the world metrics' pre-filter runs on the blocks.
+    // Eight flights alike (aircraft and zones; a flight's pairs are all pairs of its aircraft,
+    // in one order): block i holds aircraft i of flight live[l] in lane l, and the world
+    // metrics' pre-filter runs on the blocks.
     near_on = live.size() == NearStage::kRuns;
     const Flight& first = *flights[live.front()];
     const std::vector<std::pair<int, int>> pairs = first.Pairs();
@@ -1285,8 +1285,7 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
         near_on && NearStage::Fits(first.aircraft(), static_cast<int>(pairs.size()), first.zones());
     for (std::size_t k : live) {
       const Flight& f = *flights[k];
-      near_on = near_on && f.aircraft() == first.aircraft() && f.zones() == first.zones() &&
-                f.Pairs() == pairs;
+      near_on = near_on && f.aircraft() == first.aircraft() && f.zones() == first.zones();
     }
     if (near_on) near.Bind(first.aircraft(), pairs, first.zones());
     for (std::size_t l = 0; l < live.size(); ++l) {
@@ -1320,11 +1319,11 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     if (ended && !live.empty()) bind();
   };
   bind();
-  // Three passes over the flights a step: the start of the step (sensing, into the pilot
-  // stage's lanes); then, after the pilot stage (every guided leader's heading target at t,
-  // which the events that Before opens read: StartEvent, the leader turning), link, world
-  // metrics and guidance; then, after the aircraft stage, the end of the step and the start of
-  // the next one, flight by flight.
+  // Two passes over the flights a step, after the first step's start (sensing, into the pilot
+  // stage's lanes): after the pilot stage (every guided leader's heading target at t, which the
+  // events that Before opens read: StartEvent, the leader turning), link, world metrics and
+  // guidance; then, after the aircraft stage, the end of the step and the start of the next
+  // one, flight by flight.
   auto start = [&](Flight& f) {
     f.Start(&pilots);
     return true;

@@ -302,7 +302,7 @@ TEST(Lanes, FormationControlInTheStageIsUpdateApfControlThenStepAircraft) {
           const bool formation = !(k % 4 == 1 && step >= 100 && step < 200);
           const Vec3 ground = ref[k].f.vel_ned_mps + Vec3(0.5, -0.3, 0.0);
           if (formation) {
-            lanes[k].SetFormation(FormationInputOf(cmd[k], leader, ground.head<2>(), 5.0 * k - 20));
+            lanes[k].SetFormation(cmd[k], leader, ground.head<2>(), 5.0 * k - 20);
           } else {
             lanes[k].SetTargets(own[k], 0.0);
           }

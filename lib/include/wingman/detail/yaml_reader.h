@@ -254,8 +254,8 @@ class Map {
     const YAML::Node v = Raw(k);
     if (!v) return std::nullopt;
     double x = 0;
-    if (NumberOf(v, r, &x)) return x;
-    return ToNumber(v, Key(k), r);  // its message
+    if (!NumberOf(v, r, &x)) Fail(v, Key(k), "expected " + r.Text() + ", got " + Describe(v));
+    return x;
   }
   double Number(const std::string& k, double def, const Range& r) {
     return OptNumber(k, r).value_or(def);
@@ -277,7 +277,7 @@ class Map {
     long long x = 0;
     try {
       if (!v.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
-      x = PlainInteger(v.Scalar(), &x) ? x : v.as<long long>();
+      if (!PlainInteger(v.Scalar(), &x)) x = v.as<long long>();
     } catch (const YAML::Exception&) {
       Fail(v, Key(k), "expected " + want + ", got " + Describe(v));
     }
