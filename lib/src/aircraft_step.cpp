@@ -303,25 +303,30 @@ void NearStage::Bind(int aircraft, std::span<const std::pair<int, int>> pairs, i
     pair_a_.push_back(a);
     pair_b_.push_back(b);
   }
-  threshold_.assign(pairs.size() + static_cast<std::size_t>(zones) * aircraft, Row{});
-  centre_.assign(2 * static_cast<std::size_t>(zones), Row{});
+  const std::size_t checks = pairs.size() + static_cast<std::size_t>(zones) * aircraft;
+  for (std::vector<Row>* rows : {&beyond2_, &least_, &when_, &inside_}) rows->assign(checks, Row{});
+  zone_.assign(5 * static_cast<std::size_t>(std::max(zones, 1)), Row{});
+  zone_least_.assign(3 * static_cast<std::size_t>(std::max(zones, 1)), Row{});
 }
 
-void NearStage::SetZoneCentre(int l, int z, double north_m, double east_m) {
-  centre_[2 * z].v[l] = north_m;
-  centre_[2 * z + 1].v[l] = east_m;
-}
-
-void NearStage::Run(const AircraftStage& stage) {
+void NearStage::Run(const AircraftStage& stage, double t, double dt, bool interval) {
   const lane::NearData d{stage.impl_->blocks.data(),
                          pair_a_.data(),
                          pair_b_.data(),
                          static_cast<int>(pair_a_.size()),
                          zones_,
                          aircraft_,
-                         threshold_.empty() ? nullptr : threshold_[0].v,
-                         centre_.empty() ? nullptr : centre_[0].v,
-                         near_};
+                         t,
+                         dt,
+                         interval,
+                         sep_.v,
+                         zone_[0].v,
+                         beyond2_[0].v,
+                         least_[0].v,
+                         when_[0].v,
+                         inside_[0].v,
+                         zone_least_[0].v,
+                         look_};
   KernelsOf(stage.path()).near(d);
 }
 

@@ -301,6 +301,7 @@ class Flight {
   RunResult Finish();
   [[nodiscard]] const ScenarioSpec& spec() const { return s; }
   [[nodiscard]] bool advance() const { return advance_; }
+  [[nodiscard]] double time() const { return t; }
   /// Whether this step is traced (the aircraft stage then writes back all it computed).
   [[nodiscard]] bool tracing_step() const { return tracing; }
   /// This flight's aircraft in the aircraft stage's lanes, aircraft i at lanes[i] (its own,
@@ -308,11 +309,12 @@ class Flight {
   std::vector<AircraftLane*> lanes;
   /// The normal draws' transcendental part (the driver's SIMD path; the same bits on each).
   RandomStream::BoxMuller box_muller = RandomStream::BoxMullerScalar;
-  /// The world metrics' pre-filter: `near` flies this run in lane `l` (its thresholds and zone
-  /// centres go there now, and as they change), or with a null `near` in none.
-  void BindNear(NearStage* near, int l);
-  /// After `near` ran at an advance: the next step's world metrics look at its near checks only.
-  void NearComputed() { near_valid = near_bits != nullptr; }
+  /// The world metrics' stage: `stage` flies this run's checks in lane `l` (their state goes
+  /// there now), or with a null `stage` none does. SyncNear takes the state back.
+  void BindNear(NearStage* stage, int l);
+  void SyncNear();
+  /// After the stage ran this step's checks: the world metrics look at its checks to look at.
+  void NearComputed() { near_ran = near != nullptr; }
   /// The pairs (a, b) of aircraft whose separation the run watches, in its order.
   [[nodiscard]] std::vector<std::pair<int, int>> Pairs() const;
   [[nodiscard]] int zones() const { return n_zones; }
@@ -412,11 +414,11 @@ class Flight {
   std::vector<AircraftClearance> clearance;  // [q * n + i]
   // Each pair's and clearance's Beyond2, as its metrics and events were last left.
   std::vector<double> pair_beyond2, object_beyond2;
-  // The pre-filter's (BindNear): this run's column of thresholds (check k at
-  // [k * NearStage::kRuns]) and near checks, which hold at the step after an advance.
-  double* near_threshold = nullptr;
-  const std::uint64_t* near_bits = nullptr;  // this run's near checks (NearStage::Near)
-  bool near_valid = false;
+  // The world stage this run flies in (BindNear), its lane there, and whether it ran the
+  // checks of this step (NearComputed). While bound, the checks' state is the stage's.
+  NearStage* near = nullptr;
+  int near_lane = 0;
+  bool near_ran = false;
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
@@ -507,11 +509,11 @@ bool Flight::Before() {
   if (!LinkTick()) return false;
   Gusts();
   if (OverBudget()) return false;
-  WorldMetrics();
   return true;
 }
 
 bool Flight::After() {
+  WorldMetrics();
   AircraftMetrics();
   if (tracing) trace(t, samples);
   if (!advance_) return false;
@@ -895,47 +897,84 @@ std::vector<std::pair<int, int>> Flight::Pairs() const {
   return out;
 }
 
-void Flight::BindNear(NearStage* near, int l) {
-  near_valid = false;
-  near_threshold = near ? near->Threshold(l) : nullptr;
-  near_bits = near ? near->Near(l) : nullptr;
-  if (!near) return;
+void Flight::BindNear(NearStage* stage, int l) {
+  near = stage;
+  near_lane = l;
+  near_ran = false;
+  if (!stage) return;
+  constexpr int r = NearStage::kRuns;
+  double *beyond2 = stage->Beyond2(l), *least = stage->Least(l), *when = stage->When(l),
+         *inside = stage->Inside(l);
   const std::size_t pairs = m.pairs.size();
-  for (std::size_t q = 0; q < pairs; ++q) near_threshold[q * NearStage::kRuns] = pair_beyond2[q];
+  for (std::size_t q = 0; q < pairs; ++q) {
+    beyond2[q * r] = pair_beyond2[q];
+    least[q * r] = m.pairs[q].min_m;
+    when[q * r] = m.pairs[q].time_s;
+    inside[q * r] = 0.0;
+  }
+  *stage->Sep(l) = s.metrics.separation_distance_m;
   for (int z = 0; z < n_zones; ++z) {
-    const Vec2& c = s.world.no_fly_zones[z].centre_ne_m;
-    near->SetZoneCentre(l, z, c.x(), c.y());
+    const NoFlyZone& zone = s.world.no_fly_zones[z];
+    const double geometry[5] = {zone.centre_ne_m.x(), zone.centre_ne_m.y(), zone.radius_m,
+                                zone.floor_m, zone.ceiling_m};
+    for (int j = 0; j < 5; ++j) stage->Zone(l, z)[j * r] = geometry[j];
+    const ObjectClearance& least_of = m.no_fly_clearance[z];
+    const double run[3] = {least_of.min_m, static_cast<double>(least_of.aircraft), least_of.time_s};
+    for (int j = 0; j < 3; ++j) stage->ZoneLeast(l, z)[j * r] = run[j];
     for (int i = 0; i < n; ++i) {
-      const std::size_t slot = static_cast<std::size_t>(z) * n + i;
-      near_threshold[(pairs + slot) * NearStage::kRuns] = object_beyond2[slot];
+      const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = pairs + slot;
+      beyond2[k * r] = object_beyond2[slot];
+      least[k * r] = clearance[slot].min_m;
+      when[k * r] = clearance[slot].time_s;
+      inside[k * r] = clearance[slot].inside_s;
+    }
+  }
+}
+
+void Flight::SyncNear() {
+  if (!near) return;
+  constexpr int r = NearStage::kRuns;
+  const int l = near_lane;
+  const double *beyond2 = near->Beyond2(l), *least = near->Least(l), *when = near->When(l),
+               *inside = near->Inside(l);
+  const std::size_t pairs = m.pairs.size();
+  for (std::size_t q = 0; q < pairs; ++q) {
+    pair_beyond2[q] = beyond2[q * r];
+    m.pairs[q].min_m = least[q * r];
+    m.pairs[q].time_s = when[q * r];
+  }
+  for (int z = 0; z < n_zones; ++z) {
+    const double* run = near->ZoneLeast(l, z);
+    m.no_fly_clearance[z] = {static_cast<int>(run[r]), run[0], run[2 * r]};
+    for (int i = 0; i < n; ++i) {
+      const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = pairs + slot;
+      object_beyond2[slot] = beyond2[k * r];
+      clearance[slot].min_m = least[k * r];
+      clearance[slot].time_s = when[k * r];
+      clearance[slot].inside_s = inside[k * r];
     }
   }
 }
 
 void Flight::WorldMetrics() {
-  // Metrics at t that involve more than one aircraft or the world, from the
-  // positions at t (before any aircraft advances). A distance is taken only where it can
-  // change a metric or an event: below its least so far, a threshold, or in an open event.
-  // With the pre-filter's checks of this step (NearStage), only the near ones are visited, in
-  // the same order: pairs, then the zones' clearances zone by zone; then the obstacles'.
-  const bool filtered = near_valid;
-  near_valid = false;
+  // Metrics at t that involve more than one aircraft or the world, from the positions at t
+  // (kinematics holds them until the next Sense). A check changes its metrics only where its
+  // distance is not beyond its threshold (laws::PairCheck, ZoneCheck: its least, when and
+  // time inside); what it must then look at, its events and its threshold with them, is done
+  // here (attend). In a world stage (BindNear), the stage ran the checks' laws of this step for
+  // eight runs at once, and only the checks it marked are attended, in the same order: pairs,
+  // then the zones' clearances zone by zone; then the obstacles'.
+  if (near && !near_ran) throw std::logic_error("WorldMetrics: the world stage did not run");
+  const bool staged = near_ran;
+  near_ran = false;
+  constexpr int r = NearStage::kRuns;
   const std::size_t n_pairs = m.pairs.size();
-  auto keep = [&](std::size_t k, double beyond2) {  // into the pre-filter: check k's threshold
-    if (near_threshold) near_threshold[k * NearStage::kRuns] = beyond2;
-  };
   const double sep = s.metrics.separation_distance_m;
-  auto pair = [&](std::size_t q) {
-    PairSeparation& pr = m.pairs[q];
+  auto attend_pair = [&](std::size_t q, double least, double* beyond2) {
+    const PairSeparation& pr = m.pairs[q];
     const Vec3& pa = kinematics[pr.a].pos_ned_m;
     const Vec3& pb = kinematics[pr.b].pos_ned_m;
-    const double d2 = (pa - pb).squaredNorm();
-    if (d2 > pair_beyond2[q]) return;
-    const double d = std::sqrt(d2);  // Eigen's norm()
-    if (d < pr.min_m) {
-      pr.min_m = d;
-      pr.time_s = t;
-    }
+    const double d = std::sqrt((pa - pb).squaredNorm());  // PairCheck's
     const bool within = d < sep;
     if (within || open_separation.on[q]) {
       const Vec3 mid = 0.5 * (pa + pb);
@@ -945,68 +984,50 @@ void Flight::WorldMetrics() {
         Track(&open_collision, q, hit, d, mid, EventKind::kCollision, pr.a, pr.b, -1);
       }
     }
-    pair_beyond2[q] = Beyond2(std::max(pr.min_m, sep), open_separation.on[q]);
-    keep(q, pair_beyond2[q]);
+    *beyond2 = Beyond2(std::max(least, sep), open_separation.on[q]);
   };
   // Every aircraft's clearances, the leader's included (its own events). The run's
   // obstacle and no-fly metrics are the followers' business: the manned leader
   // flies its schedule and avoids nothing.
   bool any_inside = false;
   const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-  // Object q's clearance of aircraft i (q < n_zones: zone q; else obstacle q - n_zones, whose
-  // centre at t is `centre`).
-  auto object = [&](int q, int i, const Vec3& centre) {
-    const bool zone = q < n_zones;
-    const int o = zone ? q : q - n_zones;  // index among its kind
-    const double radius = zone ? s.world.no_fly_zones[o].radius_m : s.world.obstacles[o].radius_m;
-    const Vec3& pos = kinematics[i].pos_ned_m;
-    const std::size_t slot = static_cast<std::size_t>(q) * n + i;
-    // Every figure below changes only at a clearance under max(least so far, 0) (a
-    // follower's least bounds the object's from above); the clearance is at least the
-    // horizontal (zone: the centre at the aircraft's height) or full (obstacle) distance to
-    // the centre less the radius.
-    const double d2 = zone ? (pos - Vec3(centre.x(), centre.y(), pos.z())).squaredNorm()
-                           : (pos - centre).squaredNorm();
-    if (d2 > object_beyond2[slot]) return;
-    AircraftClearance& ac = clearance[slot];
-    const bool open = open_object.on[slot];
-    const double c =
-        zone ? Clearance(s.world.no_fly_zones[o], pos) : Clearance(s.world.obstacles[o], t, pos);
-    if (c < ac.min_m) {
-      ac.min_m = c;
-      ac.time_s = t;
+  auto shape_of = [&](int z) {
+    const NoFlyZone& zone = s.world.no_fly_zones[z];
+    return laws::ZoneShape<double>{zone.centre_ne_m.x(), zone.centre_ne_m.y(), zone.radius_m,
+                                   zone.floor_m, zone.ceiling_m};
+  };
+  auto attend_zone = [&](int z, int i, double c, double least, double* beyond2) {
+    const std::size_t slot = static_cast<std::size_t>(z) * n + i;
+    if (c < 0.0 || open_object.on[slot]) {
+      Track(&open_object, slot, c < 0.0, c, kinematics[i].pos_ned_m, EventKind::kNoFlyEntry, i, -1,
+            z);
     }
-    if (c < 0.0 && interval) ac.inside_s += dt;
-    if (c < 0.0 || open) {
-      Track(&open_object, slot, c < 0.0, c, pos,
-            zone ? EventKind::kNoFlyEntry : EventKind::kObstacleContact, i, -1, o);
-    }
-    object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + radius, open_object.on[slot]);
-    if (zone) keep(n_pairs + slot, object_beyond2[slot]);
-    if (i == 0) return;
-    if (!zone) {
-      if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
-      if (c < 0.0) touched[o * n + i] = 1;
-    } else {
-      if (c < m.no_fly_clearance[o].min_m) m.no_fly_clearance[o] = {i, c, t};
-      if (c < 0.0) {
-        any_inside = true;
-        if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
-      }
+    *beyond2 =
+        Beyond2(std::max(least, 0.0) + s.world.no_fly_zones[z].radius_m, open_object.on[slot]);
+    if (i > 0 && c < 0.0) {
+      any_inside = true;
+      if (c < m.no_fly_deepest.min_m) m.no_fly_deepest = {i, c, t};
     }
   };
-  auto zone_centre = [&](int z) {
-    const Vec2& c = s.world.no_fly_zones[z].centre_ne_m;
-    return Vec3(c.x(), c.y(), 0.0);
-  };
-  // Check k: pair k, then zone z's clearance of aircraft i at n_pairs + z * n + i (at most 64).
-  const std::uint64_t near = filtered ? *near_bits : 0;
+  // Check k: pair k, then zone z's clearance of aircraft i at n_pairs + z * n + i.
+  const std::uint64_t look = staged ? *near->Look(near_lane) : 0;
   const std::uint64_t pair_checks =
       n_pairs >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n_pairs) - 1;
-  if (filtered) {
-    for (std::uint64_t b = near & pair_checks; b != 0; b &= b - 1) pair(std::countr_zero(b));
+  if (staged) {
+    const double* least = near->Least(near_lane);
+    double* beyond2 = near->Beyond2(near_lane);
+    for (std::uint64_t b = look & pair_checks; b != 0; b &= b - 1) {
+      const int q = std::countr_zero(b);
+      attend_pair(q, least[q * r], &beyond2[q * r]);
+    }
   } else {
-    for (std::size_t q = 0; q < n_pairs; ++q) pair(q);
+    for (std::size_t q = 0; q < n_pairs; ++q) {
+      PairSeparation& pr = m.pairs[q];
+      const double d2 = (kinematics[pr.a].pos_ned_m - kinematics[pr.b].pos_ned_m).squaredNorm();
+      if (laws::PairCheck<double>(d2, sep, t, &pr.min_m, &pr.time_s, &pair_beyond2[q])) {
+        attend_pair(q, pr.min_m, &pair_beyond2[q]);
+      }
+    }
   }
   // Obstacles dropped during the run join after the pairs (the pair events of the step at
   // which one is dropped do not see it: StartEvent's phase), before the clearances.
@@ -1015,20 +1036,66 @@ void Flight::WorldMetrics() {
     m.obstacle_clearance.resize(s.world.obstacles.size());
     touched.resize(s.world.obstacles.size() * n, 0);
   }
-  if (filtered) {
-    for (std::uint64_t b = near & ~pair_checks; b != 0; b &= b - 1) {
-      const int slot = std::countr_zero(b) - static_cast<int>(n_pairs);
-      object(slot / n, slot % n, zone_centre(slot / n));
+  if (staged) {
+    const double* least = near->Least(near_lane);
+    double* beyond2 = near->Beyond2(near_lane);
+    for (std::uint64_t b = look & ~pair_checks; b != 0; b &= b - 1) {
+      const int k = std::countr_zero(b);
+      const int slot = k - static_cast<int>(n_pairs);
+      const int z = slot / n, i = slot % n;
+      const double c = laws::ZoneClearance<double>(kinematics[i].pos_ned_m.data(), shape_of(z),
+                                                   true);  // ZoneCheck's
+      attend_zone(z, i, c, least[k * r], &beyond2[k * r]);
     }
   } else {
     for (int z = 0; z < n_zones; ++z) {
-      const Vec3 centre = zone_centre(z);
-      for (int i = 0; i < n; ++i) object(z, i, centre);
+      const laws::ZoneShape<double> zone = shape_of(z);
+      ObjectClearance& run = m.no_fly_clearance[z];
+      for (int i = 0; i < n; ++i) {
+        const std::size_t slot = static_cast<std::size_t>(z) * n + i;
+        AircraftClearance& ac = clearance[slot];
+        double c = 0.0;
+        bool near_check = false;
+        const bool look_at = laws::ZoneCheck<double>(kinematics[i].pos_ned_m.data(), zone, t, dt,
+                                                     interval, &ac.min_m, &ac.time_s, &ac.inside_s,
+                                                     &object_beyond2[slot], &c, &near_check);
+        if (i > 0) {
+          double who = run.aircraft;
+          laws::LeastOf<double>(near_check, c, i, t, &run.min_m, &who, &run.time_s);
+          run.aircraft = static_cast<int>(who);
+        }
+        if (look_at) attend_zone(z, i, c, ac.min_m, &object_beyond2[slot]);
+      }
     }
   }
+  // The obstacles' clearances (their centres at t).
   for (int q = n_zones; q < n_objects; ++q) {
-    const Vec3 centre = CentreAt(s.world.obstacles[q - n_zones], t);
-    for (int i = 0; i < n; ++i) object(q, i, centre);
+    const int o = q - n_zones;
+    const Obstacle& ob = s.world.obstacles[o];
+    const Vec3 centre = CentreAt(ob, t);
+    for (int i = 0; i < n; ++i) {
+      const Vec3& pos = kinematics[i].pos_ned_m;
+      const std::size_t slot = static_cast<std::size_t>(q) * n + i;
+      // Every figure below changes only at a clearance under max(least so far, 0) (a
+      // follower's least bounds the obstacle's from above); the clearance is at least the
+      // distance to the centre less the radius.
+      if ((pos - centre).squaredNorm() > object_beyond2[slot]) continue;
+      AircraftClearance& ac = clearance[slot];
+      const bool open = open_object.on[slot];
+      const double c = Clearance(ob, t, pos);
+      if (c < ac.min_m) {
+        ac.min_m = c;
+        ac.time_s = t;
+      }
+      if (c < 0.0 && interval) ac.inside_s += dt;
+      if (c < 0.0 || open) {
+        Track(&open_object, slot, c < 0.0, c, pos, EventKind::kObstacleContact, i, -1, o);
+      }
+      object_beyond2[slot] = Beyond2(std::max(ac.min_m, 0.0) + ob.radius_m, open_object.on[slot]);
+      if (i == 0) continue;
+      if (c < m.obstacle_clearance[o].min_m) m.obstacle_clearance[o] = {i, c, t};
+      if (c < 0.0) touched[o * n + i] = 1;
+    }
   }
   if (any_inside && interval) m.no_fly_time_inside_s += dt;  // the interval [t, t + dt)
   ++recorded;
@@ -1193,6 +1260,8 @@ void Flight::EnvelopeExit() {
 }
 
 RunResult Flight::Finish() {
+  SyncNear();
+  near = nullptr;
   for (OpenEvents* open : {&open_collision, &open_separation, &open_object}) {
     for (std::size_t k = 0; k < open->on.size(); ++k) {
       if (open->on[k]) CloseEvent(open, k, last_recorded_s);
@@ -1259,6 +1328,7 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   // again.
   auto bind = [&] {
     stage.Sync();
+    for (std::size_t k : live) flights[k]->SyncNear();  // the world checks' state, back
     next.clear();
     std::size_t most = 0;
     for (std::size_t k : live) most = std::max(most, flights[k]->lanes.size());
@@ -1342,12 +1412,15 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     // in SIMD lanes.
     bool outputs = false;
     for (std::size_t k : live) outputs = outputs || flights[k]->tracing_step();
-    const bool advance = flights[live.front()]->advance();
-    stage.Step(advance, outputs);
-    if (near_on && advance) {
-      near.Run(stage);
+    const Flight& first = *flights[live.front()];
+    const bool advance = first.advance();
+    // The world metrics' checks at t, from the positions before the advance (the flights
+    // attend to what they mark in After), for eight alike flights at once.
+    if (near_on) {
+      near.Run(stage, first.time(), first.spec().dt_s, advance);
       for (std::size_t k : live) flights[k]->NearComputed();
     }
+    stage.Step(advance, outputs);
     pilots.clear();
     each([&](Flight& f) { return f.After() && start(f); });
   }

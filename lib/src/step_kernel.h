@@ -350,15 +350,22 @@ inline void NormalLanes(NormalData& d, int count) {
   }
 }
 
-// ---- the world metrics' pre-filter (NearStage): eight runs' checks at once ----------------
+// ---- the world metrics (NearStage): eight runs' checks at once ---------------------------
 struct NearData {
   const LaneData* blocks;  ///< aircraft i of run l: blocks[i], lane l
   const int* pair_a;       ///< pair k: aircraft pair_a[k] and pair_b[k]
   const int* pair_b;
   int pairs, zones, aircraft;
-  const double* threshold;  ///< check k of run l: threshold[k * kMaxLanes + l]
-  const double* centre;     ///< zone z's north and east of run l: centre[(2 z + axis) * 8 + l]
-  std::uint64_t* near;      ///< written: run l's near checks, bit k of near[l] for check k
+  double t, dt;
+  bool interval;        ///< the clearances hold over [t, t + dt)
+  const double* sep;    ///< run l's separation limit: sep[l]
+  const double* zone;   ///< zone z of run l: north, east, radius, floor, ceiling, [(5 z + j) 8 + l]
+  double* beyond2;      ///< check k of run l at [k * 8 + l], read and written: its threshold,
+  double* least;        ///< its least distance or clearance,
+  double* when;         ///< when it was reached,
+  double* inside;       ///< a zone check's time inside
+  double* zone_least;   ///< zone z's least over run l's followers, who, when: [(3 z + j) 8 + l]
+  std::uint64_t* look;  ///< written: run l's checks to look at, bit k of look[l] for check k
 };
 
 template <class V>
@@ -369,38 +376,72 @@ WINGMAN_HOT V LoadAt(const double* p) {
     return V::load_aligned(p);
   }
 }
+template <class V>
+WINGMAN_HOT void StoreAt(double* p, const V& x) {
+  if constexpr (Traits<V>::kWidth == 1) {
+    *p = x;
+  } else {
+    x.store_aligned(p);
+  }
+}
 
-/// NearStage::Run: a check is far when its squared distance (the same sum of squares as the
-/// run's) exceeds its threshold by a relative 1e-12; NaN is near.
+/// NearStage::Run: every run's pair checks, then zone by zone its aircraft's clearances (each
+/// run's order), with the laws of its own WorldMetrics.
 template <class V>
 inline void NearLanes(const NearData& d) {
   constexpr int w = Traits<V>::kWidth;
   constexpr unsigned kAll = (1u << w) - 1;
-  const V margin(1.0 + 1e-12);
-  for (int l = 0; l < kMaxLanes; ++l) d.near[l] = 0;
+  for (int l = 0; l < kMaxLanes; ++l) d.look[l] = 0;
+  const V t(d.t), dt(d.dt);
+  const Mask<V> interval(d.interval);
   for (int l = 0; l < kMaxLanes; l += w) {
-    auto mark = [&](int k, const V& d2) {
-      const Mask<V> far = d2 > LoadAt<V>(d.threshold + k * kMaxLanes + l) * margin;
-      for (unsigned b = ~Bits(far) & kAll; b != 0; b &= b - 1) {
-        d.near[l + std::countr_zero(b)] |= std::uint64_t{1} << k;
+    auto at = [&](double* p, int k) { return p + k * kMaxLanes + l; };
+    auto mark = [&](int k, const Mask<V>& look) {
+      for (unsigned b = Bits(look) & kAll; b != 0; b &= b - 1) {
+        d.look[l + std::countr_zero(b)] |= std::uint64_t{1} << k;
       }
     };
+    const V sep = LoadAt<V>(d.sep + l);
     for (int k = 0; k < d.pairs; ++k) {
       const LaneData& a = d.blocks[d.pair_a[k]];
       const LaneData& b = d.blocks[d.pair_b[k]];
       const V dx = Load<V>(a, kPos0, l) - Load<V>(b, kPos0, l);
       const V dy = Load<V>(a, kPos0 + 1, l) - Load<V>(b, kPos0 + 1, l);
       const V dz = Load<V>(a, kPos0 + 2, l) - Load<V>(b, kPos0 + 2, l);
-      mark(k, dx * dx + dy * dy + dz * dz);
+      V least = LoadAt<V>(at(d.least, k)), when = LoadAt<V>(at(d.when, k));
+      V beyond2 = LoadAt<V>(at(d.beyond2, k));
+      mark(k, laws::PairCheck(dx * dx + dy * dy + dz * dz, sep, t, &least, &when, &beyond2));
+      StoreAt<V>(at(d.least, k), least);
+      StoreAt<V>(at(d.when, k), when);
+      StoreAt<V>(at(d.beyond2, k), beyond2);
     }
     for (int z = 0; z < d.zones; ++z) {
-      const V cn = LoadAt<V>(d.centre + 2 * z * kMaxLanes + l);
-      const V ce = LoadAt<V>(d.centre + (2 * z + 1) * kMaxLanes + l);
+      const double* g = d.zone + 5 * z * kMaxLanes + l;
+      const laws::ZoneShape<V> shape{LoadAt<V>(g), LoadAt<V>(g + kMaxLanes),
+                                     LoadAt<V>(g + 2 * kMaxLanes), LoadAt<V>(g + 3 * kMaxLanes),
+                                     LoadAt<V>(g + 4 * kMaxLanes)};
+      double* r = d.zone_least + 3 * z * kMaxLanes + l;
+      V zl = LoadAt<V>(r), zwho = LoadAt<V>(r + kMaxLanes), zwhen = LoadAt<V>(r + 2 * kMaxLanes);
       for (int i = 0; i < d.aircraft; ++i) {
-        const V dx = Load<V>(d.blocks[i], kPos0, l) - cn;
-        const V dy = Load<V>(d.blocks[i], kPos0 + 1, l) - ce;
-        mark(d.pairs + z * d.aircraft + i, dx * dx + dy * dy);
+        const int k = d.pairs + z * d.aircraft + i;
+        const V pos[3] = {Load<V>(d.blocks[i], kPos0, l), Load<V>(d.blocks[i], kPos0 + 1, l),
+                          Load<V>(d.blocks[i], kPos0 + 2, l)};
+        V least = LoadAt<V>(at(d.least, k)), when = LoadAt<V>(at(d.when, k));
+        V inside = LoadAt<V>(at(d.inside, k)), beyond2 = LoadAt<V>(at(d.beyond2, k));
+        V c(0.0);
+        Mask<V> near(false);
+        mark(k, laws::ZoneCheck(pos, shape, t, dt, interval, &least, &when, &inside, &beyond2, &c,
+                                &near));
+        StoreAt<V>(at(d.least, k), least);
+        StoreAt<V>(at(d.when, k), when);
+        StoreAt<V>(at(d.inside, k), inside);
+        StoreAt<V>(at(d.beyond2, k), beyond2);
+        // The run's metrics are the followers' (the manned leader avoids nothing).
+        if (i > 0) laws::LeastOf(near, c, V(static_cast<double>(i)), t, &zl, &zwho, &zwhen);
       }
+      StoreAt<V>(r, zl);
+      StoreAt<V>(r + kMaxLanes, zwho);
+      StoreAt<V>(r + 2 * kMaxLanes, zwhen);
     }
   }
 }

@@ -8,6 +8,8 @@
 /// rest of the program. Changing an expression here changes the results (the reference test
 /// guards the bits).
 
+#include <limits>
+
 #include "lane.h"
 
 namespace wingman::laws {
@@ -304,6 +306,85 @@ WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
     vs = in.leader_vertical_speed + in.cmd_up;  // h_Vclear
   }
   out->vertical_speed = Clamp(vs, gains[2].out_min, gains[2].out_max);
+}
+
+// ---- the world metrics' checks (Flight::WorldMetrics; NearStage runs eight runs' at once) ----
+// A check changes its metrics only when its distance is not beyond its threshold, `*beyond2`:
+// Beyond2 of its reach (the squared reach with a relative 1e-9 above the rounding, +inf with an
+// open event), which its last change left. Each check updates its least and when, and returns
+// the lanes whose events the run must look at (Flight's attend part: Track, then the threshold
+// again with the event's state): those with a threshold of +inf (an open event, or the first
+// check) and those under the event's limit.
+
+/// A pair's separation at t from its squared distance `d2`; `sep` the separation event's limit.
+template <class V>
+WINGMAN_HOT Mask<V> PairCheck(const V& d2, const V& sep, const V& t, V* least, V* when,
+                              V* beyond2) {
+  const Mask<V> near = Not(d2 > *beyond2);
+  if (!lane::Any(near)) return near;  // nothing changes
+  const V d = lane::Sqrt(d2);         // Eigen's norm()
+  const Mask<V> lower = near && d < *least;
+  *least = Select(lower, d, *least);
+  *when = Select(lower, t, *when);
+  const Mask<V> look = near && (d < sep || *beyond2 == V(std::numeric_limits<double>::infinity()));
+  const V reach = Select(*least < sep, sep, *least);  // std::max(least, sep)
+  *beyond2 = Select(near, reach * reach * V(1 + 1e-9), *beyond2);
+  return look;
+}
+
+/// A no-fly zone (an infinite cylinder between a floor and a ceiling).
+template <class V>
+struct ZoneShape {
+  V north, east, radius, floor, ceiling;
+};
+
+/// Clearance (world.h) of zone `z` from `pos`, in the lanes of `where` (the others' may lack the
+/// slant distance's hypot).
+template <class V>
+WINGMAN_HOT V ZoneClearance(const V* pos, const ZoneShape<V>& z, const Mask<V>& where) {
+  const V dx = pos[0] - z.north, dy = pos[1] - z.east;
+  const V radial = lane::Sqrt(dx * dx + dy * dy) - z.radius;  // Eigen's norm() of the two
+  const V alt = Neg(pos[2]);
+  const V vertical =
+      Select(alt > z.ceiling, alt - z.ceiling, Select(alt < z.floor, z.floor - alt, V(0.0)));
+  const V c = Select(vertical <= V(0.0), radial, vertical);
+  const Mask<V> slant = where && Not(vertical <= V(0.0)) && Not(radial <= V(0.0));
+  return lane::Any(slant) ? Select(slant, lane::Hypot(radial, vertical), c) : c;
+}
+
+/// Aircraft at `pos`'s clearance of zone `z` at t (Clearance, world.h), `*clearance`, and the
+/// time inside over [t, t + dt) when `interval`; `*near` whether the check was not beyond its
+/// threshold (the others' clearance is not used). Looked at: inside, or +inf.
+template <class V>
+WINGMAN_HOT Mask<V> ZoneCheck(const V* pos, const ZoneShape<V>& z, const V& t, const V& dt,
+                              const Mask<V>& interval, V* least, V* when, V* inside, V* beyond2,
+                              V* clearance, Mask<V>* near_out) {
+  const V dx = pos[0] - z.north, dy = pos[1] - z.east, dz = pos[2] - pos[2];
+  const Mask<V> near = Not(dx * dx + dy * dy + dz * dz > *beyond2);  // the centre at the height
+  *near_out = near;
+  if (!lane::Any(near)) return near;  // nothing changes (`*clearance` is not used)
+  const V c = ZoneClearance(pos, z, near);
+  const Mask<V> lower = near && c < *least;
+  *least = Select(lower, c, *least);
+  *when = Select(lower, t, *when);
+  *inside = Select(near && c < V(0.0) && interval, *inside + dt, *inside);
+  const Mask<V> look =
+      near && (c < V(0.0) || *beyond2 == V(std::numeric_limits<double>::infinity()));
+  const V reach = Select(*least < V(0.0), V(0.0), *least) + z.radius;  // max(least, 0) + r
+  *beyond2 = Select(near, reach * reach * V(1 + 1e-9), *beyond2);
+  *clearance = c;
+  return look;
+}
+
+/// A run-wide least (a zone's over the followers, in their order): `value` of `who` at t
+/// where `on` and below it.
+template <class V>
+WINGMAN_HOT void LeastOf(const Mask<V>& on, const V& value, const V& who, const V& t, V* least,
+                         V* least_who, V* when) {
+  const Mask<V> lower = on && value < *least;
+  *least = Select(lower, value, *least);
+  *least_who = Select(lower, who, *least_who);
+  *when = Select(lower, t, *when);
 }
 
 /// The leader's pilot at t (LeaderHeadingTarget, leader.h), after its scalar part (the route's

@@ -387,11 +387,29 @@ void ExpectSameRun(const RunResult& a, const RunResult& b) {
   ASSERT_EQ(x.clearances.size(), y.clearances.size());
   for (std::size_t i = 0; i < x.clearances.size(); ++i) {
     EXPECT_TRUE(Same(x.clearances[i].min_m, y.clearances[i].min_m));
+    EXPECT_TRUE(Same(x.clearances[i].time_s, y.clearances[i].time_s));
     EXPECT_TRUE(Same(x.clearances[i].inside_s, y.clearances[i].inside_s));
   }
+  // The runs' world metrics: the least over the followers (who, how close, when), the deepest
+  // incursion, the time inside.
+  auto same_least = [](const ObjectClearance& u, const ObjectClearance& v) {
+    return u.aircraft == v.aircraft && Same(u.min_m, v.min_m) && Same(u.time_s, v.time_s);
+  };
+  ASSERT_EQ(x.no_fly_clearance.size(), y.no_fly_clearance.size());
+  for (std::size_t i = 0; i < x.no_fly_clearance.size(); ++i) {
+    EXPECT_TRUE(same_least(x.no_fly_clearance[i], y.no_fly_clearance[i]));
+  }
+  ASSERT_EQ(x.obstacle_clearance.size(), y.obstacle_clearance.size());
+  for (std::size_t i = 0; i < x.obstacle_clearance.size(); ++i) {
+    EXPECT_TRUE(same_least(x.obstacle_clearance[i], y.obstacle_clearance[i]));
+  }
+  EXPECT_TRUE(same_least(x.no_fly_deepest, y.no_fly_deepest));
+  EXPECT_TRUE(Same(x.no_fly_time_inside_s, y.no_fly_time_inside_s));
+  EXPECT_EQ(x.collisions, y.collisions);
   ASSERT_EQ(x.events.size(), y.events.size());
   for (std::size_t i = 0; i < x.events.size(); ++i) {
     EXPECT_EQ(x.events[i].kind, y.events[i].kind);
+    EXPECT_TRUE(Same(x.events[i].start_s, y.events[i].start_s));
     EXPECT_TRUE(Same(x.events[i].worst, y.events[i].worst));
     EXPECT_TRUE(Same(x.events[i].duration_s, y.events[i].duration_s));
     for (int k = 0; k < 3; ++k) {
@@ -424,6 +442,18 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       batch[k].options.max_steps = k % 3 == 0 ? 1000 * (k + 1) / 3 : 0;  // 0 (none), 1333, ...
       // A budget meant as none: times the batch's size it is past the clock's range.
       if (k % 3 == 1) batch[k].options.wall_budget_s = 2e9;
+    }
+    // Runs 6 to 11 fly through a zone of their own near the leader's track from about 30 s on
+    // (events, time inside, the least over the followers and the deepest incursion, in the
+    // world stage from step 3333), run 11's with its ceiling under the formation (slant and
+    // vertical clearances).
+    if (!base.world.no_fly_zones.empty()) {
+      for (int k = 6; k < kRuns; ++k) {
+        NoFlyZone& z = specs[k].world.no_fly_zones[0];
+        z.centre_ne_m = {3300.0 + 10 * k, -600.0};
+        z.radius_m = 700;
+      }
+      specs[11].world.no_fly_zones[0].ceiling_m = 3040;
     }
     // Run 9 flies two followers fewer: the stage's aircraft-major lanes are then uneven.
     specs[9].followers -= 2;
