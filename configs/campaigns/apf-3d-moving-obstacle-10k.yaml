@@ -1,6 +1,6 @@
 # Overnight-class campaign on the paper's Sect. VIII.B scenario: 10,000 runs with dispersed
 # initial conditions, the intruder's start, size and speed, extra intruders overtaking from
-# behind, manoeuvre and shape timing, gains and link effects. About 30-35 s on 2 cores.
+# behind, manoeuvre and shape timing, gains and link effects. About 24-30 s on 2 cores.
 name: apf-3d-moving-obstacle-10k
 scenario: ../paper/apf-3d-moving-obstacle.yaml
 runs: 10000
