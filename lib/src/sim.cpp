@@ -274,9 +274,10 @@ std::chrono::steady_clock::time_point DeadlineAfter(double s) {
 /// a step in their order (docs/ARCHITECTURE.md, "Rules" 2). Each stage reads what the ones
 /// before it wrote at this step: the entries due at t; sensing (every aircraft's kinematics,
 /// the leader's data and frame, its pilot); the link tick (shared data, fields, solves, the
-/// stall watch); the gusts; the budget; the world metrics and events at t; guidance (every
-/// aircraft's targets); the aircraft stage (control and dynamics, in SIMD lanes); the
-/// aircraft metrics; the envelope.
+/// stall watch); the gusts; the budget; guidance (every aircraft's targets); the aircraft
+/// stage (control and dynamics, in SIMD lanes); the world metrics and events at t (on the
+/// positions at t, which nothing since sensing has changed); the aircraft metrics; the
+/// envelope.
 class Flight {
  public:
   /// `batch`: the number of runs flown side by side with it (its wall-clock budget is its own
@@ -290,7 +291,8 @@ class Flight {
   // flights it flies side by side.
   /// Starts the step: t, the entries due, sensing; a guided leader's pilot lane into `pilots`.
   void Start(std::vector<PilotLane>* pilots);
-  /// On to the world metrics; false when the run ends here (a stop, a probe, the budget).
+  /// Probe, link tick, gusts, budget; false when the run ends here (a probe, a stall, the
+  /// budget), before any world metric of the step.
   bool Before();
   /// Guidance: the step's flags, every aircraft's targets or (APF followers in formation) its
   /// formation control's inputs, and its lane's inputs.
@@ -885,8 +887,9 @@ bool Flight::OverBudget() {
 }
 
 /// The squared length above which a metric that only changes below `reach` surely stays as it
-/// is, rounding included, so that it needs no square root: +inf for a NaN or an infinite reach,
-/// and for an open event (`open`), which every step updates. A NaN length is never above it.
+/// is, rounding included, so that it needs no square root: +inf for an infinite reach and for
+/// an open event (`open`), which every step updates; NaN for a NaN reach, which no length is
+/// above (as no NaN length is above any).
 double Beyond2(double reach, bool open) {
   return open ? std::numeric_limits<double>::infinity() : reach * reach * (1 + 1e-9);
 }
@@ -1347,7 +1350,7 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
     stage.Bind(lanes);
     // Eight flights alike (aircraft and zones; a flight's pairs are all pairs of its aircraft,
     // in one order): block i holds aircraft i of flight live[l] in lane l, and the world
-    // metrics' pre-filter runs on the blocks.
+    // metrics' checks run on the blocks (NearStage).
     near_on = live.size() == NearStage::kRuns;
     const Flight& first = *flights[live.front()];
     const std::vector<std::pair<int, int>> pairs = first.Pairs();
@@ -1382,6 +1385,7 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
         } catch (...) {
           failed(k, "unknown exception");
         }
+        if (!on) flights[k]->BindNear(nullptr, 0);  // it leaves the world stage, unsynced
       }
       ended = ended || !on;
       return !on;
@@ -1391,9 +1395,9 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
   bind();
   // Two passes over the flights a step, after the first step's start (sensing, into the pilot
   // stage's lanes): after the pilot stage (every guided leader's heading target at t, which the
-  // events that Before opens read: StartEvent, the leader turning), link, world metrics and
-  // guidance; then, after the aircraft stage, the end of the step and the start of the next
-  // one, flight by flight.
+  // events of the step read: StartEvent, the leader turning), probe, link, gusts, budget and
+  // guidance; then, after the world stage and the aircraft stage, the world metrics' events
+  // and the end of the step, and the start of the next one, flight by flight.
   auto start = [&](Flight& f) {
     f.Start(&pilots);
     return true;

@@ -432,7 +432,7 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
     base.disturbances.dropout_probability = 0.1;
     const PreparedPlant plant = Prepare(base);
     // More than a block of runs: 58 aircraft, 46 followers. From step 3333 on, when run 9
-    // leaves, eight alike runs fly on: the world metrics' pre-filter (NearStage) runs.
+    // leaves, eight alike runs fly on: the world metrics run in lanes (NearStage).
     constexpr int kRuns = 12;
     std::vector<ScenarioSpec> specs(kRuns, base);
     std::vector<BatchRun> batch(kRuns);
@@ -486,6 +486,128 @@ TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
       EXPECT_GE(ends.size(), 3u);  // runs left the batch at different steps
       SetSimdPath(before);
     }
+  }
+}
+
+// The world stage (NearStage) against each run's own checks, run by run with the scalar laws,
+// on every path: eight runs of three aircraft wandering about a zone each (one under its
+// ceiling, one above its floor), through it, far from it, one of them with a NaN position,
+// every pair closing and opening, with state carried from step to step in the stage's rows.
+TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
+  const ScenarioSpec s =
+      LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/apf-2d-nofly.yaml");
+  const PreparedPlant plant = Prepare(s);
+  constexpr int kRuns = NearStage::kRuns, kCraft = 3, kPairs = 3, kChecks = kPairs + kCraft;
+  const std::vector<std::pair<int, int>> pairs = {{0, 1}, {0, 2}, {1, 2}};
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  struct Run {  // one run's state, as its WorldMetrics keeps it alone
+    double beyond2[kChecks], least[kChecks], when[kChecks], inside[kChecks];
+    double zone_least = kInf, zone_who = 0, zone_when = 0;
+    laws::ZoneShape<double> zone;
+    double sep;
+  };
+  for (SimdPath path : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(path));
+    std::vector<AircraftLoop> loops(kRuns * kCraft);
+    std::vector<AircraftLane> lanes(kRuns * kCraft);
+    for (std::size_t j = 0; j < lanes.size(); ++j) lanes[j].loop = &loops[j];
+    AircraftStage stage(s, plant, path);
+    NearStage near;
+    near.Bind(kCraft, pairs, 1);
+    std::vector<Run> runs(kRuns);
+    for (int l = 0; l < kRuns; ++l) {
+      Run& r = runs[l];
+      for (int k = 0; k < kChecks; ++k) {
+        r.beyond2[k] = kInf, r.least[k] = kInf, r.when[k] = 0, r.inside[k] = 0;
+      }
+      r.zone = {1000.0 + 50 * l, -200.0 * l, 300.0 + 10 * l, -kInf, kInf};
+      if (l == 5) r.zone.ceiling = 3000;  // the aircraft fly at 3 048 m and above
+      if (l == 6) r.zone.floor = 3100;
+      r.sep = 15.0 + l;
+      *near.Sep(l) = r.sep;
+      const double g[5] = {r.zone.north, r.zone.east, r.zone.radius, r.zone.floor, r.zone.ceiling};
+      for (int j = 0; j < 5; ++j) near.Zone(l, 0)[j * kRuns] = g[j];
+      const double z[3] = {r.zone_least, r.zone_who, r.zone_when};
+      for (int j = 0; j < 3; ++j) near.ZoneLeast(l, 0)[j * kRuns] = z[j];
+      for (int k = 0; k < kChecks; ++k) {
+        near.Beyond2(l)[k * kRuns] = kInf, near.Least(l)[k * kRuns] = kInf;
+        near.When(l)[k * kRuns] = 0, near.Inside(l)[k * kRuns] = 0;
+      }
+    }
+    int looked = 0, inside = 0, within = 0;
+    for (int step = 0; step < 400; ++step) {
+      const double t = 0.01 * step;
+      // Aircraft i of run l (lane i * kRuns + l, aircraft-major): on a path across its zone.
+      for (int l = 0; l < kRuns; ++l) {
+        const Run& r = runs[l];
+        for (int i = 0; i < kCraft; ++i) {
+          const double a = 0.002 * step * (1 + i) + 0.7 * l;
+          Vec3& p = loops[i * kRuns + l].x.pos_ned_m;
+          // The aircraft 0 to 35 m apart, closing and opening (under and over the runs' limits).
+          const double apart = 12 * i * (1 + std::sin(0.03 * step + l));
+          p = Vec3(r.zone.north + (500 - 2.5 * step) * std::cos(a) + apart,
+                   r.zone.east + 400 * std::sin(3 * a) - 0.5 * apart, -3048.0 - 2 * i - 0.1 * step);
+          if (l == 3 && i == 1 && step > 200) p.x() = std::numeric_limits<double>::quiet_NaN();
+        }
+      }
+      stage.Bind(lanes);  // the positions at t into the blocks
+      near.Run(stage, t, 0.01, step < 399);
+      for (int l = 0; l < kRuns; ++l) {
+        SCOPED_TRACE(l);
+        Run& r = runs[l];
+        std::uint64_t look = 0;
+        auto pos = [&](int i) { return loops[i * kRuns + l].x.pos_ned_m; };
+        for (int q = 0; q < kPairs; ++q) {
+          const double d2 = (pos(pairs[q].first) - pos(pairs[q].second)).squaredNorm();
+          if (laws::PairCheck<double>(d2, r.sep, t, &r.least[q], &r.when[q], &r.beyond2[q])) {
+            look |= std::uint64_t{1} << q;
+            // The run's attend part: an event open while within the limit keeps the check's
+            // threshold at +inf (the stage must carry it), else Beyond2 of max(least, sep).
+            const double reach = std::max(r.least[q], r.sep);
+            r.beyond2[q] = std::sqrt(d2) < r.sep ? kInf : reach * reach * (1 + 1e-9);
+          }
+        }
+        for (int i = 0; i < kCraft; ++i) {
+          const int k = kPairs + i;
+          double c = 0;
+          bool near_check = false;
+          const Vec3 p = pos(i);
+          if (laws::ZoneCheck<double>(p.data(), r.zone, t, 0.01, step < 399, &r.least[k],
+                                      &r.when[k], &r.inside[k], &r.beyond2[k], &c, &near_check)) {
+            look |= std::uint64_t{1} << k;
+          }
+          if (i > 0) {
+            laws::LeastOf<double>(near_check, c, i, t, &r.zone_least, &r.zone_who, &r.zone_when);
+          }
+        }
+        EXPECT_EQ(*near.Look(l), look) << "step " << step;
+        for (int k = 0; k < kChecks; ++k) {
+          EXPECT_TRUE(Same(near.Least(l)[k * kRuns], r.least[k])) << step << " check " << k;
+          EXPECT_TRUE(Same(near.When(l)[k * kRuns], r.when[k])) << step << " check " << k;
+          EXPECT_TRUE(Same(near.Inside(l)[k * kRuns], r.inside[k])) << step << " check " << k;
+          if (k < kPairs && (look >> k & 1)) {  // the attend part's threshold, as the run's
+            const double b = near.Beyond2(l)[k * kRuns];
+            near.Beyond2(l)[k * kRuns] = r.beyond2[k];
+            if (r.beyond2[k] != kInf) {
+              EXPECT_TRUE(Same(b, r.beyond2[k])) << step << " pair " << k;
+            }
+          } else {
+            EXPECT_TRUE(Same(near.Beyond2(l)[k * kRuns], r.beyond2[k])) << step << " check " << k;
+          }
+        }
+        const double* z = near.ZoneLeast(l, 0);
+        EXPECT_TRUE(Same(z[0], r.zone_least) && Same(z[kRuns], r.zone_who) &&
+                    Same(z[2 * kRuns], r.zone_when))
+            << "step " << step;
+        looked += std::popcount(look);
+        for (int q = 0; q < kPairs; ++q) within += r.least[q] < r.sep;
+        inside += r.inside[kPairs] > 0 || r.inside[kPairs + 1] > 0 || r.inside[kPairs + 2] > 0;
+      }
+    }
+    EXPECT_GT(looked, 100);  // the checks looked at, and some went inside their zones
+    EXPECT_GT(inside, 100);
+    EXPECT_GT(within, 100);  // and pairs came under their separation limits
+    stage.Bind({});
   }
 }
 
