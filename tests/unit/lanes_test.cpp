@@ -423,7 +423,8 @@ void ExpectSameRun(const RunResult& a, const RunResult& b) {
 }
 
 TEST(Lanes, RunsSideBySideAreTheRunsAlone) {
-  for (const char* file : {"apf-2d-nofly.yaml", "apf-2d-nofly-route.yaml", "pid-formation.yaml"}) {
+  for (const char* file : {"apf-2d-nofly.yaml", "apf-2d-nofly-route.yaml", "pid-formation.yaml",
+                           "apf-3d-moving-obstacle.yaml"}) {
     ScenarioSpec base =
         LoadScenarioFile(std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/" + file);
     base.duration_s = 60;
