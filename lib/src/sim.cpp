@@ -421,6 +421,7 @@ class Flight {
   NearStage* near = nullptr;
   int near_lane = 0;
   bool near_ran = false;
+  void ExchangeNear(bool in);  // the checks' state into the stage's rows, or back
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
   double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
@@ -891,7 +892,12 @@ bool Flight::OverBudget() {
 /// an open event (`open`), which every step updates; NaN for a NaN reach, which no length is
 /// above (as no NaN length is above any).
 double Beyond2(double reach, bool open) {
-  return open ? std::numeric_limits<double>::infinity() : reach * reach * (1 + 1e-9);
+  return open ? std::numeric_limits<double>::infinity() : laws::Beyond2(reach);
+}
+
+/// A zone's shape for the world checks' laws.
+laws::ZoneShape<double> ShapeOf(const NoFlyZone& z) {
+  return {z.centre_ne_m.x(), z.centre_ne_m.y(), z.radius_m, z.floor_m, z.ceiling_m};
 }
 
 std::vector<std::pair<int, int>> Flight::Pairs() const {
@@ -905,56 +911,51 @@ void Flight::BindNear(NearStage* stage, int l) {
   near_lane = l;
   near_ran = false;
   if (!stage) return;
-  constexpr int r = NearStage::kRuns;
-  double *beyond2 = stage->Beyond2(l), *least = stage->Least(l), *when = stage->When(l),
-         *inside = stage->Inside(l);
-  const std::size_t pairs = m.pairs.size();
-  for (std::size_t q = 0; q < pairs; ++q) {
-    beyond2[q * r] = pair_beyond2[q];
-    least[q * r] = m.pairs[q].min_m;
-    when[q * r] = m.pairs[q].time_s;
-    inside[q * r] = 0.0;
-  }
   *stage->Sep(l) = s.metrics.separation_distance_m;
   for (int z = 0; z < n_zones; ++z) {
-    const NoFlyZone& zone = s.world.no_fly_zones[z];
-    const double geometry[5] = {zone.centre_ne_m.x(), zone.centre_ne_m.y(), zone.radius_m,
-                                zone.floor_m, zone.ceiling_m};
-    for (int j = 0; j < 5; ++j) stage->Zone(l, z)[j * r] = geometry[j];
-    const ObjectClearance& least_of = m.no_fly_clearance[z];
-    const double run[3] = {least_of.min_m, static_cast<double>(least_of.aircraft), least_of.time_s};
-    for (int j = 0; j < 3; ++j) stage->ZoneLeast(l, z)[j * r] = run[j];
-    for (int i = 0; i < n; ++i) {
-      const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = pairs + slot;
-      beyond2[k * r] = object_beyond2[slot];
-      least[k * r] = clearance[slot].min_m;
-      when[k * r] = clearance[slot].time_s;
-      inside[k * r] = clearance[slot].inside_s;
-    }
+    const laws::ZoneShape<double> g = ShapeOf(s.world.no_fly_zones[z]);
+    const double geometry[5] = {g.north, g.east, g.radius, g.floor, g.ceiling};
+    for (int j = 0; j < 5; ++j) stage->Zone(l, z)[j * NearStage::kRuns] = geometry[j];
   }
+  ExchangeNear(true);
 }
 
 void Flight::SyncNear() {
-  if (!near) return;
+  if (near) ExchangeNear(false);
+}
+
+void Flight::ExchangeNear(bool in) {
   constexpr int r = NearStage::kRuns;
   const int l = near_lane;
-  const double *beyond2 = near->Beyond2(l), *least = near->Least(l), *when = near->When(l),
-               *inside = near->Inside(l);
+  auto move = [in](double& own, double& staged) {
+    if (in) {
+      staged = own;
+    } else {
+      own = staged;
+    }
+  };
+  double *beyond2 = near->Beyond2(l), *least = near->Least(l), *when = near->When(l),
+         *inside = near->Inside(l);
   const std::size_t pairs = m.pairs.size();
   for (std::size_t q = 0; q < pairs; ++q) {
-    pair_beyond2[q] = beyond2[q * r];
-    m.pairs[q].min_m = least[q * r];
-    m.pairs[q].time_s = when[q * r];
+    move(pair_beyond2[q], beyond2[q * r]);
+    move(m.pairs[q].min_m, least[q * r]);
+    move(m.pairs[q].time_s, when[q * r]);
   }
   for (int z = 0; z < n_zones; ++z) {
-    const double* run = near->ZoneLeast(l, z);
-    m.no_fly_clearance[z] = {static_cast<int>(run[r]), run[0], run[2 * r]};
+    ObjectClearance& run = m.no_fly_clearance[z];
+    double* staged = near->ZoneLeast(l, z);
+    double who = run.aircraft;
+    move(run.min_m, staged[0]);
+    move(who, staged[r]);
+    move(run.time_s, staged[2 * r]);
+    run.aircraft = static_cast<int>(who);
     for (int i = 0; i < n; ++i) {
       const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = pairs + slot;
-      object_beyond2[slot] = beyond2[k * r];
-      clearance[slot].min_m = least[k * r];
-      clearance[slot].time_s = when[k * r];
-      clearance[slot].inside_s = inside[k * r];
+      move(object_beyond2[slot], beyond2[k * r]);
+      move(clearance[slot].min_m, least[k * r]);
+      move(clearance[slot].time_s, when[k * r]);
+      move(clearance[slot].inside_s, inside[k * r]);
     }
   }
 }
@@ -994,11 +995,6 @@ void Flight::WorldMetrics() {
   // flies its schedule and avoids nothing.
   bool any_inside = false;
   const bool interval = step < steps;  // the clearances hold over [t, t + dt)
-  auto shape_of = [&](int z) {
-    const NoFlyZone& zone = s.world.no_fly_zones[z];
-    return laws::ZoneShape<double>{zone.centre_ne_m.x(), zone.centre_ne_m.y(), zone.radius_m,
-                                   zone.floor_m, zone.ceiling_m};
-  };
   auto attend_zone = [&](int z, int i, double c, double least, double* beyond2) {
     const std::size_t slot = static_cast<std::size_t>(z) * n + i;
     if (c < 0.0 || open_object.on[slot]) {
@@ -1046,13 +1042,14 @@ void Flight::WorldMetrics() {
       const int k = std::countr_zero(b);
       const int slot = k - static_cast<int>(n_pairs);
       const int z = slot / n, i = slot % n;
-      const double c = laws::ZoneClearance<double>(kinematics[i].pos_ned_m.data(), shape_of(z),
+      const double c = laws::ZoneClearance<double>(kinematics[i].pos_ned_m.data(),
+                                                   ShapeOf(s.world.no_fly_zones[z]),
                                                    true);  // ZoneCheck's
       attend_zone(z, i, c, least[k * r], &beyond2[k * r]);
     }
   } else {
     for (int z = 0; z < n_zones; ++z) {
-      const laws::ZoneShape<double> zone = shape_of(z);
+      const laws::ZoneShape<double> zone = ShapeOf(s.world.no_fly_zones[z]);
       ObjectClearance& run = m.no_fly_clearance[z];
       for (int i = 0; i < n; ++i) {
         const std::size_t slot = static_cast<std::size_t>(z) * n + i;

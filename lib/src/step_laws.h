@@ -316,6 +316,14 @@ WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
 // again with the event's state): those with a threshold of +inf (an open event, or the first
 // check) and those under the event's limit.
 
+/// The threshold of a check whose metrics change only below `reach` and that has no open event:
+/// the squared reach with a relative 1e-9 above the rounding (NaN for a NaN reach, which no
+/// squared distance is above).
+template <class V>
+WINGMAN_HOT V Beyond2(const V& reach) {
+  return reach * reach * V(1 + 1e-9);
+}
+
 /// A pair's separation at t from its squared distance `d2`; `sep` the separation event's limit.
 template <class V>
 WINGMAN_HOT Mask<V> PairCheck(const V& d2, const V& sep, const V& t, V* least, V* when,
@@ -328,7 +336,7 @@ WINGMAN_HOT Mask<V> PairCheck(const V& d2, const V& sep, const V& t, V* least, V
   *when = Select(lower, t, *when);
   const Mask<V> look = near && (d < sep || *beyond2 == V(std::numeric_limits<double>::infinity()));
   const V reach = Select(*least < sep, sep, *least);  // std::max(least, sep)
-  *beyond2 = Select(near, reach * reach * V(1 + 1e-9), *beyond2);
+  *beyond2 = Select(near, Beyond2(reach), *beyond2);
   return look;
 }
 
@@ -371,7 +379,7 @@ WINGMAN_HOT Mask<V> ZoneCheck(const V* pos, const ZoneShape<V>& z, const V& t, c
   const Mask<V> look =
       near && (c < V(0.0) || *beyond2 == V(std::numeric_limits<double>::infinity()));
   const V reach = Select(*least < V(0.0), V(0.0), *least) + z.radius;  // max(least, 0) + r
-  *beyond2 = Select(near, reach * reach * V(1 + 1e-9), *beyond2);
+  *beyond2 = Select(near, Beyond2(reach), *beyond2);
   *clearance = c;
   return look;
 }
