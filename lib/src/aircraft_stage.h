@@ -24,34 +24,36 @@ inline void PutGains(const PidGains& g, double* out) {
 /// step's inputs into in place (the Set functions) before each Step: the drift at every step,
 /// and either the targets and bank offset or an APF follower's formation inputs. Each input
 /// stays as last set, across a rebinding too.
-struct AircraftLane {
-  AircraftLoop* loop{nullptr};
-  /// The formation control's targets are written here at steps with outputs (for the trace).
-  AutopilotTargets* targets{nullptr};
-  AircraftStepMetrics* metrics{nullptr};  ///< written
-  /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
-  ApfControlMemory* formation_memory{nullptr};
+struct alignas(64) AircraftLane {
+  // What the owner's guidance and the stage's scatter touch at every step first, in the
+  // first of the lane's two lines.
+  /// Set by AircraftStage::Bind: row r of this lane is column[r * lane::kMaxLanes].
+  double* column{nullptr};
   /// Set: each Step that advances writes here the aircraft's kinematics at t + dt, with the
   /// ground velocity (the air velocity plus the drift), and writes the loop's state and
   /// condition only with `full_state`, or when the aircraft leaves the envelope (Sync always
   /// does). Unset: the loop's, at every step.
   Kinematics* kinematics{nullptr};
   bool full_state{true};
+  /// Whether the formation control makes this lane's targets (SetFormation, SetTargets).
+  bool formation{false};
+  bool frame_attitude{false};  ///< see `frame`
+  /// The gains in the stage's rows (read at Bind; SetAutopilot).
+  const AutopilotGains* autopilot{nullptr};
+  AircraftStepMetrics* metrics{nullptr};  ///< written
   /// Set (read at Bind): each Step that advances writes here sin and cos of psi at t + dt, and
   /// with `frame_attitude` of theta and phi too (SetLeaderRotationFrom's order).
   double* frame{nullptr};
-  bool frame_attitude{false};
+  AircraftLoop* loop{nullptr};
+  /// The formation control's targets are written here at steps with outputs (for the trace).
+  AutopilotTargets* targets{nullptr};
   /// Read at Bind, then as SetLoadFloor sets it: the load factor to beat (the run's peak so
   /// far). A step whose load factor is surely below it, by a margin far above the rounding,
   /// reports NaN instead, and a block whose lanes all are skips the load factor's hypot.
   /// Unset: always worked out.
   const double* load_floor{nullptr};
-  /// The gains in the stage's rows (read at Bind; SetAutopilot).
-  const AutopilotGains* autopilot{nullptr};
-  /// Whether the formation control makes this lane's targets (SetFormation, SetTargets).
-  bool formation{false};
-  /// Set by AircraftStage::Bind: row r of this lane is column[r * lane::kMaxLanes].
-  double* column{nullptr};
+  /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
+  ApfControlMemory* formation_memory{nullptr};
 
   void SetDrift(const Vec3& d) {
     for (int i = 0; i < 3; ++i) Put(lane::kDrift0 + i, d[i]);

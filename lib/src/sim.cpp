@@ -351,93 +351,106 @@ class Flight {
   ScenarioSpec grown;
   const ScenarioSpec& s = grown;
   const AirframeParams& p = s.airframe;
+  // ---- What every step reads or writes of the flight itself, together, ahead of what only a
+  // link tick, an event or the run's end touches (the scenario's figures a step reads are
+  // copied here): a pass over eight flights then touches few lines of each.
   const int n = s.followers + 1;
   const double dt = s.dt_s;
   const long steps = std::lround(s.duration_s / dt);
-  std::vector<Craft> crafts = std::vector<Craft>(n);
-  RunResult result;
-  Metrics& m = result.metrics;
-  FormationShape shape = s.initial_shape;
-  std::optional<double> in_slot_since;
-  // The leader's pilot (track and route modes); heading mode leaves the targets to the schedule.
+  long step = 0;
+  double t = 0;  // the step at hand
+  const Disturbances& dist = s.disturbances;
   const LeaderGuidance& guidance = s.leader_guidance;
+  Metrics& m = result.metrics;
+  bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
+  bool drift_due = true;  // the lanes' drift is to be set at this step (the gusts changed)
+  bool near_ran = false;  // the world stage ran this step's checks (NearComputed)
+  // The leader's pilot (track and route modes); heading mode leaves the targets to the schedule.
   const bool guided = guidance.mode != LeaderGuidanceMode::kHeading;
-  LeaderPilotMemory pilot;
-  AutopilotGains leader_autopilot = s.autopilot;
-  double pilot_bank_rad = 0;
-  const Vec2 route_start_ne_m = s.leader.pos_ned_m.head<2>();
-  const Vec2 known_wind_ne_mps = s.disturbances.wind_mean_ned_mps.head<2>();
-  std::size_t next_entry = 0;
-  std::optional<ScheduleEntry> pending;
-  bool source_done = !commands;
+  const bool attitude_frame = AttitudeFrame(s);
+  // The link that carries the shared data: the APF's ticks, or, when a link effect is set, the
+  // same link (rate, noise, latency, dropouts) carrying the leader's state to the PID law.
+  const bool pid_link =
+      s.law == FormationLaw::kPid &&
+      (dist.position_noise_m > 0 || dist.latency_s > 0 || dist.dropout_probability > 0);
+  const FormationLaw law = s.law;
+  int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
+  // Events while they last: per pair (collision, separation) and per aircraft and object.
+  // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
+  // that an obstacle joining the world mid-run appends its rows.
+  const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
+  int n_objects = 0;
+  // The world stage this run flies in (BindNear) and its lane there. While bound, the checks'
+  // state is the stage's.
+  NearStage* near = nullptr;
+  int near_lane = 0;
+  const long apf_every =
+      s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
+  const long link_every =
+      pid_link ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : apf_every;
+  const long gust_every = dist.turbulence_sd_mps > 0
+                              ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
+                              : 0;
   // As ApplyDueEntries last left them: the next schedule entry's time and the pending
   // command's (+inf for none), so that a step with nothing due reads neither.
   double entry_due_s = -std::numeric_limits<double>::infinity();
   double pending_due_s = -std::numeric_limits<double>::infinity();
-  AutopilotGains formation_autopilot = s.autopilot;
-  const long apf_every =
-      s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
+  long recorded = 0;  // instants whose metrics were recorded
+  double last_recorded_s = 0;
+  double sat_steps_any = 0;
+  const double separation_limit_m = s.metrics.separation_distance_m;
+  const double formation_tolerance_m = s.metrics.formation_tolerance_m;
+  const double formation_hold_s = s.metrics.formation_hold_s;
+  // The options a step reads: when the probe ends the run (+inf: no probe), the budgets.
+  const double probe_from_s =
+      opt.probe ? opt.probe->time_s - 1e-9 : std::numeric_limits<double>::infinity();
+  const long max_steps = opt.max_steps;
+  const bool wall_budget = opt.wall_budget_s > 0;
+  std::vector<Craft> crafts = std::vector<Craft>(n);
   // Every aircraft's kinematics at the step at hand, and at the next, which the aircraft stage
   // writes (AircraftLane::kinematics) and sensing takes.
   std::vector<Kinematics> kinematics = std::vector<Kinematics>(n);
   std::vector<Kinematics> kinematics_next = std::vector<Kinematics>(n);
   /// The leader's, at the step at hand.
   const Kinematics& lk() const { return kinematics[0]; }
-  const Disturbances& dist = s.disturbances;
+  std::vector<AircraftStepMetrics> step_metrics = std::vector<AircraftStepMetrics>(n);
+  FormationShape shape = s.initial_shape;
+  std::optional<double> in_slot_since;
+  double pilot_bank_rad = 0;
+  const Vec2 route_start_ne_m = s.leader.pos_ned_m.head<2>();
+  const Vec2 known_wind_ne_mps = s.disturbances.wind_mean_ned_mps.head<2>();
+  LeaderData leader;
+  Eigen::Matrix3d leader_rotation;
+  double leader_frame[6] = {0, 1, 0, 1, 0, 1};  // SetLeaderRotationFrom's, at the next step
+  LeaderPilotMemory pilot;
+  // ---- The rest.
+  RunResult result;
+  AutopilotGains leader_autopilot = s.autopilot;
+  std::size_t next_entry = 0;
+  std::optional<ScheduleEntry> pending;
+  bool source_done = !commands;
+  AutopilotGains formation_autopilot = s.autopilot;
   RandomStream noise{s.random_seed, s.random_run, kStreamPositionNoise};
   RandomStream dropout{s.random_seed, s.random_run, kStreamDropout};
   RandomStream wind{s.random_seed, s.random_run, kStreamWind};
   std::vector<double> draws;  // a tick's normal draws (capacity kept)
-  // The link that carries the shared data: the APF's ticks, or, when a link effect is set, the
-  // same link (rate, noise, latency, dropouts) carrying the leader's state to the PID law.
-  const bool pid_link =
-      s.law == FormationLaw::kPid &&
-      (dist.position_noise_m > 0 || dist.latency_s > 0 || dist.dropout_probability > 0);
-  const long link_every =
-      pid_link ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : apf_every;
   const long latency_ticks = link_every > 0 ? std::lround(dist.latency_s / (link_every * dt)) : 0;
   std::deque<std::vector<Kinematics>> link;
   std::vector<Kinematics> reckoned;  // latency compensation: the shared data dead-reckoned
-  const long gust_every = dist.turbulence_sd_mps > 0
-                              ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
-                              : 0;
   // The gusts' Gauss-Markov step: the decay over a draw's period and the innovation's sd.
   const double gust_decay = math::Exp(-gust_every * dt / dist.turbulence_time_s);
   const double gust_sd = dist.turbulence_sd_mps * std::sqrt(1.0 - gust_decay * gust_decay);
   const int batch_size;
   const std::chrono::steady_clock::time_point deadline;
   std::vector<char> touched = std::vector<char>(s.world.obstacles.size() * n, 0);
-  // Events while they last: per pair (collision, separation) and per aircraft and object.
-  // Objects are numbered zones first, then obstacles, and stored object-major (q * n + i), so
-  // that an obstacle joining the world mid-run appends its rows.
-  const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
-  int n_objects = 0;
   OpenEvents open_collision, open_separation, open_object;
   std::vector<AircraftClearance> clearance;  // [q * n + i]
   // Each pair's and clearance's Beyond2, as its metrics and events were last left.
   std::vector<double> pair_beyond2, object_beyond2;
-  // The world stage this run flies in (BindNear), its lane there, and whether it ran the
-  // checks of this step (NearComputed). While bound, the checks' state is the stage's.
-  NearStage* near = nullptr;
-  int near_lane = 0;
-  bool near_ran = false;
   void ExchangeNear(bool in);  // the checks' state into the stage's rows, or back
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
-  double last_recorded_s = 0;
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
-  std::vector<AircraftStepMetrics> step_metrics = std::vector<AircraftStepMetrics>(n);
   std::vector<AircraftLane> own_lanes = std::vector<AircraftLane>(n);
-  double sat_steps_any = 0;
-  long recorded = 0;  // instants whose metrics were recorded
-  long step = 0;
-  // The step at hand.
-  double t = 0;
-  LeaderData leader;
-  Eigen::Matrix3d leader_rotation;
-  double leader_frame[6] = {0, 1, 0, 1, 0, 1};  // SetLeaderRotationFrom's, at the next step
-  bool tracing = false, advance_ = false, all_in_slot = false, any_sat = false;
-  bool drift_due = true;   // the lanes' drift is to be set at this step (the gusts changed)
-  int left_envelope = -1;  // the first aircraft whose new state is outside the envelope
 };
 
 Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceSink& sink,
@@ -628,7 +641,7 @@ void Flight::Sense(std::vector<PilotLane>* pilots) {
                       lk().vel_ned_mps};
   // Once for every slot (ApfLeaderRotation, into its place), from the sines and cosines the
   // aircraft stage took in the leader's lane.
-  SetLeaderRotationFrom(leader_frame, AttitudeFrame(s), &leader_rotation);
+  SetLeaderRotationFrom(leader_frame, attitude_frame, &leader_rotation);
   if (guided) {
     const LeaderView view{lk().pos_ned_m.head<2>(), lk().vel_ned_mps.head<2>(), lk().psi_rad,
                           lk().speed_mps};
@@ -753,7 +766,7 @@ void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, c
 }
 
 bool Flight::Probe() {
-  if (opt.probe && t >= opt.probe->time_s - 1e-9) {
+  if (t >= probe_from_s) {
     const FieldProbe& pr = *opt.probe;
     const Field field = BuildFollowerField(s, kinematics, pr.follower, t, shape);
     const ApfCommand cmd =
@@ -865,8 +878,8 @@ void Flight::Gusts() {
 }
 
 bool Flight::OverBudget() {
-  if ((opt.max_steps > 0 && step >= opt.max_steps) ||
-      (opt.wall_budget_s > 0 && step % 1000 == 0 && std::chrono::steady_clock::now() > deadline)) {
+  if ((max_steps > 0 && step >= max_steps) ||
+      (wall_budget && step % 1000 == 0 && std::chrono::steady_clock::now() > deadline)) {
     const bool steps_out = opt.max_steps > 0 && step >= opt.max_steps;
     result.status = steps_out ? RunStatus::kStepBudget : RunStatus::kTimeout;
     std::ostringstream why;
@@ -973,7 +986,7 @@ void Flight::WorldMetrics() {
   near_ran = false;
   constexpr int r = NearStage::kRuns;
   const std::size_t n_pairs = m.pairs.size();
-  const double sep = s.metrics.separation_distance_m;
+  const double sep = separation_limit_m;
   auto attend_pair = [&](std::size_t q, double least, double* beyond2) {
     const PairSeparation& pr = m.pairs[q];
     const Vec3& pa = kinematics[pr.a].pos_ned_m;
@@ -1108,7 +1121,7 @@ void Flight::Guidance() {
   // synchronous.
   tracing = trace && (step % std::max(1, opt.trace_every) == 0 || step == steps);
   advance_ = step < steps;
-  all_in_slot = s.followers > 0;
+  all_in_slot = n > 1;
   any_sat = false;
   left_envelope = -1;  // the first aircraft whose new state is outside the envelope
   // The loops' state at t + dt is read only by a traced step's samples and by the schedule
@@ -1138,7 +1151,7 @@ void Flight::Guidance() {
     al.kinematics = &kinematics_next[i];
     if (in_formation) {
       const Vec3& slot = shape.slots[i - 1];
-      if (s.law == FormationLaw::kPid) {
+      if (law == FormationLaw::kPid) {
         LeaderData seen_leader = leader;
         if (pid_link) {
           // The last packet, dead-reckoned by its age at its own velocity: the
@@ -1158,7 +1171,7 @@ void Flight::Guidance() {
       }
       c.sq_error_sum += c.slot_error_m * c.slot_error_m;
       ++c.error_samples;
-      all_in_slot = all_in_slot && c.slot_error_m <= s.metrics.formation_tolerance_m;
+      all_in_slot = all_in_slot && c.slot_error_m <= formation_tolerance_m;
     } else if (i > 0) {
       all_in_slot = false;
     }
@@ -1167,7 +1180,7 @@ void Flight::Guidance() {
       samples[i] = {a.x.pos_ned_m, f.phi_rad, f.theta_rad, f.psi_rad, f.speed_mps,   f.alpha_rad,
                     f.beta_rad,    {},        {},          {},        c.slot_error_m};
     }
-    if (!in_formation || s.law != FormationLaw::kApf) al.SetTargets(c.targets, 0.0);
+    if (!in_formation || law != FormationLaw::kApf) al.SetTargets(c.targets, 0.0);
     al.SetAutopilot(in_formation ? &formation_autopilot
                     : i == 0     ? &leader_autopilot
                                  : &s.autopilot);
@@ -1214,7 +1227,7 @@ void Flight::AircraftMetrics() {
   if (!reach.reached_after_s) {
     if (all_in_slot) {
       if (!in_slot_since) in_slot_since = t;
-      if (t - *in_slot_since >= s.metrics.formation_hold_s - 1e-9) {
+      if (t - *in_slot_since >= formation_hold_s - 1e-9) {
         reach.reached_after_s = *in_slot_since - reach.commanded_s;
       }
     } else {
