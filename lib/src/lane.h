@@ -147,10 +147,16 @@ WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::sse2>& m) {
   return static_cast<unsigned>(_mm_movemask_pd(m));
 }
 #endif
-/// WrapPi in every lane: the lanes already in (-pi, pi) are themselves (math::WrapPi's
-/// common case); the others take the scalar function one by one.
+/// WrapPi in every lane: math::WrapPi's two first cases (the angle itself in (-pi, pi), one turn
+/// off a -+ 2 pi) in the lanes, when every lane is in one of them; else the scalar function
+/// lane by lane.
 WINGMAN_LANE Batch WrapPi(const Batch& a) {
-  if (xsimd::all(xsimd::abs(a) < Batch(std::numbers::pi))) return a;
+  const Batch pi(std::numbers::pi), two_pi(2.0 * std::numbers::pi), turn(math::kOneTurn);
+  const auto above = a > pi && a < turn;
+  const auto below = a < Neg(pi) && a > Neg(turn) && Not(a == Neg(two_pi));
+  if (xsimd::all(xsimd::abs(a) < pi || above || below)) {
+    return xsimd::select(above, a - two_pi, xsimd::select(below, a + two_pi, a));
+  }
   alignas(64) double x[Batch::size];
   a.store_aligned(x);
   for (double& v : x) v = math::WrapPi(v);

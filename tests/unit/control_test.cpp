@@ -243,7 +243,7 @@ TEST(FlightModes, EveryModeSetsItsChannels) {
 }  // namespace
 }  // namespace wingman
 
-// WrapPi's one-turn shortcut (pi < |a| < 6: a -+ 2 pi) is remainder's result bit for bit, at
+// WrapPi's one-turn shortcut (pi < |a| < 9: a -+ 2 pi) is remainder's result bit for bit, at
 // the shortcut's edges and across many turns.
 TEST(Math, WrapPiIsRemaindersResultBitForBit) {
   constexpr double kPi = 3.14159265358979323846;
@@ -254,7 +254,7 @@ TEST(Math, WrapPiIsRemaindersResultBitForBit) {
     return w;
   };
   std::vector<double> angles;
-  for (double edge : {kPi, 6.0, 2.0 * kPi, 3.0 * kPi}) {
+  for (double edge : {kPi, 6.0, 2.0 * kPi, wingman::math::kOneTurn, 3.0 * kPi}) {
     double a = edge;
     for (int k = 0; k < 4; ++k) a = std::nextafter(a, 0.0);
     for (int k = 0; k < 9; ++k, a = std::nextafter(a, 100.0)) {
@@ -268,7 +268,7 @@ TEST(Math, WrapPiIsRemaindersResultBitForBit) {
     ASSERT_EQ(std::bit_cast<std::uint64_t>(wingman::WrapPi(a)),
               std::bit_cast<std::uint64_t>(reference(a)))
         << std::setprecision(17) << a;
-    shortcut += std::fabs(a) > kPi && std::fabs(a) < 6.0;
+    shortcut += std::fabs(a) > kPi && std::fabs(a) < wingman::math::kOneTurn;
   }
-  EXPECT_GT(shortcut, 700);
+  EXPECT_GT(shortcut, 1500);
 }

@@ -67,6 +67,10 @@ inline void SinCos(double x, double* s, double* c) {
 
 #undef WINGMAN_SLEEF1
 
+/// WrapPi's one-turn case holds for pi < |a| < kOneTurn: the quotient of remainder(a, 2 pi) is
+/// then 1 (pi is exactly half of 2 pi, and 9 is below 3 pi).
+inline constexpr double kOneTurn = 9.0;
+
 /// Wraps an angle to (-pi, pi] (exact: remainder is). Inlined everywhere, so that the SIMD
 /// kernels, which call it for their out-of-range lanes, emit no copy of their own.
 [[nodiscard, gnu::always_inline]] inline double WrapPi(double a_rad) {
@@ -74,10 +78,12 @@ inline void SinCos(double x, double* s, double* c) {
   // remainder(a, 2 pi) is a itself for |a| <= pi: the common case skips libm's slow remainder
   // (same bits: remainder is exact).
   if (std::fabs(a_rad) < kPi) return a_rad;
-  // One turn off (pi < |a| < 6, the quotient of remainder then 1): a -+ 2 pi, which is exact
-  // (Sterbenz: a is within a factor 2 of 2 pi), so it is remainder's own result.
-  if (a_rad > kPi && a_rad < 6.0) return a_rad - 2.0 * kPi;
-  if (a_rad < -kPi && a_rad > -6.0) return a_rad + 2.0 * kPi;
+  // One turn off (pi < |a| < kOneTurn, the quotient of remainder then 1): a -+ 2 pi, which is
+  // exact (Sterbenz: a is within a factor 2 of 2 pi), so it is remainder's own result (a
+  // leader's unwrapped heading against a course in (-pi, pi] is often just past 6). But for
+  // -2 pi itself, whose remainder is -0 where -2 pi + 2 pi is +0.
+  if (a_rad > kPi && a_rad < kOneTurn) return a_rad - 2.0 * kPi;
+  if (a_rad < -kPi && a_rad > -kOneTurn && a_rad != -2.0 * kPi) return a_rad + 2.0 * kPi;
   double w = std::remainder(a_rad, 2.0 * kPi);
   if (w <= -kPi) w += 2.0 * kPi;
   return w;
