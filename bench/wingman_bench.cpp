@@ -92,8 +92,8 @@ BENCHMARK(BM_AircraftStep)
     ->ArgsProduct({{0, 1, 2, 3}, {1, 5, 8, 40, 64}})
     ->ArgNames({"path", "aircraft"});
 
-// The transcendental calls of one aircraft-step (wingman/math.h, SLEEF's scalar `cinz`
-// functions): the two sincos of the flight condition and the hypot of the load factor, on
+// The transcendental calls of one aircraft-step (wingman/math.h, SLEEF's `finz` functions
+// on lane 0): the two sincos of the flight condition and the hypot of the load factor, on
 // arguments like the step's.
 void BM_AircraftStepMath(benchmark::State& state) {
   double g = 0.01, chi = 1.0;

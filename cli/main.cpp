@@ -322,6 +322,10 @@ int main(int argc, char** argv) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : kExitBadInput;
   }
+  if (const std::string cpu = wingman::ArithmeticError(); !cpu.empty()) {
+    std::cerr << "wingman: " << cpu << "\n";
+    return kExitBadInput;
+  }
   if (!simd.empty()) {
     const std::optional<wingman::SimdPath> path = wingman::ParseSimdPath(simd);
     if (!path) {

@@ -14,9 +14,10 @@ add_library(wingman_core STATIC
   src/sim.cpp
   src/simd.cpp)
 # The aircraft stage's kernels (docs/ARCHITECTURE.md, "The step in lanes"), one per SIMD path,
-# each built for its own instruction set and chosen at run time (simd.cpp). No FMA on any path
-# (-mavx512f implies no -mfma here, and -ffp-contract=off holds): every path then executes the
-# scalar path's IEEE operations and gives its bits.
+# each built for its own instruction set and chosen at run time (simd.cpp). No FMA in our own
+# arithmetic on any path (no -mfma here, and -ffp-contract=off holds; FMA only inside SLEEF's
+# deterministic `finz` functions, which every path calls): every path then executes the scalar
+# path's IEEE operations and gives its bits.
 set_source_files_properties(src/lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 set_source_files_properties(src/lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 add_library(wingman::core ALIAS wingman_core)

@@ -136,8 +136,9 @@ ApfControlStep UpdateApfControl(const ApfControlGains& g, const ApfControlMemory
                                          cmd.lateral_mps,
                                          cmd.up_mps};
   laws::ApfControlOutput<double> o;
-  laws::ApfControl(gains, planar, dt_s, in, lane::Cos(in.follower_psi), lane::Sin(in.follower_psi),
-                   mem, &o);
+  double sin_psi, cos_psi;
+  lane::SinCos(in.follower_psi, &sin_psi, &cos_psi);  // as the aircraft stage's lanes
+  laws::ApfControl(gains, planar, dt_s, in, cos_psi, sin_psi, mem, &o);
   ApfControlStep out;
   out.memory = {laws::FromLane(mem[0]), laws::FromLane(mem[1]), laws::FromLane(mem[2])};
   out.bank_offset_rad = o.bank_offset;

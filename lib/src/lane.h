@@ -5,8 +5,8 @@
 /// uses only the operations below, so that every lane executes exactly the IEEE operations
 /// of the scalar path, in its order, and a run's bits depend neither on the lane width nor on
 /// its neighbours:
-///   + - * / and Neg, never unary minus (no FMA anywhere: -ffp-contract=off, SLEEF's no-FMA `cinz`
-///   functions),
+///   + - * / and Neg, never unary minus (never a contracted FMA: -ffp-contract=off; FMA only
+///   inside SLEEF's deterministic FMA functions, `finz`, the same on every path),
 ///   <, >, <=, == (ordered compares; `!=` is written Not(a == b), because SSE2's cmpneq and
 ///   AVX-512's NEQ_OQ disagree on NaN), Select for every branch (Any to skip a law no lane needs),
 ///   Abs, Sqrt (IEEE-exact), and SinCos, Sin, Cos, Atan, Asin, Hypot and Log from SLEEF, which
@@ -92,18 +92,18 @@ WINGMAN_LANE xsimd::batch<double, A> Neg(const xsimd::batch<double, A>& x) {
 #if defined(__AVX512F__)
 using Batch = xsimd::batch<double, xsimd::avx512f>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m512d_2 r = Sleef_cinz_sincosd8_u35avx512fnofma(x);
+  const Sleef___m512d_2 r = Sleef_finz_sincosd8_u35avx512f(x);
   *s = r.x;
   *c = r.y;
 }
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
-  return Sleef_cinz_hypotd8_u35avx512fnofma(x, y);
+  return Sleef_finz_hypotd8_u35avx512f(x, y);
 }
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind8_u35avx512fnofma(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd8_u35avx512fnofma(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand8_u35avx512fnofma(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind8_u35avx512fnofma(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd8_u10avx512fnofma(x); }
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind8_u35avx512f(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd8_u35avx512f(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand8_u35avx512f(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind8_u35avx512f(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd8_u10avx512f(x); }
 /// IEEE-exact, as std::sqrt (masked with every lane on: GCC 12 warns about the unmasked form's
 /// undefined source operand).
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return _mm512_mask_sqrt_pd(x, 0xFF, x); }
@@ -113,16 +113,18 @@ WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx512f>& m) {
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m256d_2 r = Sleef_cinz_sincosd4_u35avx(x);
+  const Sleef___m256d_2 r = Sleef_finz_sincosd4_u35avx2(x);
   *s = r.x;
   *c = r.y;
 }
-WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) { return Sleef_cinz_hypotd4_u35avx(x, y); }
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind4_u35avx(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd4_u35avx(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand4_u35avx(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind4_u35avx(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd4_u10avx(x); }
+WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
+  return Sleef_finz_hypotd4_u35avx2(x, y);
+}
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind4_u35avx2(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd4_u35avx2(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand4_u35avx2(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind4_u35avx2(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd4_u10avx2(x); }
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx2>& m) {
   return static_cast<unsigned>(_mm256_movemask_pd(m));
@@ -130,18 +132,18 @@ WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx2>& m) {
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
 WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m128d_2 r = Sleef_cinz_sincosd2_u35sse2(x);
+  const Sleef___m128d_2 r = Sleef_finz_sincosd2_u35avx2128(x);
   *s = r.x;
   *c = r.y;
 }
 WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
-  return Sleef_cinz_hypotd2_u35sse2(x, y);
+  return Sleef_finz_hypotd2_u35avx2128(x, y);
 }
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_cinz_sind2_u35sse2(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_cinz_cosd2_u35sse2(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_cinz_atand2_u35sse2(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_cinz_asind2_u35sse2(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_cinz_logd2_u10sse2(x); }
+WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind2_u35avx2128(x); }
+WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd2_u35avx2128(x); }
+WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand2_u35avx2128(x); }
+WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind2_u35avx2128(x); }
+WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd2_u10avx2128(x); }
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::sse2>& m) {
   return static_cast<unsigned>(_mm_movemask_pd(m));

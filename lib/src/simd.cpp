@@ -53,7 +53,18 @@ std::optional<SimdPath> ParseSimdPath(std::string_view name) {
   return std::nullopt;
 }
 
+bool ArithmeticSupported() {
+  return __builtin_cpu_supports("fma") && __builtin_cpu_supports("avx2");
+}
+
+std::string ArithmeticError() {
+  if (ArithmeticSupported()) return {};
+  return "this CPU lacks FMA or AVX2, which wingman's deterministic arithmetic needs (SLEEF's "
+         "FMA functions on every path: docs/MODEL.md, \"Arithmetic\")";
+}
+
 bool SimdPathSupported(SimdPath p) {
+  if (!ArithmeticSupported()) return false;
   switch (p) {
     case SimdPath::kScalar:
     case SimdPath::kSse2:
@@ -79,6 +90,7 @@ SimdPath ActiveSimdPath() {
 }
 
 void CheckSimdPath(SimdPath p) {
+  if (!ArithmeticSupported()) throw std::invalid_argument(ArithmeticError());
   if (!SimdPathSupported(p)) {
     throw std::invalid_argument(std::string("SIMD path ") + SimdPathName(p) +
                                 " is not supported by this CPU");

@@ -112,7 +112,8 @@ WINGMAN_HOT void StorePidMem(Block& d, int row, int l, const laws::PidMem<V>& m)
 template <class V>
 WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, const Mask<V>& on,
                                   const V& psi, const V& down) {
-  const V cos_psi = Cos(psi), sin_psi = Sin(psi);  // first: nothing else is live yet
+  V sin_psi, cos_psi;
+  SinCos(psi, &sin_psi, &cos_psi);  // first: nothing else is live yet
   laws::ApfControlInput<V> in;
   V* rows[12] = {&in.follower_vel[0],       &in.follower_vel[1], &in.leader_vel[0],
                  &in.leader_vel[1],         &in.leader_heading,  &in.leader_speed,
@@ -345,8 +346,10 @@ inline void NormalLanes(NormalData& d, int count) {
   for (int l = 0; l < count; l += w) {
     const V r = Sqrt(V(-2.0) * Log(Load<V>(d, kNormalUOpen, l)));
     const V a = V(2.0 * 3.14159265358979323846) * Load<V>(d, kNormalU, l);
-    Store<V>(d, kNormalCos, l, r * Cos(a));
-    Store<V>(d, kNormalSin, l, r * Sin(a));
+    V sn, cs;
+    SinCos(a, &sn, &cs);
+    Store<V>(d, kNormalCos, l, r * cs);
+    Store<V>(d, kNormalSin, l, r * sn);
   }
 }
 

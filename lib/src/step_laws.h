@@ -424,7 +424,9 @@ WINGMAN_HOT V PilotCourse(const PilotInput<V>& in) {
 template <class V>
 WINGMAN_HOT V WindCorrected(const V& course, const V* wind, const V& airspeed) {
   // right = (-sin, cos); across = wind . right, summed as Eigen's two-term dot.
-  const V across = wind[0] * Neg(lane::Sin(course)) + wind[1] * lane::Cos(course);
+  V sn, cs;
+  lane::SinCos(course, &sn, &cs);
+  const V across = wind[0] * Neg(sn) + wind[1] * cs;
   return Select(airspeed <= Abs(across), course, course - lane::Asin(across / airspeed));
 }
 

@@ -72,8 +72,10 @@ class RandomStream {
     for (int k = 0; k < pairs; ++k) {
       const double r = std::sqrt(-2.0 * math::Log(u_open[k]));
       const double a = 2.0 * 3.14159265358979323846 * u[k];
-      r_cos[k] = r * math::Cos(a);
-      r_sin[k] = r * math::Sin(a);
+      double sn, cs;
+      math::SinCos(a, &sn, &cs);
+      r_cos[k] = r * cs;
+      r_sin[k] = r * sn;
     }
   }
   /// `count` standard normals into `out`: the bits of `count` calls of Normal() (the stream

@@ -18,7 +18,12 @@ enum class SimdPath { kScalar, kSse2, kAvx2, kAvx512 };
 /// The lanes a path steps at once: 1, 2, 4, 8.
 [[nodiscard]] int SimdLanes(SimdPath p);
 [[nodiscard]] std::optional<SimdPath> ParseSimdPath(std::string_view name);
-/// This CPU can run the path (scalar and sse2 always: baseline x86-64).
+/// This CPU can run wingman's arithmetic: SLEEF's deterministic FMA functions (wingman/math.h),
+/// which every path calls, need FMA and AVX2 (x86-64-v3: Intel since 2013, AMD since 2015).
+[[nodiscard]] bool ArithmeticSupported();
+/// Empty when ArithmeticSupported, else the message saying what this CPU lacks.
+[[nodiscard]] std::string ArithmeticError();
+/// This CPU can run the path (scalar and sse2 whenever ArithmeticSupported).
 [[nodiscard]] bool SimdPathSupported(SimdPath p);
 /// Every path this CPU can run, narrowest first.
 [[nodiscard]] std::vector<SimdPath> SupportedSimdPaths();
