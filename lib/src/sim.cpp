@@ -380,6 +380,8 @@ class Flight {
   // that an obstacle joining the world mid-run appends its rows.
   const int n_zones = static_cast<int>(s.world.no_fly_zones.size());
   int n_objects = 0;
+  bool world_grew = false;  // an obstacle joined the world since the last GrowObjects
+  const std::size_t n_pairs = static_cast<std::size_t>(n) * (n - 1) / 2;  // m.pairs.size()
   // The world stage this run flies in (BindNear) and its lane there. While bound, the checks'
   // state is the stage's.
   NearStage* near = nullptr;
@@ -602,7 +604,10 @@ void Flight::Apply(const ScheduleEntry& e) {
     }
     in_slot_since.reset();
   }
-  if (e.obstacle) grown.world.obstacles.push_back(*e.obstacle);
+  if (e.obstacle) {
+    grown.world.obstacles.push_back(*e.obstacle);
+    world_grew = true;
+  }
 }
 
 void Flight::GrowObjects() {
@@ -985,7 +990,6 @@ void Flight::WorldMetrics() {
   const bool staged = near_ran;
   near_ran = false;
   constexpr int r = NearStage::kRuns;
-  const std::size_t n_pairs = m.pairs.size();
   const double sep = separation_limit_m;
   auto attend_pair = [&](std::size_t q, double least, double* beyond2) {
     const PairSeparation& pr = m.pairs[q];
@@ -1043,7 +1047,8 @@ void Flight::WorldMetrics() {
   }
   // Obstacles dropped during the run join after the pairs (the pair events of the step at
   // which one is dropped do not see it: StartEvent's phase), before the clearances.
-  if (n_zones + static_cast<int>(s.world.obstacles.size()) != n_objects) {
+  if (world_grew) {
+    world_grew = false;
     GrowObjects();
     m.obstacle_clearance.resize(s.world.obstacles.size());
     touched.resize(s.world.obstacles.size() * n, 0);
