@@ -400,6 +400,10 @@ class Flight {
   long recorded = 0;  // instants whose metrics were recorded
   double last_recorded_s = 0;
   double sat_steps_any = 0;
+  // The run's peaks so far and whether the shape ordered last is yet to be reached, as in its
+  // metrics (which change only at a new peak or when the shape is reached).
+  double peak_bank_rad = 0, peak_load_factor = 0;  // the metrics' initial ones (constructor)
+  bool reach_open = true;
   const double separation_limit_m = s.metrics.separation_distance_m;
   const double formation_tolerance_m = s.metrics.formation_tolerance_m;
   const double formation_hold_s = s.metrics.formation_hold_s;
@@ -480,6 +484,8 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
     }
   }
   m.formations.push_back({shape.name, 0.0, std::nullopt, {}});
+  peak_bank_rad = m.peak_bank_rad;
+  peak_load_factor = m.peak_load_factor;
   pilot.course_rad = s.leader.heading_rad;
   if (guided && guidance.bank_rad > 0) {
     leader_autopilot.heading.out_min = -guidance.bank_rad;
@@ -590,6 +596,7 @@ void Flight::Apply(const ScheduleEntry& e) {
   if (e.shape) {
     shape = *e.shape;
     m.formations.push_back({shape.name, t, std::nullopt, {}});
+    reach_open = true;
     if (s.law == FormationLaw::kApf && s.apf.slot_assignment) {
       // Law variant: the followers take the new slots that minimise the total squared
       // travel from where they are now (state at t); the shape's list is reordered so that
@@ -1196,7 +1203,7 @@ void Flight::Guidance() {
 
 void Flight::AircraftMetrics() {
   // Per-aircraft metrics and events of the step.
-  const double peak_load = m.peak_load_factor;
+  const double peak_load = peak_load_factor;
   for (int i = 0; i < n; ++i) {
     Craft& c = crafts[i];
     const AircraftLoop& a = c.loop;
@@ -1206,12 +1213,14 @@ void Flight::AircraftMetrics() {
       samples[i].ap = a.ap;
       samples[i].actuators = a.u;
     }
-    if (sm.bank_rad > m.peak_bank_rad) {
+    if (sm.bank_rad > peak_bank_rad) {
+      peak_bank_rad = sm.bank_rad;
       m.peak_bank_rad = sm.bank_rad;
       m.peak_bank_aircraft = i;
       m.peak_bank_time_s = t;
     }
-    if (sm.load_factor > m.peak_load_factor) {
+    if (sm.load_factor > peak_load_factor) {
+      peak_load_factor = sm.load_factor;
       m.peak_load_factor = sm.load_factor;
       m.peak_load_factor_aircraft = i;
       m.peak_load_factor_time_s = t;
@@ -1224,16 +1233,17 @@ void Flight::AircraftMetrics() {
     if (!sm.inside && left_envelope < 0) left_envelope = i;
   }
   // The aircraft stage's load floor (AircraftLane::load_floor): the run's peak.
-  if (m.peak_load_factor != peak_load) {
-    for (AircraftLane* l : lanes) l->SetLoadFloor(m.peak_load_factor);
+  if (peak_load_factor != peak_load) {
+    for (AircraftLane* l : lanes) l->SetLoadFloor(peak_load_factor);
   }
   if (any_sat) ++sat_steps_any;
-  FormationReach& reach = m.formations.back();
-  if (!reach.reached_after_s) {
+  if (reach_open) {
     if (all_in_slot) {
       if (!in_slot_since) in_slot_since = t;
       if (t - *in_slot_since >= formation_hold_s - 1e-9) {
+        FormationReach& reach = m.formations.back();
         reach.reached_after_s = *in_slot_since - reach.commanded_s;
+        reach_open = false;
       }
     } else {
       in_slot_since.reset();
