@@ -5,6 +5,7 @@
 
 #include "wingman/leader.h"
 #include "wingman/random.h"
+#include "wingman/simd.h"
 
 #include <bit>
 #include <charconv>
@@ -75,6 +76,7 @@ const char* PhaseName(Phase p) {
 }
 
 PreparedPlant Prepare(const ScenarioSpec& s) {
+  CheckArithmetic();
   return {DesignInnerLoops(s.airframe, s.weights), Discretise(s.airframe, s.dt_s)};
 }
 
@@ -1459,6 +1461,7 @@ void Fly(std::span<const std::unique_ptr<Flight>> flights, const PreparedPlant& 
 
 RunResult Simulate(const ScenarioSpec& spec, const PreparedPlant& plant, const SimOptions& opt,
                    const TraceSink& trace, const CommandSource& commands) {
+  CheckArithmetic();
   const std::unique_ptr<Flight> flight[1] = {std::make_unique<Flight>(spec, opt, trace, commands)};
   Fly(flight, plant, [](std::size_t) {}, {});
   return flight[0]->Finish();
@@ -1471,6 +1474,7 @@ bool FlyTogether(const ScenarioSpec& a, const ScenarioSpec& b, const PreparedPla
 }
 
 void SimulateBatch(std::span<BatchRun> runs, const PreparedPlant& plant) {
+  CheckArithmetic();
   for (const BatchRun& r : runs) {
     if (!r.spec) throw std::invalid_argument("SimulateBatch: a run without a scenario");
     if (!FlyTogether(*runs[0].spec, *r.spec, plant)) {

@@ -63,6 +63,10 @@ std::string ArithmeticError() {
          "FMA functions on every path: docs/MODEL.md, \"Arithmetic\")";
 }
 
+void CheckArithmetic() {
+  if (!ArithmeticSupported()) throw std::runtime_error(ArithmeticError());
+}
+
 bool SimdPathSupported(SimdPath p) {
   if (!ArithmeticSupported()) return false;
   switch (p) {

@@ -23,6 +23,10 @@ enum class SimdPath { kScalar, kSse2, kAvx2, kAvx512 };
 [[nodiscard]] bool ArithmeticSupported();
 /// Empty when ArithmeticSupported, else the message saying what this CPU lacks.
 [[nodiscard]] std::string ArithmeticError();
+/// Throws std::runtime_error with ArithmeticError's message when this CPU cannot run wingman's
+/// arithmetic (Prepare, Simulate and SimulateBatch call it first, so that a library caller gets
+/// an error where the first transcendental call would stop on an illegal instruction).
+void CheckArithmetic();
 /// This CPU can run the path (scalar and sse2 whenever ArithmeticSupported).
 [[nodiscard]] bool SimdPathSupported(SimdPath p);
 /// Every path this CPU can run, narrowest first.
