@@ -89,21 +89,26 @@ WINGMAN_LANE xsimd::batch<double, A> Neg(const xsimd::batch<double, A>& x) {
   return x ^ xsimd::batch<double, A>(-0.0);
 }
 
+// SLEEF's deterministic FMA functions at the path's width N (EXT: its extension), the same for
+// every path but the names.
+#define WINGMAN_SLEEF_LANES(N, EXT)                                                     \
+  WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {                        \
+    const auto r = Sleef_finz_sincosd##N##_u35##EXT(x);                                 \
+    *s = r.x;                                                                           \
+    *c = r.y;                                                                           \
+  }                                                                                     \
+  WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {                            \
+    return Sleef_finz_hypotd##N##_u35##EXT(x, y);                                       \
+  }                                                                                     \
+  WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind##N##_u35##EXT(x); }   \
+  WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd##N##_u35##EXT(x); }   \
+  WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand##N##_u35##EXT(x); } \
+  WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind##N##_u35##EXT(x); } \
+  WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd##N##_u10##EXT(x); }
+
 #if defined(__AVX512F__)
 using Batch = xsimd::batch<double, xsimd::avx512f>;
-WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m512d_2 r = Sleef_finz_sincosd8_u35avx512f(x);
-  *s = r.x;
-  *c = r.y;
-}
-WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
-  return Sleef_finz_hypotd8_u35avx512f(x, y);
-}
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind8_u35avx512f(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd8_u35avx512f(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand8_u35avx512f(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind8_u35avx512f(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd8_u10avx512f(x); }
+WINGMAN_SLEEF_LANES(8, avx512f)
 /// IEEE-exact, as std::sqrt (masked with every lane on: GCC 12 warns about the unmasked form's
 /// undefined source operand).
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return _mm512_mask_sqrt_pd(x, 0xFF, x); }
@@ -112,38 +117,14 @@ WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx512f>& m) {
 }
 #elif defined(__AVX2__)
 using Batch = xsimd::batch<double, xsimd::avx2>;
-WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m256d_2 r = Sleef_finz_sincosd4_u35avx2(x);
-  *s = r.x;
-  *c = r.y;
-}
-WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
-  return Sleef_finz_hypotd4_u35avx2(x, y);
-}
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind4_u35avx2(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd4_u35avx2(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand4_u35avx2(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind4_u35avx2(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd4_u10avx2(x); }
+WINGMAN_SLEEF_LANES(4, avx2)
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::avx2>& m) {
   return static_cast<unsigned>(_mm256_movemask_pd(m));
 }
 #else
 using Batch = xsimd::batch<double, xsimd::sse2>;
-WINGMAN_LANE void SinCos(const Batch& x, Batch* s, Batch* c) {
-  const Sleef___m128d_2 r = Sleef_finz_sincosd2_u35avx2128(x);
-  *s = r.x;
-  *c = r.y;
-}
-WINGMAN_LANE Batch Hypot(const Batch& x, const Batch& y) {
-  return Sleef_finz_hypotd2_u35avx2128(x, y);
-}
-WINGMAN_LANE Batch Sin(const Batch& x) { return Sleef_finz_sind2_u35avx2128(x); }
-WINGMAN_LANE Batch Cos(const Batch& x) { return Sleef_finz_cosd2_u35avx2128(x); }
-WINGMAN_LANE Batch Atan(const Batch& x) { return Sleef_finz_atand2_u35avx2128(x); }
-WINGMAN_LANE Batch Asin(const Batch& x) { return Sleef_finz_asind2_u35avx2128(x); }
-WINGMAN_LANE Batch Log(const Batch& x) { return Sleef_finz_logd2_u10avx2128(x); }
+WINGMAN_SLEEF_LANES(2, avx2128)  // SLEEF's 128-bit FMA functions (AVX2), as math.h's
 WINGMAN_LANE Batch Sqrt(const Batch& x) { return xsimd::sqrt(x); }  // IEEE-exact
 WINGMAN_LANE unsigned Bits(const xsimd::batch_bool<double, xsimd::sse2>& m) {
   return static_cast<unsigned>(_mm_movemask_pd(m));
@@ -164,6 +145,7 @@ WINGMAN_LANE Batch WrapPi(const Batch& a) {
   for (double& v : x) v = math::WrapPi(v);
   return Batch::load_aligned(x);
 }
+#undef WINGMAN_SLEEF_LANES
 #endif  // WINGMAN_LANE_SIMD
 
 template <class V>

@@ -894,7 +894,7 @@ void Flight::Gusts() {
 bool Flight::OverBudget() {
   if ((max_steps > 0 && step >= max_steps) ||
       (wall_budget && step % 1000 == 0 && std::chrono::steady_clock::now() > deadline)) {
-    const bool steps_out = opt.max_steps > 0 && step >= opt.max_steps;
+    const bool steps_out = max_steps > 0 && step >= max_steps;
     result.status = steps_out ? RunStatus::kStepBudget : RunStatus::kTimeout;
     std::ostringstream why;
     why << std::setprecision(6) << "run exceeded its ";
@@ -938,7 +938,7 @@ void Flight::BindNear(NearStage* stage, int l) {
   near_lane = l;
   near_ran = false;
   if (!stage) return;
-  *stage->Sep(l) = s.metrics.separation_distance_m;
+  *stage->Sep(l) = separation_limit_m;
   for (int z = 0; z < n_zones; ++z) {
     const laws::ZoneShape<double> g = ShapeOf(s.world.no_fly_zones[z]);
     const double geometry[5] = {g.north, g.east, g.radius, g.floor, g.ceiling};
@@ -963,8 +963,7 @@ void Flight::ExchangeNear(bool in) {
   };
   double *beyond2 = near->Beyond2(l), *least = near->Least(l), *when = near->When(l),
          *inside = near->Inside(l);
-  const std::size_t pairs = m.pairs.size();
-  for (std::size_t q = 0; q < pairs; ++q) {
+  for (std::size_t q = 0; q < n_pairs; ++q) {
     move(pair_beyond2[q], beyond2[q * r]);
     move(m.pairs[q].min_m, least[q * r]);
     move(m.pairs[q].time_s, when[q * r]);
@@ -978,7 +977,7 @@ void Flight::ExchangeNear(bool in) {
     move(run.time_s, staged[2 * r]);
     run.aircraft = static_cast<int>(who);
     for (int i = 0; i < n; ++i) {
-      const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = pairs + slot;
+      const std::size_t slot = static_cast<std::size_t>(z) * n + i, k = n_pairs + slot;
       move(object_beyond2[slot], beyond2[k * r]);
       move(clearance[slot].min_m, least[k * r]);
       move(clearance[slot].time_s, when[k * r]);
