@@ -279,15 +279,14 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
   }
 }
 
-/// A scalar node of v's text as yaml-cpp writes it (%.17g, which reads back as v), by
-/// std::to_chars: yaml-cpp's own conversion goes through a string stream, a third of sampling
-/// a run.
-YAML::Node NumberNode(double v) {
-  if (!std::isfinite(v)) return YAML::Node(v);  // yaml-cpp's .inf, .nan
+/// v's text as yaml-cpp writes it (%.17g, which reads back as v), by std::to_chars: yaml-cpp's
+/// own conversion goes through a string stream, a third of sampling a run.
+std::string NumberText(double v) {
+  if (!std::isfinite(v)) return YAML::Node(v).Scalar();  // yaml-cpp's .inf, .nan
   char text[40];
   const std::to_chars_result r =
       std::to_chars(text, text + sizeof text, v, std::chars_format::general, 17);
-  return YAML::Node(std::string(text, r.ptr));
+  return {text, r.ptr};
 }
 
 /// A selector must be able to match something in this campaign: what it names exists in the
@@ -709,6 +708,7 @@ struct ParsedTexts {
   std::vector<std::vector<std::string>> choice_texts;
   YAML::Node scenario, disturbances;
   std::vector<std::vector<YAML::Node>> choices;
+  std::uint64_t generation{0};  ///< which parse of the thread's these are (KeptTree)
 };
 
 /// A deep copy in which every alias is a node of its own (YAML::Clone keeps aliases shared).
@@ -742,7 +742,9 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
                       return true;
                     }();
   if (!same) {
+    const std::uint64_t generation = p.generation + 1;
     p = ParsedTexts{};
+    p.generation = generation;
     p.scenario_text = c.scenario_text;
     p.disturbances_yaml = c.disturbances_yaml;
     // Aliases expanded into distinct nodes: a dispersion or override written through one
@@ -757,6 +759,114 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
     }
   }
   return p;
+}
+
+/// Where SampleRun writes: each dispersion's path, then the campaign's overrides', then the
+/// call's, with what each writes (a dispersion's components, or a choice's).
+std::string WritesOf(const CampaignSpec& c, const std::vector<Override>& overrides) {
+  std::string key;
+  for (const Dispersion& d : c.dispersions) {
+    key +=
+        d.path + '\n' + std::to_string(d.dist == Distribution::kChoice ? 0 : d.components) + '\n';
+  }
+  for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
+    for (const Override& o : *list) key += o.path + "\n-\n";
+  }
+  return key;
+}
+
+/// A thread's sampled scenario tree kept from one run to the next (SampleRun): each run writes
+/// the text of its draws and overrides into the scalars they set, in place, where it would
+/// otherwise clone the parsed tree, set them (SetAt) and add the campaign's disturbances. A run
+/// writes the same paths in the same order as the run the tree was made by, each a scalar or
+/// a dispersion's list of scalars (so that no write replaces a node another write stands in):
+/// the tree is then what the clone would have been, key for key. Its nodes are written in
+/// place and never added (yaml-cpp keeps every node added to a tree until the tree goes), so
+/// memory stays flat in runs. Kept only without generators (they append to lists) and without
+/// writes into the campaign's disturbances (which replace the scenario's after the writes).
+struct KeptTree {
+  std::uint64_t generation{0};  ///< of the ParsedTexts it was made from
+  std::string writes;           ///< WritesOf the runs it serves
+  bool tried{false};            ///< whether a run has made the tree (Keep)
+  bool kept{false};             ///< whether it is kept
+  YAML::Node tree;
+  std::vector<std::vector<YAML::Node>> targets;  ///< per write, in WritesOf's order: its scalars
+};
+
+/// The scalars that the write of `path` (`components` of them, a list when more than one) set
+/// in `tree`; empty when it did not set such scalars.
+std::vector<YAML::Node> ScalarsAt(const YAML::Node& tree, const std::string& path, int components,
+                                  const Source& origin) {
+  YAML::Node cur = tree;
+  for (const Step& s : ParsePath(path, origin)) {
+    const YAML::Node& at = cur;  // const: a lookup adds nothing
+    YAML::Node next = s.index >= 0 ? (at.IsSequence() && s.index < static_cast<long>(at.size())
+                                          ? at[static_cast<std::size_t>(s.index)]
+                                          : YAML::Node())
+                      : at.IsMap() ? at[s.key]
+                                   : YAML::Node();
+    if (!next.IsDefined()) return {};
+    cur.reset(next);
+  }
+  std::vector<YAML::Node> out;
+  if (components == 1) {
+    if (cur.IsScalar()) out.push_back(cur);
+  } else if (cur.IsSequence() && static_cast<int>(cur.size()) == components) {
+    for (std::size_t i = 0; i < cur.size(); ++i) {
+      if (cur[i].IsScalar()) out.push_back(cur[i]);
+    }
+    if (static_cast<int>(out.size()) != components) out.clear();
+  }
+  return out;
+}
+
+/// The thread's KeptTree for these writes.
+KeptTree& KeptFor(const ParsedTexts& parsed, std::string writes) {
+  thread_local KeptTree kept;
+  if (kept.generation != parsed.generation || kept.writes != writes) {
+    // Fields one by one: assigning a node would write into the tree it stands for (reset
+    // rebinds the handle).
+    kept.generation = parsed.generation;
+    kept.writes = std::move(writes);
+    kept.tried = kept.kept = false;
+    kept.tree.reset();
+    kept.targets.clear();
+  }
+  return kept;
+}
+
+/// Keeps `tree`, which run SampleRun just made with the clone, in `kept` if later runs can
+/// write into it in place (KeptTree); otherwise keeps nothing, for good (`writes` stays).
+void Keep(const CampaignSpec& c, const ParsedTexts& parsed, const std::vector<Override>& overrides,
+          const YAML::Node& tree, KeptTree* kept) {
+  kept->tried = true;
+  if (c.obstacles || c.shapes || c.manoeuvres) return;
+  std::vector<std::vector<YAML::Node>> targets;
+  auto add = [&](const std::string& path, int components, const Source& origin) {
+    const std::vector<Step> steps = ParsePath(path, origin);
+    if (!c.disturbances_yaml.empty() && steps.front().key == "disturbances") return false;
+    targets.push_back(ScalarsAt(tree, path, components, origin));
+    return !targets.back().empty();
+  };
+  for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
+    const Dispersion& d = c.dispersions[di];
+    const Source origin{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
+    if (d.dist == Distribution::kChoice) {
+      // Written as its text: a plain scalar of no tag, like the clone of it would be.
+      for (const YAML::Node& n : parsed.choices[di]) {
+        if (!n.IsScalar() || !n.Tag().empty()) return;
+      }
+    }
+    if (!add(d.path, d.dist == Distribution::kChoice ? 1 : d.components, origin)) return;
+  }
+  for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
+    for (const Override& o : *list) {
+      if (!add(o.path, 1, Of(o))) return;
+    }
+  }
+  kept->kept = true;
+  kept->tree.reset(tree);
+  kept->targets = std::move(targets);
 }
 
 }  // namespace
@@ -781,23 +891,57 @@ YAML::Node ListToAppend(YAML::Node parent, const char* key, const std::string& p
   return list;
 }
 
+bool SamplesInPlace(const CampaignSpec& c, const std::vector<Override>& overrides) {
+  return KeptFor(Parsed(c), WritesOf(c, overrides)).kept;
+}
+
 SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                      const std::vector<Override>& overrides) {
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
   const ParsedTexts& parsed = Parsed(c);
-  YAML::Node tree = YAML::Clone(parsed.scenario);
+  KeptTree& kept = KeptFor(parsed, WritesOf(c, overrides));
+  // In place into the kept tree (KeptTree), or into a clone.
+  const bool in_place = kept.kept;
+  YAML::Node tree = in_place ? kept.tree : YAML::Clone(parsed.scenario);
+  std::size_t write = 0;  // kept.targets'
+  // Writes the texts at `path`: one scalar, or a list of them when `list`.
+  auto put = [&](const std::string& path, const std::vector<std::string>& texts, bool list,
+                 const auto& origin) {
+    if (in_place) {
+      std::vector<YAML::Node>& to = kept.targets[write++];
+      for (std::size_t i = 0; i < texts.size(); ++i) to[i] = texts[i];  // set in place
+      return;
+    }
+    YAML::Node value;
+    if (!list) {
+      value = YAML::Node(texts[0]);
+    } else {
+      for (const std::string& t : texts) value.push_back(YAML::Node(t));
+    }
+    SetAt(tree, path, value, origin());
+  };
   nlohmann::json drawn = nlohmann::json::object();
   std::size_t dim = 0;
+  std::vector<std::string> texts;
   for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
     const Dispersion& d = c.dispersions[di];
     RandomStream r(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
-    YAML::Node value;
     nlohmann::json record;
+    texts.clear();
+    auto origin = [&] {
+      return Source{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
+    };
     if (d.dist == Distribution::kChoice) {
       const std::size_t k =
           std::min(d.choices.size() - 1, static_cast<std::size_t>(r.Uniform() * d.choices.size()));
-      value = YAML::Clone(parsed.choices[di][k]);
       record = d.choices[k];
+      const YAML::Node& choice = parsed.choices[di][k];
+      if (in_place) {
+        texts.push_back(choice.Scalar());  // Keep: a plain scalar
+        put(d.path, texts, false, origin);
+      } else {
+        SetAt(tree, d.path, YAML::Clone(choice), origin());
+      }
     } else {
       std::vector<double> xs;
       for (int i = 0; i < d.components; ++i) {
@@ -814,23 +958,23 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
           x = Transform(d, i, u);
         }
         xs.push_back(x);
+        texts.push_back(NumberText(x));
       }
+      put(d.path, texts, d.components > 1, origin);
       if (d.components == 1) {
-        value = NumberNode(xs[0]);
         record = xs[0];
       } else {
-        for (double x : xs) value.push_back(NumberNode(x));
         record = xs;
       }
     }
-    SetAt(tree, d.path, value, {c.file, d.line, "dispersions[" + std::to_string(di) + "].path"});
     drawn[d.path] = record;
   }
   // Overrides replace the draws of their keys and come before the generators, which build on
   // the scenario (a generated manoeuvre turns from the leader's heading).
   for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
     for (const Override& o : *list) {
-      SetAt(tree, o.path, o.text.empty() ? NumberNode(o.value) : YAML::Node(o.text), Of(o));
+      texts.assign(1, o.text.empty() ? NumberText(o.value) : o.text);
+      put(o.path, texts, false, [&] { return Of(o); });
     }
   }
   SampledRun out;
@@ -917,7 +1061,10 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       tree["schedule"] = sched;
       drawn["generated_schedule"] = made;
     }
-    if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
+    if (!in_place && !c.disturbances_yaml.empty()) {
+      tree["disturbances"] = YAML::Clone(parsed.disturbances);
+    }
+    if (!kept.tried) Keep(c, parsed, overrides, tree, &kept);
     out.scenario = ParseScenarioNode(tree, where);
   } catch (const ConfigError& e) {
     // The scenario's key was written by the campaign (or a tuning job): name that line. The

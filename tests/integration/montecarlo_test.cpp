@@ -93,6 +93,87 @@ TEST(Campaign, SamplingIsAPureFunctionOfTheRunId) {
   }
 }
 
+// A thread's runs after its first write into the scenario tree kept from the run before
+// (SamplesInPlace): each run equals that run sampled first on a thread of its own, from the
+// clone of the parsed scenario, with numbers, a list, a choice and overrides (the campaign's
+// and the call's) written, keys the scenario lacks among them. A campaign with a generator
+// always clones.
+TEST(Campaign, RunsWrittenInPlaceEqualRunsSampledFromTheClone) {
+  const std::string dir = ::testing::TempDir();
+  std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::ofstream(dir + "/in-place.yaml")
+      << "scenario: mc-scenario.yaml\nruns: 12\nseed: 3\nsampling: latin_hypercube\n"
+         "dispersions:\n"
+         "  - {path: \"schedule[0].time_s\", dist: uniform, min: 3, max: 8}\n"
+         "  - {path: \"apf.k_a\", dist: log_uniform, min: 0.7, max: 1.4}\n"
+         "  - {path: \"spacing_m\", dist: uniform_int, min: 40, max: 60}\n"
+         "  - {path: \"schedule[0].shape\", dist: choice, values: [vic, box, echelon_left]}\n"
+         "  - {path: \"disturbances.wind_mean_ned_mps\", dist: normal, mean: [0, 1, 0],\n"
+         "     sd: [2, 2, 0.1]}\n"
+         "  - {path: \"leader.east_m\", dist: normal, mean: 0, sd: 5}\n"
+         "overrides: {\"leader.heading_deg\": 4, \"apf.rate_hz\": 2}\n";
+  const CampaignSpec c = LoadCampaign(dir + "/in-place.yaml");
+  LatinHypercube lhs = MakeLatinHypercube(c);
+  for (std::vector<Override> call : {std::vector<Override>{}, std::vector<Override>(2)}) {
+    if (!call.empty()) {  // the call's: a number over a draw, a text over a choice
+      call[0].path = "leader.east_m";
+      call[0].value = 7;
+      call[1].path = "schedule[0].shape";
+      call[1].text = "box";
+    }
+    std::vector<SampledRun> kept, alone(static_cast<std::size_t>(c.runs));
+    std::vector<bool> in_place;
+    std::thread([&] {
+      for (long run = 0; run < c.runs; ++run) {
+        in_place.push_back(SamplesInPlace(c, call));
+        kept.push_back(SampleRun(c, lhs, run, call));
+      }
+    }).join();
+    for (long run = 0; run < c.runs; ++run) {
+      std::thread([&] { alone[run] = SampleRun(c, lhs, run, call); }).join();
+    }
+    EXPECT_FALSE(in_place[0]);
+    for (long run = 1; run < c.runs; ++run) EXPECT_TRUE(in_place[run]) << run;
+    const ScenarioSpec base = alone[0].scenario;
+    for (long run = 0; run < c.runs; ++run) {
+      SCOPED_TRACE(run);
+      const ScenarioSpec &a = kept[run].scenario, &b = alone[run].scenario;
+      EXPECT_EQ(kept[run].dispersed_json, alone[run].dispersed_json);
+      EXPECT_EQ(a.schedule.size(), b.schedule.size());
+      EXPECT_EQ(a.schedule[0].time_s, b.schedule[0].time_s);
+      EXPECT_EQ(a.schedule[0].shape->name, b.schedule[0].shape->name);
+      EXPECT_EQ(a.apf.k_a, b.apf.k_a);
+      EXPECT_EQ(a.apf.rate_hz, 2);
+      EXPECT_EQ(a.leader.heading_rad, Deg(4));
+      EXPECT_EQ(a.spacing_m, b.spacing_m);
+      EXPECT_EQ(a.leader.pos_ned_m, b.leader.pos_ned_m);
+      EXPECT_EQ(a.leader.heading_rad, b.leader.heading_rad);
+      EXPECT_EQ(a.disturbances.wind_mean_ned_mps, b.disturbances.wind_mean_ned_mps);
+      for (int i = 0; i < a.followers; ++i) {
+        EXPECT_EQ(a.follower_init[i].pos_ned_m, b.follower_init[i].pos_ned_m);
+      }
+      if (!call.empty()) {
+        EXPECT_EQ(a.leader.pos_ned_m.y(), 7);
+        EXPECT_EQ(a.schedule[0].shape->name, "box");
+      }
+      // And the runs differ where they were drawn.
+      if (run > 0) {
+        EXPECT_NE(a.apf.k_a, base.apf.k_a);
+      }
+    }
+  }
+  // A generator appends to a list: every run clones.
+  const CampaignSpec g = LoadCampaign(kData + "mc-campaign.yaml");
+  const LatinHypercube glhs = MakeLatinHypercube(g);
+  std::thread([&] {
+    for (long run = 0; run < 3; ++run) {
+      EXPECT_FALSE(SamplesInPlace(g));
+      (void)SampleRun(g, glhs, run);
+    }
+  }).join();
+}
+
 TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
   const std::string dir = ::testing::TempDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",

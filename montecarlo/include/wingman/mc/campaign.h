@@ -168,6 +168,12 @@ struct SampledRun {
 [[nodiscard]] SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                                    const std::vector<Override>& overrides = {});
 
+/// Whether this thread's next SampleRun of `c` with `overrides` writes its draws into the
+/// scenario tree it kept from the run before, in place, rather than into a clone of the parsed
+/// scenario (the same scenario either way; docs/MONTECARLO.md, "Sampling").
+[[nodiscard]] bool SamplesInPlace(const CampaignSpec& c,
+                                  const std::vector<Override>& overrides = {});
+
 /// FNV-1a 64-bit of a text, as 16 hex digits.
 [[nodiscard]] std::string Fnv1a64(const std::string& text);
 
