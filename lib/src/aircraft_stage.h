@@ -13,9 +13,11 @@
 
 namespace wingman {
 
-/// A PID's gains in the kernel's order: kp, ki, kd, filter, min, max.
-inline void PutGains(const PidGains& g, double* out) {
-  const double v[6] = {g.kp, g.ki, g.kd, g.derivative_filter_s, g.out_min, g.out_max};
+/// A PID's gains in the kernel's order over steps of `dt_s` (laws::Pid): kp, ki, kd, the
+/// derivative filter's gain, min, max.
+inline void PutGains(const PidGains& g, double dt_s, double* out) {
+  const double v[6] = {g.kp,      g.ki,     g.kd, laws::FilterGain(g.derivative_filter_s, dt_s),
+                       g.out_min, g.out_max};
   for (int i = 0; i < 6; ++i) out[i] = v[i];
 }
 
@@ -54,6 +56,8 @@ struct alignas(64) AircraftLane {
   const double* load_floor{nullptr};
   /// The formation control's memory: taken at Bind, kept by the stage, written back at Sync.
   ApfControlMemory* formation_memory{nullptr};
+  /// Set by AircraftStage::Bind: the stage's step, which the gains' rows are for (PutGains).
+  double dt_s{0};
 
   void SetDrift(const Vec3& d) {
     for (int i = 0; i < 3; ++i) Put(lane::kDrift0 + i, d[i]);
@@ -115,7 +119,7 @@ struct alignas(64) AircraftLane {
     const PidGains* pid[3] = {&g.altitude, &g.vertical_speed, &g.heading};
     for (int k = 0; k < 3; ++k) {
       double v[6];
-      wingman::PutGains(*pid[k], v);
+      wingman::PutGains(*pid[k], dt_s, v);
       for (int i = 0; i < 6; ++i) Put(lane::kGain0 + 6 * k + i, v[i]);
     }
     Put(lane::kGain0 + 18, g.speed_limit_mps);

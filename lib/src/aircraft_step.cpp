@@ -172,9 +172,9 @@ lane::StageConstants ConstantsOf(const ScenarioSpec& s, const PreparedPlant& pla
   c.envelope_alpha_rad = s.envelope.alpha_deviation_rad;
   c.envelope_bank_rad = s.envelope.bank_rad;
   c.envelope_pitch_rad = s.envelope.pitch_deviation_rad;
-  PutGains(s.apf.control.lateral, c.apf_gains[0]);
-  PutGains(s.apf.control.forward, c.apf_gains[1]);
-  PutGains(s.apf.control.height, c.apf_gains[2]);
+  PutGains(s.apf.control.lateral, s.dt_s, c.apf_gains[0]);
+  PutGains(s.apf.control.forward, s.dt_s, c.apf_gains[1]);
+  PutGains(s.apf.control.height, s.dt_s, c.apf_gains[2]);
   c.apf_planar = s.apf.planar ? 1.0 : 0.0;
   return c;
 }
@@ -258,6 +258,7 @@ void AircraftStage::Bind(std::span<AircraftLane> lanes) {
     const double* was = a.column;
     a.column = &d.v[0][l];
     GatherLoop(a, l, d);
+    a.dt_s = m.constants.dt_s;
     if (a.autopilot) a.PutGains(*a.autopilot);
     a.SetLoadFloor(a.load_floor ? *a.load_floor : 0.0);
     // A rebinding: the inputs its owner set for the next Step, from its column of before.

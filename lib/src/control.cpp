@@ -173,8 +173,9 @@ AutopilotStep UpdateAutopilot(const AirframeParams& p, const AutopilotGains& g,
                               const AutopilotMemory& m, const AircraftState& s,
                               const FlightCondition& f, const AutopilotTargets& t, double dt_s,
                               double bank_offset_rad) {
-  const laws::Pid<double> gains[3] = {laws::ToLane(g.altitude), laws::ToLane(g.vertical_speed),
-                                      laws::ToLane(g.heading)};
+  const laws::Pid<double> gains[3] = {laws::ToLane(g.altitude, dt_s),
+                                      laws::ToLane(g.vertical_speed, dt_s),
+                                      laws::ToLane(g.heading, dt_s)};
   laws::PidMem<double> mem[3] = {laws::ToLane(m.altitude), laws::ToLane(m.vertical_speed),
                                  laws::ToLane(m.heading)};
   laws::ApOutput<double> out;

@@ -119,8 +119,8 @@ ApfControlStep UpdateApfControl(const ApfControlGains& g, const ApfControlMemory
                                 double follower_heading_rad, double slot_height_m, bool planar,
                                 double dt_s) {
   // The law is laws::ApfControl (step_laws.h), which the guidance stage runs in lanes.
-  const laws::Pid<double> gains[3] = {laws::ToLane(g.lateral), laws::ToLane(g.forward),
-                                      laws::ToLane(g.height)};
+  const laws::Pid<double> gains[3] = {laws::ToLane(g.lateral, dt_s), laws::ToLane(g.forward, dt_s),
+                                      laws::ToLane(g.height, dt_s)};
   laws::PidMem<double> mem[3] = {laws::ToLane(m.lateral), laws::ToLane(m.forward),
                                  laws::ToLane(m.height)};
   const laws::ApfControlInput<double> in{{follower_vel_ned_mps.x(), follower_vel_ned_mps.y()},

@@ -90,8 +90,8 @@ inline FlightCondition FromLane(const Condition<double>& c) {
   return f;
 }
 
-inline Pid<double> ToLane(const PidGains& g) {
-  return {g.kp, g.ki, g.kd, g.derivative_filter_s, g.out_min, g.out_max};
+inline Pid<double> ToLane(const PidGains& g, double dt_s) {
+  return {g.kp, g.ki, g.kd, FilterGain(g.derivative_filter_s, dt_s), g.out_min, g.out_max};
 }
 inline PidMem<double> ToLane(const PidMemory& m) {
   return {m.integral, m.filtered_derivative, m.last_error, m.primed};
@@ -123,7 +123,7 @@ inline AutopilotOutput FromLane(const ApOutput<double>& o) {
                                                 double dt_s) {
   PidMem<double> mem = ToLane(m);
   PidStep r;
-  r.output = StepPid(ToLane(g), &mem, error, dt_s, &r.saturated);
+  r.output = StepPid(ToLane(g, dt_s), &mem, error, dt_s, &r.saturated);
   r.memory = FromLane(mem);
   return r;
 }

@@ -26,8 +26,8 @@ enum Row : int {
   kInteg0 = kPidMem0 + 12,  // inner-loop integrators: theta, speed, beta, phi
   kAp0 = kInteg0 + 4,       // the autopilot output: theta, phi, beta, speed
   kU0 = kAp0 + 4,           // the saturated command: elevator, throttle, aileron, rudder
-  kGain0 = kU0 + 4,         // altitude, vertical speed, heading PIDs (6 each), speed limit
-  kTarget0 = kGain0 + 19,   // hold_altitude, altitude, vertical speed, heading, sideslip, speed
+  kGain0 = kU0 + 4,  // altitude, vertical speed, heading PIDs (6 each: laws::Pid), speed limit
+  kTarget0 = kGain0 + 19,  // hold_altitude, altitude, vertical speed, heading, sideslip, speed
   kBankOffset = kTarget0 + 6,
   kDrift0 = kBankOffset + 1,  // NED wind drift over the step
   kApfOn = kDrift0 + 3,       // mask: the formation control makes the targets and bank offset
@@ -57,7 +57,7 @@ struct StageConstants {
   laws::Plant plant;
   double dt_s;
   double envelope_speed_mps, envelope_alpha_rad, envelope_bank_rad, envelope_pitch_rad;
-  double apf_gains[3][6];  ///< lateral, forward, height: kp, ki, kd, filter, min, max
+  double apf_gains[3][6];  ///< lateral, forward, height: kp, ki, kd, filter gain, min, max
   double apf_planar;       ///< 1: the 2D form (height PID)
 };
 

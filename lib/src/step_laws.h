@@ -36,10 +36,14 @@ struct Plant {
   double envelope_speed_mps, envelope_alpha_rad, envelope_bank_rad, envelope_pitch_rad;
 };
 
+/// A PID's gains, with its derivative filter's as its gain over one step, dt / (filter + dt)
+/// (FilterGain): a division worked out once per gain set rather than at every step.
 template <class V>
 struct Pid {
-  V kp, ki, kd, filter_s, out_min, out_max;
+  V kp, ki, kd, filter_gain, out_min, out_max;
 };
+/// The derivative filter's gain over a step of `dt_s`, exactly as StepPid once divided it.
+inline double FilterGain(double filter_s, double dt_s) { return dt_s / (filter_s + dt_s); }
 template <class V>
 struct PidMem {
   V integral, filtered_derivative, last_error;
@@ -169,7 +173,7 @@ WINGMAN_HOT V StepPid(const Pid<V>& g, PidMem<V>* memory, const V& error, const 
   PidMem<V>& n = *memory;
   // Backward-Euler first-order filter on the derivative, from the second step on.
   const V raw = (error - m.last_error) / dt;
-  const V filtered = m.filtered_derivative + dt / (g.filter_s + dt) * (raw - m.filtered_derivative);
+  const V filtered = m.filtered_derivative + g.filter_gain * (raw - m.filtered_derivative);
   n.filtered_derivative = Select(m.primed, filtered, V(0.0));
   const V derivative = n.filtered_derivative;
   n.last_error = error;
