@@ -742,29 +742,36 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
                       return true;
                     }();
   if (!same) {
-    const std::uint64_t generation = p.generation + 1;
-    p = ParsedTexts{};
-    p.generation = generation;
-    p.scenario_text = c.scenario_text;
-    p.disturbances_yaml = c.disturbances_yaml;
+    // Field by field: assigning over a node would keep the old tree alive in the new one's
+    // memory (reset rebinds the handle).
+    ++p.generation;
+    p.choice_texts.clear();
+    p.choices.clear();
+    p.scenario.reset();
+    p.disturbances.reset();
+    p.scenario_text.clear();  // set once all is parsed: a parse that throws parses again
+    p.disturbances_yaml.clear();
     // Aliases expanded into distinct nodes: a dispersion or override written through one
     // alias must not change the other places it stands for.
-    p.scenario = Expanded(LoadYaml(c.scenario_text, c.scenario_file));
-    if (!c.disturbances_yaml.empty()) p.disturbances = LoadYaml(c.disturbances_yaml, c.file);
+    p.scenario.reset(Expanded(LoadYaml(c.scenario_text, c.scenario_file)));
+    if (!c.disturbances_yaml.empty()) p.disturbances.reset(LoadYaml(c.disturbances_yaml, c.file));
     for (const Dispersion& d : c.dispersions) {
       p.choice_texts.push_back(d.choices);
       std::vector<YAML::Node> nodes;
       for (const std::string& t : d.choices) nodes.push_back(Expanded(LoadYaml(t, d.origin)));
       p.choices.push_back(std::move(nodes));
     }
+    p.scenario_text = c.scenario_text;
+    p.disturbances_yaml = c.disturbances_yaml;
   }
   return p;
 }
 
 /// Where SampleRun writes: each dispersion's path, then the campaign's overrides', then the
-/// call's, with what each writes (a dispersion's components, or a choice's).
+/// call's, with what each writes (a dispersion's components, or a choice's); and whether
+/// generators append to the tree.
 std::string WritesOf(const CampaignSpec& c, const std::vector<Override>& overrides) {
-  std::string key;
+  std::string key = c.obstacles || c.shapes || c.manoeuvres ? "generators\n" : "";
   for (const Dispersion& d : c.dispersions) {
     key +=
         d.path + '\n' + std::to_string(d.dist == Distribution::kChoice ? 0 : d.components) + '\n';

@@ -102,17 +102,18 @@ TEST(Campaign, RunsWrittenInPlaceEqualRunsSampledFromTheClone) {
   const std::string dir = ::testing::TempDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
                              std::filesystem::copy_options::overwrite_existing);
-  std::ofstream(dir + "/in-place.yaml")
-      << "scenario: mc-scenario.yaml\nruns: 12\nseed: 3\nsampling: latin_hypercube\n"
-         "dispersions:\n"
-         "  - {path: \"schedule[0].time_s\", dist: uniform, min: 3, max: 8}\n"
-         "  - {path: \"apf.k_a\", dist: log_uniform, min: 0.7, max: 1.4}\n"
-         "  - {path: \"spacing_m\", dist: uniform_int, min: 40, max: 60}\n"
-         "  - {path: \"schedule[0].shape\", dist: choice, values: [vic, box, echelon_left]}\n"
-         "  - {path: \"disturbances.wind_mean_ned_mps\", dist: normal, mean: [0, 1, 0],\n"
-         "     sd: [2, 2, 0.1]}\n"
-         "  - {path: \"leader.east_m\", dist: normal, mean: 0, sd: 5}\n"
-         "overrides: {\"leader.heading_deg\": 4, \"apf.rate_hz\": 2}\n";
+  const std::string text =
+      "scenario: mc-scenario.yaml\nruns: 12\nseed: 3\nsampling: latin_hypercube\n"
+      "dispersions:\n"
+      "  - {path: \"schedule[0].time_s\", dist: uniform, min: 3, max: 8}\n"
+      "  - {path: \"apf.k_a\", dist: log_uniform, min: 0.7, max: 1.4}\n"
+      "  - {path: \"spacing_m\", dist: uniform_int, min: 40, max: 60}\n"
+      "  - {path: \"schedule[0].shape\", dist: choice, values: [vic, box, echelon_left]}\n"
+      "  - {path: \"disturbances.wind_mean_ned_mps\", dist: normal, mean: [0, 1, 0],\n"
+      "     sd: [2, 2, 0.1]}\n"
+      "  - {path: \"leader.east_m\", dist: normal, mean: 0, sd: 5}\n"
+      "overrides: {\"leader.heading_deg\": 4, \"apf.rate_hz\": 2}\n";
+  std::ofstream(dir + "/in-place.yaml") << text;
   const CampaignSpec c = LoadCampaign(dir + "/in-place.yaml");
   LatinHypercube lhs = MakeLatinHypercube(c);
   for (std::vector<Override> call : {std::vector<Override>{}, std::vector<Override>(2)}) {
@@ -163,15 +164,29 @@ TEST(Campaign, RunsWrittenInPlaceEqualRunsSampledFromTheClone) {
       }
     }
   }
-  // A generator appends to a list: every run clones.
-  const CampaignSpec g = LoadCampaign(kData + "mc-campaign.yaml");
+  // A generator appends to a list: every run clones, also on a thread that sampled the same
+  // scenario with the same writes but no generator just before.
+  std::ofstream(dir + "/generated.yaml")
+      << text << "generators:\n  manoeuvres: {count: [1, 1], time_s: [18, 25], "
+      << "heading_change_deg: [-20, 20]}\n";
+  const CampaignSpec g = LoadCampaign(dir + "/generated.yaml");
   const LatinHypercube glhs = MakeLatinHypercube(g);
+  std::vector<SampledRun> after, fresh(4);
   std::thread([&] {
-    for (long run = 0; run < 3; ++run) {
+    for (long run = 0; run < 3; ++run) (void)SampleRun(c, lhs, run);
+    EXPECT_TRUE(SamplesInPlace(c));
+    for (long run = 0; run < 4; ++run) {
       EXPECT_FALSE(SamplesInPlace(g));
-      (void)SampleRun(g, glhs, run);
+      after.push_back(SampleRun(g, glhs, run));
     }
   }).join();
+  for (long run = 0; run < 4; ++run) {
+    std::thread([&] { fresh[run] = SampleRun(g, glhs, run); }).join();
+    EXPECT_EQ(after[run].dispersed_json, fresh[run].dispersed_json);
+    EXPECT_EQ(after[run].scenario.schedule.size(), fresh[run].scenario.schedule.size());
+    EXPECT_EQ(after[run].scenario.schedule.size(), 3u);  // the scenario's two and one generated
+    EXPECT_EQ(after[run].scenario.apf.k_a, fresh[run].scenario.apf.k_a);
+  }
 }
 
 TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
