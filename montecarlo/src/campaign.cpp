@@ -12,6 +12,7 @@
 #include "wingman/config.h"
 #include "wingman/detail/yaml_reader.h"
 #include "wingman/random.h"
+#include "wingman/simd.h"
 
 namespace wingman::mc {
 
@@ -425,6 +426,7 @@ Source Of(const Override& o) {
 
 CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
                            const std::string& scenario_file, const std::string& scenario_text) {
+  CheckArithmetic();  // the dispersions' bounds and the first run call SLEEF
   const YAML::Node root = LoadYaml(text, file);
   if (!root || !root.IsMap()) throw ConfigError(file, 0, "", "expected a mapping");
   Map m(file, root, "");
@@ -904,6 +906,7 @@ bool SamplesInPlace(const CampaignSpec& c, const std::vector<Override>& override
 
 SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                      const std::vector<Override>& overrides) {
+  CheckArithmetic();  // the draws' transforms call SLEEF
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
   const ParsedTexts& parsed = Parsed(c);
   KeptTree& kept = KeptFor(parsed, WritesOf(c, overrides));

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "wingman/detail/yaml_reader.h"
+#include "wingman/simd.h"
 
 namespace wingman::tune {
 
@@ -120,11 +121,13 @@ bool Disjoint(const std::vector<RunSet>& sets) {
 }
 
 double ToUnit(const Parameter& p, double value) {
+  CheckArithmetic();
   if (p.scale == Scale::kLog) return math::Log(value / p.min) / math::Log(p.max / p.min);
   return (value - p.min) / (p.max - p.min);
 }
 
 double FromUnit(const Parameter& p, double u) {
+  CheckArithmetic();
   const double x =
       p.scale == Scale::kLog ? p.min * math::Pow(p.max / p.min, u) : p.min + u * (p.max - p.min);
   return std::min(p.max, std::max(p.min, x));  // rounding must not leave the bounds

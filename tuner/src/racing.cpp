@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "wingman/simd.h"
 #include "wingman/tune/tuner.h"
 
 namespace wingman::tune {
@@ -43,6 +44,7 @@ double Violation(const mc::Requirement& q, double value) {
 
 std::vector<ConstraintState> Judge(const std::vector<mc::Requirement>& reqs,
                                    const std::vector<mc::RunRecord>& records, bool last) {
+  CheckArithmetic();  // Violation's log10
   const mc::CampaignStats stats = mc::ComputeStats(records, reqs);
   std::vector<mc::Requirement> optimistic = reqs, pessimistic = reqs;
   std::vector<bool> interval(reqs.size());
