@@ -182,6 +182,23 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
     ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
     s.events.push_back(e);
   }
+  {
+    // The runs that flew to their end with a shape ordered after the start and did not reach
+    // every one: time_to_formation_max_s has no value for them, so its quantiles are over the
+    // others; this says how many they left out.
+    EventStat e;
+    e.name = "formation_unreached";
+    const std::size_t commanded = Column("formations_commanded"),
+                      reached = Column("formations_reached");
+    for (const RunRecord& r : rows) {
+      if (r.status != "ok" || !(r.metrics[commanded] > 0)) continue;
+      ++e.n;
+      if (r.metrics[reached] < r.metrics[commanded]) ++e.events, ++e.count;
+    }
+    e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
+    ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
+    s.events.push_back(e);
+  }
   // Breakdowns: every value seen of every dimension, each a selection of its own.
   for (const EventClass& ec : kEventClasses) {
     std::set<std::string> who, pair_names, phases;

@@ -854,5 +854,39 @@ TEST(Stats, QuantilesAndGate) {
   EXPECT_NE(xml.find("tests=\"3\" failures=\"2\""), std::string::npos);
 }
 
+// The runs that time_to_formation_max_s leaves out, counted: of the ok runs with a shape ordered
+// after the start, those that did not reach every one (a failed run and a run with no shape
+// ordered are not among them), with a requirement on their share.
+TEST(Stats, RunsThatNeverReachTheirShapesAreCountedBesideTheTimeToFormation) {
+  std::vector<RunRecord> rows;
+  for (int i = 0; i < 100; ++i) {
+    RunResult r;
+    r.steps = 10;
+    r.metrics.formations.push_back({"wall", 0.0, 0.0, {}});
+    if (i % 10 != 9) r.metrics.formations.push_back({"vic", 5.0, std::nullopt, {}});
+    if (i % 10 < 7) r.metrics.formations.back().reached_after_s = 10.0 + i;
+    if (i == 0) r.status = RunStatus::kEnvelope;
+    rows.push_back(MakeRecord(i, ScenarioSpec{}, r, 0.0, "{}"));
+  }
+  const CampaignStats s = ComputeStats(rows);
+  const EventStat* unreached = nullptr;
+  for (const EventStat& e : s.events) {
+    if (e.name == "formation_unreached") unreached = &e;
+  }
+  ASSERT_NE(unreached, nullptr);
+  EXPECT_EQ(unreached->n, 89);       // 100 less the failed run less the ten without an order
+  EXPECT_EQ(unreached->events, 20);  // i % 10 in {7, 8}
+  for (const MetricStat& m : s.metrics) {
+    if (m.name == std::string("time_to_formation_max_s")) {
+      EXPECT_EQ(m.n + unreached->events, 89);
+    }
+  }
+  const auto g = EvaluateRequirements(
+      s, {{"formation_unreached", "probability_upper95", std::nullopt, 0.1, {}, "x"}});
+  ASSERT_TRUE(g[0].known);
+  EXPECT_FALSE(g[0].pass);
+  EXPECT_NE(g[0].text.find("20 of 89"), std::string::npos) << g[0].text;
+}
+
 }  // namespace
 }  // namespace wingman::mc
