@@ -1,5 +1,6 @@
 #include "wingman/mc/campaign.h"
 
+#include <algorithm>
 #include <boost/math/special_functions/erf.hpp>
 #include <charconv>
 #include <cmath>
@@ -652,6 +653,11 @@ const EventClass* FindEventClass(const std::string& metric) {
   return nullptr;
 }
 
+bool IsProbability(const std::string& metric) {
+  return FindEventClass(metric) || std::any_of(std::begin(kRunShares), std::end(kRunShares),
+                                               [&](const char* name) { return metric == name; });
+}
+
 std::string EventSelector::Text() const {
   std::string t;
   auto add = [&](const char* k, const std::string& v) {
@@ -772,8 +778,10 @@ const ParsedTexts& Parsed(const CampaignSpec& c) {
 /// Where SampleRun writes: each dispersion's path, then the campaign's overrides', then the
 /// call's, with what each writes (a dispersion's components, or a choice's); and whether
 /// generators append to the tree.
+bool Generates(const CampaignSpec& c) { return c.obstacles || c.shapes || c.manoeuvres; }
+
 std::string WritesOf(const CampaignSpec& c, const std::vector<Override>& overrides) {
-  std::string key = c.obstacles || c.shapes || c.manoeuvres ? "generators\n" : "";
+  std::string key = Generates(c) ? "generators\n" : "";
   for (const Dispersion& d : c.dispersions) {
     key +=
         d.path + '\n' + std::to_string(d.dist == Distribution::kChoice ? 0 : d.components) + '\n';
@@ -809,13 +817,11 @@ std::vector<YAML::Node> ScalarsAt(const YAML::Node& tree, const std::string& pat
   YAML::Node cur = tree;
   for (const Step& s : ParsePath(path, origin)) {
     const YAML::Node& at = cur;  // const: a lookup adds nothing
-    YAML::Node next = s.index >= 0 ? (at.IsSequence() && s.index < static_cast<long>(at.size())
-                                          ? at[static_cast<std::size_t>(s.index)]
-                                          : YAML::Node())
-                      : at.IsMap() ? at[s.key]
-                                   : YAML::Node();
-    if (!next.IsDefined()) return {};
-    cur.reset(next);
+    if (s.index >= 0 ? !at.IsSequence() || s.index >= static_cast<long>(at.size())
+                     : !at.IsMap() || !at[s.key]) {
+      return {};
+    }
+    cur.reset(s.index >= 0 ? at[static_cast<std::size_t>(s.index)] : at[s.key]);
   }
   std::vector<YAML::Node> out;
   if (components == 1) {
@@ -849,7 +855,7 @@ KeptTree& KeptFor(const ParsedTexts& parsed, std::string writes) {
 void Keep(const CampaignSpec& c, const ParsedTexts& parsed, const std::vector<Override>& overrides,
           const YAML::Node& tree, KeptTree* kept) {
   kept->tried = true;
-  if (c.obstacles || c.shapes || c.manoeuvres) return;
+  if (Generates(c)) return;
   std::vector<std::vector<YAML::Node>> targets;
   auto add = [&](const std::string& path, int components, const Source& origin) {
     const std::vector<Step> steps = ParsePath(path, origin);

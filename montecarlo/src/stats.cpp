@@ -171,34 +171,32 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
       s.events.push_back(select(ec, leader));  // the leader's own, apart
     }
   }
-  {
+  // The shares of runs (kRunShares): `counted(r)` whether run r is among those the share is
+  // of, `in(r)` whether it is in the share.
+  auto share = [&](const char* name, auto counted, auto in) {
     EventStat e;
-    e.name = "failed";
+    e.name = name;
     for (const RunRecord& r : rows) {
+      if (!counted(r)) continue;
       ++e.n;
-      if (r.status != "ok") ++e.events, ++e.count;
+      if (in(r)) ++e.events, ++e.count;
     }
     e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
     ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
     s.events.push_back(e);
-  }
-  {
-    // The runs that flew to their end with a shape ordered after the start and did not reach
-    // every one: time_to_formation_max_s has no value for them, so its quantiles are over the
-    // others; this says how many they left out.
-    EventStat e;
-    e.name = "formation_unreached";
-    const std::size_t commanded = Column("formations_commanded"),
-                      reached = Column("formations_reached");
-    for (const RunRecord& r : rows) {
-      if (r.status != "ok" || !(r.metrics[commanded] > 0)) continue;
-      ++e.n;
-      if (r.metrics[reached] < r.metrics[commanded]) ++e.events, ++e.count;
-    }
-    e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
-    ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
-    s.events.push_back(e);
-  }
+  };
+  share(
+      kRunShares[0], [](const RunRecord&) { return true; },
+      [](const RunRecord& r) { return r.status != "ok"; });
+  // The runs that flew to their end with a shape ordered after the start and did not reach
+  // every one: time_to_formation_max_s has no value for them, so its quantiles are over the
+  // others; this says how many they left out.
+  const std::size_t commanded = Column("formations_commanded"),
+                    reached = Column("formations_reached");
+  share(
+      kRunShares[1],
+      [&](const RunRecord& r) { return r.status == "ok" && r.metrics[commanded] > 0; },
+      [&](const RunRecord& r) { return r.metrics[reached] < r.metrics[commanded]; });
   // Breakdowns: every value seen of every dimension, each a selection of its own.
   for (const EventClass& ec : kEventClasses) {
     std::set<std::string> who, pair_names, phases;

@@ -29,8 +29,7 @@ std::string BaseStat(const std::string& stat, bool* has_interval) {
 /// A normalised violation: probabilities as log10(value / bound) (a rate ten times the bound
 /// is 1), other statistics relative to the bound; clamped to [-1, 10].
 double Violation(const mc::Requirement& q, double value) {
-  const bool probability = mc::FindEventClass(q.metric) != nullptr || q.metric == "failed" ||
-                           q.metric == "formation_unreached";
+  const bool probability = mc::IsProbability(q.metric);
   auto one = [&](double bound, double sign) {  // sign +1: value must stay below bound
     if (probability && bound > 0) return sign * math::Log10(std::max(value, 1e-6) / bound);
     return sign * (value - bound) / std::max(std::abs(bound), 1e-9);

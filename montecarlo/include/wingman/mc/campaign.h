@@ -90,6 +90,12 @@ inline constexpr EventClass kEventClasses[] = {
 };
 /// The class of a metric name, or nullptr.
 [[nodiscard]] const EventClass* FindEventClass(const std::string& metric);
+/// The shares of runs that are not event classes (ComputeStats): `failed`, any status but ok,
+/// over all runs; `formation_unreached`, a shape ordered after the start and not every one
+/// reached, over the ok runs that ordered one.
+inline constexpr const char* kRunShares[] = {"failed", "formation_unreached"};
+/// Whether a metric name is a probability: an event class or a share of runs.
+[[nodiscard]] bool IsProbability(const std::string& metric);
 
 /// A threshold on a campaign statistic; drives `--gate`.
 struct Requirement {
