@@ -5,6 +5,11 @@ cd "$(dirname "$0")/.."
 generator=()
 command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
 if [ ! -f build/CMakeCache.txt ]; then
+  # clang by default (docs/ARCHITECTURE.md, "Build": the same bits as GCC, less CPU per run);
+  # CC and CXX choose another compiler. A configured build/ keeps its compiler.
+  if [ -z "${CXX:-}" ] && command -v clang++ >/dev/null 2>&1; then
+    export CC=clang CXX=clang++
+  fi
   cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release "$@"
 elif [ $# -gt 0 ]; then
   cmake -S . -B build "$@"

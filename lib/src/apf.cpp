@@ -152,7 +152,6 @@ namespace {
 struct ScalarLanes {
   using T = double;
   using Mask = bool;
-  static constexpr int kWidth = 1;
   static T Load(const double* p) { return *p; }
   static void Store(double* p, T v) { *p = v; }
   static T Set(double v) { return v; }

@@ -55,7 +55,7 @@ bool SamePlantInputs(const ScenarioSpec& a, const ScenarioSpec& b) {
 /// process that dies mid-run leaves a record of what it was doing.
 class InFlight {
  public:
-  InFlight(const std::string& path, int slots) : slots_(slots) {
+  InFlight(const std::string& path, int slots) {
     fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC, 0644);
     if (fd_ < 0) throw StoreError("cannot write " + path);
     const std::vector<long long> zero(static_cast<std::size_t>(slots), 0);
@@ -85,7 +85,6 @@ class InFlight {
 
  private:
   int fd_{-1};
-  int slots_;
 };
 
 /// Runs one run in a forked child and returns its record, or a `crashed` record when the
