@@ -52,6 +52,19 @@ elseif(WINGMAN_SANITIZE STREQUAL "thread")
 elseif(NOT WINGMAN_SANITIZE STREQUAL "")
   message(FATAL_ERROR "WINGMAN_SANITIZE: expected address or thread, got ${WINGMAN_SANITIZE}")
 endif()
+# OpenMP for a static library: the build's own programs take the compiler's flags; an installed
+# consumer, whose compiler may be another (GCC against this clang build), links the runtime these
+# objects were compiled for (LLVM's libomp, GCC's libgomp) by its path, not its own compiler's.
+find_package(OpenMP REQUIRED)
+function(wingman_link_openmp target)
+  set(runtime "")
+  foreach(lib IN LISTS OpenMP_CXX_LIBRARIES)
+    list(APPEND runtime "$<INSTALL_INTERFACE:${lib}>")
+  endforeach()
+  target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:OpenMP::OpenMP_CXX>
+                        INTERFACE ${runtime})
+endfunction()
+
 add_library(wingman_fp_policy INTERFACE)
 target_compile_options(wingman_fp_policy INTERFACE -ffp-contract=off -fno-fast-math)
 

@@ -1,4 +1,3 @@
-find_package(OpenMP REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 
@@ -16,9 +15,10 @@ target_include_directories(wingman_montecarlo PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(wingman_montecarlo
   PUBLIC wingman::core
-  PRIVATE OpenMP::OpenMP_CXX SQLite::SQLite3 Boost::headers yaml-cpp
+  PRIVATE SQLite::SQLite3 Boost::headers yaml-cpp
           nlohmann_json::nlohmann_json $<BUILD_INTERFACE:wingman_warnings>
           $<BUILD_INTERFACE:wingman_fp_policy>)
+wingman_link_openmp(wingman_montecarlo)
 # The MPI runner is a library of its own: only what runs `mc --mpi` (the wingman-mpi program)
 # links OpenMPI, so nothing else maps its libraries at start-up (docs/PERFORMANCE.md).
 find_package(MPI COMPONENTS CXX)

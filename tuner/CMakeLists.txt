@@ -1,6 +1,5 @@
 find_package(NLopt CONFIG REQUIRED)
 find_package(Ceres 2.0 REQUIRED)
-find_package(OpenMP REQUIRED)
 find_package(pagmo REQUIRED)  # Debian libpagmo-dev: NSGA-II, CMA-ES, xNES
 # Debian ships the C library (NLopt::nlopt, whose nlopt.hpp wraps it) and a C++ build
 # (NLopt::nlopt_cxx) under the same package name; either serves.
@@ -18,8 +17,9 @@ target_include_directories(wingman_tuner PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(wingman_tuner
   PUBLIC wingman::montecarlo
-  PRIVATE ${WINGMAN_NLOPT} Ceres::ceres Pagmo::pagmo OpenMP::OpenMP_CXX yaml-cpp
+  PRIVATE ${WINGMAN_NLOPT} Ceres::ceres Pagmo::pagmo yaml-cpp
           $<BUILD_INTERFACE:wingman_warnings> $<BUILD_INTERFACE:wingman_fp_policy>)
+wingman_link_openmp(wingman_tuner)
 
 install(TARGETS wingman_tuner EXPORT wingmanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/wingman DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
