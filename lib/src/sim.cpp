@@ -207,16 +207,31 @@ std::vector<int> AssignShapeSlots(const ScenarioSpec& s, const std::vector<Kinem
   return AssignSlots(from, to);
 }
 
-Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a, int follower,
-                         double t, const FormationShape& shape) {
+namespace {
+/// What every follower's field of one instant shares (FieldInto): the leader frame's rotation
+/// (ApfLeaderRotation) and the shape's least distance (MinFigureDist, eq 21).
+struct InstantFrame {
+  Eigen::Matrix3d rotation;
+  double min_figure_dist_m;
+};
+
+InstantFrame FrameOf(const ScenarioSpec& s, const Kinematics& leader, const FormationShape& shape) {
+  return {ApfLeaderRotation(s, leader), MinFigureDist(shape)};
+}
+
+/// BuildFollowerField into `*out`, whose repulsors' storage is reused, from the instant's
+/// frame.
+void FieldInto(const ScenarioSpec& s, const std::vector<Kinematics>& a, int follower, double t,
+               const FormationShape& shape, const InstantFrame& frame, Field* out) {
   const ApfSpec& apf = s.apf;
   const Kinematics& l = a[0];
   const Kinematics& me = a[follower];
-  Field f;
+  Field& f = *out;
+  f.repulsors.clear();
   f.planar = apf.planar;
   f.origin_ned_m = l.pos_ned_m;
-  f.rotation = ApfLeaderRotation(s, l);
-  f.goal_ned_m = SlotPositionNed(s, l, shape.slots[follower - 1]);
+  f.rotation = frame.rotation;
+  f.goal_ned_m = SlotAt(l, frame.rotation, shape.slots[follower - 1]);
   f.k_a = apf.k_a;
   f.law = apf.law;
   f.firas_min_distance_m = apf.firas_min_distance_m;
@@ -227,7 +242,7 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
     return d.norm();
   };
   // eqs 20-21: aircraft repulsive radii from the perceiving follower's speed and the shape.
-  const double mfd = MinFigureDist(shape);
+  const double mfd = frame.min_figure_dist_m;
   const double r_leader = RepulsiveRadius(apf.radius, apf.radius.r_min_leader_m,
                                           RMax(apf.radius, true, mfd), me.speed_mps);
   const double r_follower = RepulsiveRadius(apf.radius, apf.radius.r_min_follower_m,
@@ -257,6 +272,13 @@ Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a
     f.repulsors.push_back(
         {RepulsorKind::kNoFlyZone, c, z.repulsive_radius_m, apf.no_fly, z.floor_m, z.ceiling_m});
   }
+}
+}  // namespace
+
+Field BuildFollowerField(const ScenarioSpec& s, const std::vector<Kinematics>& a, int follower,
+                         double t, const FormationShape& shape) {
+  Field f;
+  FieldInto(s, a, follower, t, shape, FrameOf(s, a[0], shape), &f);
   return f;
 }
 
@@ -444,6 +466,7 @@ class Flight {
   std::vector<double> draws;  // a tick's normal draws (capacity kept)
   const long latency_ticks = link_every > 0 ? std::lround(dist.latency_s / (link_every * dt)) : 0;
   std::deque<std::vector<Kinematics>> link;
+  Field tick_field;  // a link tick's follower field (FieldInto), its storage kept tick to tick
   std::vector<Kinematics> reckoned;  // latency compensation: the shared data dead-reckoned
   // The gusts' Gauss-Markov step: the decay over a draw's period and the innovation's sd.
   const double gust_decay = math::Exp(-gust_every * dt / dist.turbulence_time_s);
@@ -798,7 +821,12 @@ bool Flight::LinkTick() {
   if (link_every > 0 && step % link_every == 0) {
     // The shared data: this tick's positions with link noise, delivered `latency`
     // ticks late.
-    std::vector<Kinematics> shared = kinematics;
+    std::vector<Kinematics> shared;
+    if (static_cast<long>(link.size()) > latency_ticks) {  // the oldest leaves: its storage
+      shared = std::move(link.front());
+      link.pop_front();
+    }
+    shared = kinematics;
     if (dist.position_noise_m > 0) {
       const bool planar = s.law == FormationLaw::kApf && s.apf.planar;
       DrawNormals(
@@ -806,7 +834,6 @@ bool Flight::LinkTick() {
           [&](int i, const Vec3& draw) { shared[i].pos_ned_m += dist.position_noise_m * draw; }, n);
     }
     link.push_back(std::move(shared));
-    while (static_cast<long>(link.size()) > latency_ticks + 1) link.pop_front();
     const double seen_time_s = t - static_cast<double>(link.size() - 1) * link_every * dt;
     // Law variant (off at 0): the APF's shared data dead-reckoned by (a fraction
     // of) its age, every state of the instant alike, so that the field stays one
@@ -831,6 +858,7 @@ bool Flight::LinkTick() {
       c.data_time_s = seen_time_s;
       c.leader_packet = seen[0];
     }
+    std::optional<InstantFrame> frame;  // worked out for the first follower that needs it
     for (int i = 1; !pid_link && i < n; ++i) {
       Craft& c = crafts[i];
       if (c.mode != FollowerMode::kFormation) continue;
@@ -843,8 +871,9 @@ bool Flight::LinkTick() {
       // The whole field is built and solved from one instant's shared data (the
       // follower's own report included), so that with latency the answer is old
       // but consistent.
-      const Field field = BuildFollowerField(s, seen, i, t, shape);
-      c.apf = SolveApf(field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
+      if (!frame) frame = FrameOf(s, seen[0], shape);
+      FieldInto(s, seen, i, t, shape, *frame, &tick_field);
+      c.apf = SolveApf(tick_field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
                        seen[i].psi_rad);
       // Local-minimum watch: far from the slot with the attraction cancelled.
       const double e =
@@ -853,8 +882,8 @@ bool Flight::LinkTick() {
       // answer hops between cells around an equilibrium.
       const bool far = e > s.stall.distance_factor * s.metrics.formation_tolerance_m;
       const bool stuck =
-          far && AnalyticGradient(
-                     field, field.rotation.transpose() * (seen[i].pos_ned_m - field.origin_ned_m))
+          far && AnalyticGradient(tick_field, tick_field.rotation.transpose() *
+                                                  (seen[i].pos_ned_m - tick_field.origin_ned_m))
                          .norm() < s.stall.force_ratio * s.apf.k_a * e;
       c.stalled_s = stuck ? c.stalled_s + apf_every * dt : 0.0;
       if (s.stall.enabled && c.stalled_s >= s.stall.time_s - 1e-9 &&
