@@ -2,7 +2,7 @@
 # a route planned 600 m outside the known no-fly zone (configs/paper/apf-2d-nofly-route.yaml):
 # 10,000 runs with dispersed starts, zone geometry (where the zone really is against the plan),
 # what a pilot varies (the initial heading, the speed, how hard each turn is flown and when it
-# is started), shape-change timing, gains, link effects and wind. About 31-37 s on 2 cores.
+# is started), shape-change timing, gains, link effects and wind. About 28-30 s on 2 cores.
 name: apf-2d-nofly-10k
 scenario: ../paper/apf-2d-nofly-route.yaml
 runs: 10000
