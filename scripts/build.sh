@@ -6,9 +6,10 @@ generator=()
 command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
 if [ ! -f build/CMakeCache.txt ]; then
   # clang by default (docs/ARCHITECTURE.md, "Build": the same bits as GCC, less CPU per run);
-  # CC and CXX choose another compiler. A configured build/ keeps its compiler.
-  if [ -z "${CXX:-}" ] && command -v clang++ >/dev/null 2>&1; then
-    export CC=clang CXX=clang++
+  # CXX (or -DCMAKE_CXX_COMPILER) chooses another compiler. A configured build/ keeps its own.
+  if [ -z "${CXX:-}" ]; then
+    export CXX=clang++
+    export CC=${CC:-clang}
   fi
   cmake -S . -B build "${generator[@]}" -DCMAKE_BUILD_TYPE=Release "$@"
 elif [ $# -gt 0 ]; then

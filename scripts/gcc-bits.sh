@@ -5,16 +5,29 @@
 # of the sample re-flown, each stored figure compared bit for bit), and each trace given as
 # SCENARIO=CSV is flown again and compared byte for byte. Exits non-zero on any difference.
 #
-# usage: scripts/gcc-bits.sh [STORE:FRACTION | SCENARIO=CSV]...
+# usage: scripts/gcc-bits.sh STORE:FRACTION | SCENARIO=CSV...
 set -euo pipefail
 cd "$(dirname "$0")/.."
+[ $# -gt 0 ] || { echo "gcc-bits: nothing to compare (usage: STORE:FRACTION | SCENARIO=CSV...)" >&2; exit 2; }
+compiler() { sed -n 's/^CMAKE_CXX_COMPILER_ID:[A-Z]*=//p' "$1/CMakeCache.txt" 2>/dev/null; }
+# GCC against the main build's compiler: comparing GCC with GCC would prove nothing.
+if [ "$(compiler build)" = GNU ]; then
+  echo "gcc-bits: build/ is a GCC build itself (reconfigure it: rm -rf build)" >&2
+  exit 2
+fi
 generator=()
 command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
-if [ ! -f build-gcc/CMakeCache.txt ]; then
+if [ "$(compiler build-gcc)" != GNU ]; then
+  rm -rf build-gcc
   CC=gcc CXX=g++ cmake -S . -B build-gcc "${generator[@]}" -DCMAKE_BUILD_TYPE=Release \
     -DWINGMAN_WERROR=ON -DWINGMAN_BUILD_TESTS=OFF -DWINGMAN_BUILD_BENCH=OFF >/dev/null
 fi
-cmake --build build-gcc --target wingman wingman-mc --parallel "$(nproc)" >/dev/null
+if ! cmake --build build-gcc --target wingman wingman-mc --parallel "$(nproc)" \
+  >build-gcc/gcc-bits-build.log 2>&1; then
+  tail -40 build-gcc/gcc-bits-build.log >&2
+  echo "gcc-bits: the GCC build failed (build-gcc/gcc-bits-build.log)" >&2
+  exit 1
+fi
 wm=./build-gcc/cli/wingman
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

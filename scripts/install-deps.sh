@@ -12,7 +12,7 @@ packages=(
   libcpp-httplib-dev libsleef-dev libxsimd-dev
   clang-format python3 python3-matplotlib python3-yaml
   chromium
-  clang libclang-rt-14-dev libomp-14-dev
+  clang libclang-rt-dev libomp-dev
 )
 
 missing=()
