@@ -9,7 +9,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -gt 0 ] || { echo "gcc-bits: nothing to compare (usage: STORE:FRACTION | SCENARIO=CSV...)" >&2; exit 2; }
-compiler() { sed -n 's/^CMAKE_CXX_COMPILER_ID:[A-Z]*=//p' "$1/CMakeCache.txt" 2>/dev/null; }
+# A configured build's compiler (CMake's id: GNU, Clang), empty for none.
+compiler() {
+  sed -n 's/^set(CMAKE_CXX_COMPILER_ID "\(.*\)")$/\1/p' "$1"/CMakeFiles/*/CMakeCXXCompiler.cmake \
+    2>/dev/null | head -1
+}
 # GCC against the main build's compiler: comparing GCC with GCC would prove nothing.
 if [ "$(compiler build)" = GNU ]; then
   echo "gcc-bits: build/ is a GCC build itself (reconfigure it: rm -rf build)" >&2
