@@ -471,10 +471,18 @@ int RunMerge() {
   meta["merged_from"] = std::to_string(in.size()) + " stores";
   mc::Store out = mc::Store::Create(a.out, meta);
   long rows = 0;
-  for (const mc::Store& s : in) {
-    const auto all = s.ReadAll();
-    out.Write(all);
-    rows += static_cast<long>(all.size());
+  try {
+    for (const mc::Store& s : in) {
+      const auto all = s.ReadAll();
+      out.Write(all);
+      rows += static_cast<long>(all.size());
+    }
+  } catch (const mc::StoreWriteError& e) {
+    // A merge is not resumed (its output must not exist): say what to remove.
+    throw mc::StoreWriteError(e.cause(), "merge stopped after " + std::to_string(rows) +
+                                             " runs: " + e.what() + "; " + a.out +
+                                             " holds part of the merge: delete it (with its "
+                                             "-wal and -shm files) and merge again");
   }
   std::cout << "merged " << rows << " runs from " << in.size() << " stores into " << a.out
             << (complete ? "" : " (not every shard: the merged store cannot be resumed)") << "\n";
@@ -494,6 +502,9 @@ int RunMcCommands(const McCommands& cmds) {
   } catch (const ConfigError& e) {
     std::cerr << e.what() << "\n";
     return kBadInput;
+  } catch (const mc::StoreWriteError& e) {
+    std::cerr << "wingman: " << e.what() << "\n";
+    return mc::kExitStoreFault;
   } catch (const mc::StoreError& e) {
     std::cerr << "wingman: " << e.what() << "\n";
     return kBadInput;

@@ -64,9 +64,7 @@ void WriteFile(const std::filesystem::path& p, const std::string& text) {
   if (!out) throw std::runtime_error("cannot write " + p.string());
 }
 
-}  // namespace
-
-int RunTune(const TuneArgs& a) {
+int Tune(const TuneArgs& a) {
   tune::TuningJob job = tune::LoadTuningJob(a.job);
   if (a.max_evaluations > 0) job.optimizer.max_evaluations = a.max_evaluations;
   if (a.max_runs > 0) job.optimizer.max_runs = a.max_runs;
@@ -283,6 +281,17 @@ int RunTune(const TuneArgs& a) {
             << ", history.csv, tuned.yaml, tuned-campaign.yaml"
             << (cert ? ", certification-campaign.yaml, certification.db" : "") << "\n";
   return a.gate && cert && !cert->pass ? 1 : 0;
+}
+
+}  // namespace
+
+int RunTune(const TuneArgs& a) {
+  try {
+    return Tune(a);
+  } catch (const mc::StoreWriteError& e) {  // the journal or the certification store
+    std::cerr << "wingman tune: " << e.what() << "\n";
+    return mc::kExitStoreFault;
+  }
 }
 
 }  // namespace wingman::cli

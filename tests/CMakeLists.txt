@@ -18,6 +18,7 @@ add_executable(wingman_tests
   integration/events_test.cpp
   integration/live_test.cpp
   integration/montecarlo_test.cpp
+  integration/store_faults_test.cpp
   integration/pid_formation_test.cpp
   integration/programs_test.cpp
   integration/reference_test.cpp

@@ -100,7 +100,23 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
 
   // Rank 0: the store, the schedule of run ids, the one writer.
   const auto t0 = std::chrono::steady_clock::now();
-  PendingRuns p = PrepareStore(c, MakeRunContext(c), opt, &sum);
+  PendingRuns p;
+  try {
+    p = PrepareStore(c, MakeRunContext(c), opt, &sum);
+  } catch (...) {
+    // A store refused (another writer, another campaign, a full disk): every worker has asked
+    // for work and waits; an empty batch ends it, so that the job ends with this error.
+    for (int r = 1; r < size; ++r) {
+      MPI_Status st;
+      MPI_Probe(r, kTagResult, MPI_COMM_WORLD, &st);
+      int bytes = 0;
+      MPI_Get_count(&st, MPI_BYTE, &bytes);
+      std::string buf(static_cast<std::size_t>(bytes), '\0');
+      MPI_Recv(buf.data(), bytes, MPI_BYTE, r, kTagResult, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      MPI_Send(nullptr, 0, MPI_LONG_LONG, r, kTagWork, MPI_COMM_WORLD);
+    }
+    throw;
+  }
   StoreWriter writer(*p.store);
   long next = 0;        // shard index of the next run id to consider
   long left = p.count;  // pending run ids not handed out yet
@@ -142,7 +158,7 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     // The next batch: kRunsPerBatch pending ids, fewer towards the end (a share of what is
     // left, so that the ranks finish together), none to stop.
     std::vector<long long> batch;
-    if (!(opt.stop && opt.stop->load())) {
+    if (!(opt.stop && opt.stop->load()) && !writer.failed()) {
       const long want =
           std::clamp<long>((left + 2 * workers - 1) / (2 * workers), 1, kRunsPerBatch);
       for (; next < p.size() && static_cast<long>(batch.size()) < want; ++next) {
@@ -158,7 +174,11 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     MPI_Send(batch.data(), static_cast<int>(batch.size()), MPI_LONG_LONG, st.MPI_SOURCE, kTagWork,
              MPI_COMM_WORLD);
   }
-  writer.Close();  // every result received is committed
+  try {
+    writer.Close();  // every result received is committed
+  } catch (const StoreWriteError& e) {
+    RethrowStoreFault(e, opt.out_path);  // the workers have been sent their empty batches
+  }
   while (next < p.size() && !p.Pending(next)) ++next;
   sum.interrupted = abandoned || next < p.size();
   for (const auto& [r, runs] : in_flight)

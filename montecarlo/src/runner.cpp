@@ -264,18 +264,34 @@ std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
   return out;
 }
 
+[[noreturn]] void RethrowStoreFault(const StoreWriteError& e, const std::string& path) {
+  struct stat st;
+  if (e.cause() != StoreWriteError::Cause::kRemoved && ::stat(path.c_str(), &st) != 0) {
+    throw StoreWriteError(e.cause(), std::string(e.what()) + ": no store was created at " + path +
+                                         "; free space (or make it writable) and run the same "
+                                         "command");
+  }
+  long stored = -1;
+  try {
+    stored = Store::Open(path, true).Count();
+  } catch (const StoreError&) {  // said as "the runs committed before it"
+  }
+  throw StoreWriteError(e.cause(), StoreFaultMessage(e, path, stored));
+}
+
 PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const RunnerOptions& opt,
                          RunnerSummary* sum) {
   PendingRuns p;
   const auto meta = CampaignMeta(c, opt.shard_k, opt.shard_n);
+  WriterLock lock(opt.out_path);  // first: a second writer is refused before it touches a file
   struct stat st;
   if (::stat(opt.out_path.c_str(), &st) == 0 && Store::HoldsNothing(opt.out_path)) {
     // Nothing to lose: finish what a killed creation began.
     for (const char* suffix : {"", "-wal", "-shm"}) std::remove((opt.out_path + suffix).c_str());
   }
   const bool exists = ::stat(opt.out_path.c_str(), &st) == 0;
-  p.store = std::make_unique<Store>(exists ? Store::Open(opt.out_path, false)
-                                           : Store::Create(opt.out_path, meta));
+  p.store = std::make_unique<Store>(exists ? Store::Open(opt.out_path, std::move(lock))
+                                           : Store::Create(opt.out_path, meta, std::move(lock)));
   Store& store = *p.store;
   if (exists) {
     (void)store.Verify();  // a resume adds to rows it can trust, or refuses
@@ -341,7 +357,9 @@ void FinishStore(PendingRuns& p, const RunnerSummary& sum) {
   if (!sum.interrupted) ::unlink(p.inflight_path.c_str());
 }
 
-RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
+namespace {
+
+RunnerSummary FlyCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   RunnerSummary sum;
   const RunContext ctx = MakeRunContext(c);
@@ -392,7 +410,9 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   const long batches = (size + kRunsPerBatch - 1) / kRunsPerBatch;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (long b = 0; b < batches; ++b) {
-    if (opt.stop && opt.stop->load()) continue;  // stop dispatching; finished runs are kept
+    // Stop dispatching on a signal, or as soon as the store cannot take a write: finished runs
+    // are kept.
+    if ((opt.stop && opt.stop->load()) || writer.failed()) continue;
     const int slot = omp_get_thread_num() * kRunsPerBatch;
     std::vector<long> runs;
     for (long i = b * kRunsPerBatch; i < std::min(size, (b + 1) * kRunsPerBatch); ++i) {
@@ -418,6 +438,16 @@ RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
   FinishStore(p, sum);
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
+}
+
+}  // namespace
+
+RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt) {
+  try {
+    return FlyCampaign(c, opt);
+  } catch (const StoreWriteError& e) {
+    RethrowStoreFault(e, opt.out_path);
+  }
 }
 
 }  // namespace wingman::mc

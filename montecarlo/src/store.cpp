@@ -2,15 +2,19 @@
 
 #include "wingman/mc/campaign.h"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/file.h>
 #include <sys/stat.h>
-
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <limits>
 
 namespace wingman::mc {
@@ -20,12 +24,34 @@ std::string Err(sqlite3* db, const std::string& what) {
   return what + ": " + (db ? sqlite3_errmsg(db) : "out of memory");
 }
 
+/// Throws the error of the SQLite call that just failed on `db`: a StoreWriteError when the
+/// machine refused a write (the disk or the store's size limit full, an I/O error, a file
+/// system become read-only), with the system's words; a StoreError otherwise.
+[[noreturn]] void ThrowSqlite(sqlite3* db, const std::string& what) {
+  using Cause = StoreWriteError::Cause;
+  const int code = db ? sqlite3_errcode(db) : SQLITE_NOMEM;
+  std::string msg = Err(db, what);
+  if (db && sqlite3_extended_errcode(db) == SQLITE_READONLY_DBMOVED) {
+    throw StoreWriteError(Cause::kRemoved, msg);  // SQLite saw the file go from its path
+  }
+  if (code != SQLITE_FULL && code != SQLITE_IOERR && code != SQLITE_READONLY) {
+    throw StoreError(msg);
+  }
+  const int sys = sqlite3_system_errno(db);  // the failed system call's, for these codes
+  if (sys) msg += std::string(" (") + std::strerror(sys) + ")";
+  if (code == SQLITE_FULL || sys == ENOSPC || sys == EDQUOT) {
+    throw StoreWriteError(Cause::kDiskFull, msg);
+  }
+  if (code == SQLITE_READONLY || sys == EROFS) throw StoreWriteError(Cause::kReadOnly, msg);
+  throw StoreWriteError(Cause::kIoError, msg);
+}
+
 /// RAII statement.
 class Statement {
  public:
   Statement(sqlite3* db, const std::string& sql) : db_(db) {
     if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st_, nullptr) != SQLITE_OK) {
-      throw StoreError(Err(db, "preparing '" + sql + "'"));
+      ThrowSqlite(db, "preparing '" + sql + "'");
     }
   }
   ~Statement() { sqlite3_finalize(st_); }
@@ -34,12 +60,35 @@ class Statement {
     const int rc = sqlite3_step(st_);
     if (rc == SQLITE_ROW) return true;
     if (rc == SQLITE_DONE) return false;
-    throw StoreError(Err(db_, "executing a statement"));
+    ThrowSqlite(db_, "executing a statement");
   }
 
  private:
   sqlite3* db_;
   sqlite3_stmt* st_{nullptr};
+};
+
+/// One snapshot for a read of several statements. Without it, a scan that ends before the
+/// others ends its read, and a writer's commit before the next step shows a run without its
+/// events (a false checksum failure). Declared before the statements, so they go first.
+class ReadTransaction {
+ public:
+  explicit ReadTransaction(sqlite3* db) : db_(db) {
+    if (!sqlite3_get_autocommit(db_)) return;  // inside a transaction already
+    if (sqlite3_exec(db_, "BEGIN", nullptr, nullptr, nullptr) != SQLITE_OK) {
+      ThrowSqlite(db_, "beginning a read");
+    }
+    owned_ = true;
+  }
+  ~ReadTransaction() {
+    if (owned_) sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr);
+  }
+  ReadTransaction(const ReadTransaction&) = delete;
+  ReadTransaction& operator=(const ReadTransaction&) = delete;
+
+ private:
+  sqlite3* db_;
+  bool owned_{false};
 };
 
 std::string Text(sqlite3_stmt* st, int col) {
@@ -163,9 +212,39 @@ ClearanceRow ClearanceFromRow(sqlite3_stmt* st) {
           Real(st, 8)};
 }
 
+/// True when `path` is on a file system mounted read-only: no process can write the store
+/// there, so a reader needs neither SQLite's locks nor its -shm file, which it could not make.
+bool OnReadOnlyFileSystem(const std::string& path) {
+  struct statvfs fs;
+  return ::statvfs(path.c_str(), &fs) == 0 && (fs.f_flag & ST_RDONLY);
+}
+
 sqlite3* OpenDb(const std::string& path, int flags) {
   sqlite3* db = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &db, flags, nullptr) != SQLITE_OK) {
+  std::string name = path;
+  if ((flags & SQLITE_OPEN_READONLY) && OnReadOnlyFileSystem(path)) {
+    struct stat wal;
+    if (::stat((path + "-wal").c_str(), &wal) == 0 && wal.st_size > 0) {
+      throw StoreError(path + ": its last writes are still in " + path +
+                       "-wal, which SQLite cannot fold into the store on a read-only file "
+                       "system; copy the store with its -wal file to a writable place and read "
+                       "it there");
+    }
+    name = "file:";
+    for (const char ch : path) {
+      if (ch == '%' || ch == '?' || ch == '#') {
+        static const char* hex = "0123456789ABCDEF";
+        name += '%';
+        name += hex[static_cast<unsigned char>(ch) >> 4];
+        name += hex[ch & 15];
+      } else {
+        name += ch;
+      }
+    }
+    name += "?immutable=1";
+    flags |= SQLITE_OPEN_URI;
+  }
+  if (sqlite3_open_v2(name.c_str(), &db, flags, nullptr) != SQLITE_OK) {
     const std::string msg = Err(db, "cannot open the store " + path);
     sqlite3_close(db);
     throw StoreError(msg);
@@ -185,22 +264,122 @@ sqlite3* OpenDb(const std::string& path, int flags) {
 
 }  // namespace
 
-Store::Store(Store&& o) noexcept : db_(o.db_), path_(std::move(o.path_)) { o.db_ = nullptr; }
+std::string StoreFaultMessage(const StoreWriteError& e, const std::string& path, long stored) {
+  const std::string runs = stored < 0
+                               ? "the runs committed before it are"
+                               : std::to_string(stored) + (stored == 1 ? " run is" : " runs are");
+  switch (e.cause()) {
+    case StoreWriteError::Cause::kDiskFull:
+      return "disk full: " + runs + " stored in " + path +
+             "; free space and run the same command to resume (" + e.what() + ")";
+    case StoreWriteError::Cause::kIoError:
+      return "I/O error: " + runs + " stored in " + path +
+             "; check the device and run the same command to resume (" + e.what() + ")";
+    case StoreWriteError::Cause::kReadOnly:
+      return "read-only: the file system of " + path + " no longer takes writes; " + runs +
+             " stored there; make it writable (or copy the store with its -wal file to a "
+             "writable place) and run the same command to resume (" +
+             e.what() + ")";
+    case StoreWriteError::Cause::kRemoved:
+      break;
+  }
+  return "store removed: " + path +
+         " was removed or replaced while this process wrote it, and the runs written into it "
+         "went with it; nothing was written to a file now at that path. Run the same command "
+         "to fly the campaign again into a new " +
+         path;
+}
+
+WriterLock::WriterLock(const std::string& store_path) : path_(store_path + "-writer") {
+  // The holder removes its lock file at the end: a file opened just before that removal is
+  // locked in vain, so the lock is ours only while the path still names the file locked.
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) {
+      const int err = errno;
+      throw StoreError(store_path + ": cannot take the store's writer lock " + path_ + " (" +
+                       std::strerror(err) +
+                       "); a store is written where its writer can create "
+                       "files");
+    }
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      char buf[512] = {0};
+      const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+      ::close(fd);
+      if (err != EWOULDBLOCK) {
+        throw StoreError(store_path + ": cannot take the store's writer lock " + path_ + " (" +
+                         std::strerror(err) + ")");
+      }
+      const std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n))
+                                       : "a process that has not yet said which";
+      throw StoreError(store_path + " is being written by " + holder +
+                       "; a store has one writer. Wait for it to finish, or stop it and run the "
+                       "same command to resume; stats, export and verify read it meanwhile");
+    }
+    struct stat locked, named;
+    if (::fstat(fd, &locked) == 0 && ::stat(path_.c_str(), &named) == 0 &&
+        locked.st_dev == named.st_dev && locked.st_ino == named.st_ino) {
+      char host[256] = {0};
+      if (::gethostname(host, sizeof host - 1) != 0) std::strcpy(host, "unknown");
+      const std::time_t t = std::time(nullptr);
+      char when[32];
+      std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+      const std::string me =
+          "process " + std::to_string(::getpid()) + " on host " + host + " (since " + when + ")";
+      // Who holds it, for the message of a second writer; the lock is the flock, so a file
+      // system too full to take these bytes still refuses a second writer.
+      (void)!::ftruncate(fd, 0);
+      (void)!::pwrite(fd, me.data(), me.size(), 0);
+      fd_ = fd;
+      return;
+    }
+    ::close(fd);
+  }
+  throw StoreError(store_path + ": cannot take the store's writer lock " + path_ +
+                   " (it was removed and made again 100 times while this process tried)");
+}
+
+WriterLock::WriterLock(WriterLock&& o) noexcept : fd_(o.fd_), path_(std::move(o.path_)) {
+  o.fd_ = -1;
+}
+
+WriterLock::~WriterLock() {
+  if (fd_ < 0) return;
+  ::unlink(path_.c_str());  // before the lock goes: see the constructor
+  ::close(fd_);
+}
+
+Store::Store(Store&& o) noexcept
+    : db_(o.db_), path_(std::move(o.path_)), dev_(o.dev_), ino_(o.ino_), lock_(std::move(o.lock_)) {
+  o.db_ = nullptr;
+  o.lock_.reset();
+}
 
 Store::~Store() {
   if (db_) sqlite3_close(db_);
 }
 
 void Store::Exec(const std::string& sql) const {
-  char* msg = nullptr;
-  if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &msg) != SQLITE_OK) {
-    const std::string m = msg ? msg : "unknown error";
-    sqlite3_free(msg);
-    throw StoreError(path_ + ": " + m + " (in '" + sql.substr(0, 60) + "')");
+  if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, nullptr) != SQLITE_OK) {
+    ThrowSqlite(db_, path_ + " (in '" + sql.substr(0, 60) + "')");
+  }
+}
+
+void Store::CheckInPlace() const {
+  struct stat st;
+  if (::stat(path_.c_str(), &st) != 0 || st.st_dev != dev_ || st.st_ino != ino_) {
+    throw StoreWriteError(StoreWriteError::Cause::kRemoved,
+                          path_ + " is no longer the file this process opened");
   }
 }
 
 Store Store::Create(const std::string& path, const std::map<std::string, std::string>& meta) {
+  return Create(path, meta, WriterLock(path));
+}
+
+Store Store::Create(const std::string& path, const std::map<std::string, std::string>& meta,
+                    WriterLock lock) {
   struct stat st;
   if (::stat(path.c_str(), &st) == 0) {
     throw StoreError(path + " exists already; wingman never overwrites a store");
@@ -226,8 +405,9 @@ Store Store::Create(const std::string& path, const std::map<std::string, std::st
                                    : path + ": cannot create the store: " + std::strerror(err));
   }
   ::unlink(tmp.c_str());
-  Store s(OpenDb(path, SQLITE_OPEN_READWRITE), path);
+  Store s = OpenFile(path, false);
   s.Exec("PRAGMA synchronous=NORMAL");
+  s.lock_.emplace(std::move(lock));
   return s;
 }
 
@@ -280,10 +460,36 @@ void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& met
   s.Exec("PRAGMA journal_mode=WAL");  // kept in the file: every later connection uses it
 }
 
-Store Store::Open(const std::string& path, bool read_only) {
+Store Store::OpenFile(const std::string& path, bool read_only) {
+  Store s(OpenDb(path, read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE), path);
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) throw StoreError(path + ": no such store");
-  Store s(OpenDb(path, read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE), path);
+  s.dev_ = st.st_dev;
+  s.ino_ = st.st_ino;
+  if (!read_only) {
+    // A test hook: the store's size limit in pages (SQLite's max_page_count), a disk that
+    // fills up at a chosen size without a file system of that size.
+    if (const char* pages = std::getenv("WINGMAN_TEST_STORE_MAX_PAGES")) {
+      s.Exec("PRAGMA max_page_count=" + std::to_string(std::atol(pages)));
+    }
+  }
+  return s;
+}
+
+Store Store::Open(const std::string& path, bool read_only) {
+  return read_only ? OpenChecked(path, std::nullopt) : OpenChecked(path, WriterLock(path));
+}
+
+Store Store::Open(const std::string& path, WriterLock lock) {
+  return OpenChecked(path, std::move(lock));
+}
+
+Store Store::OpenChecked(const std::string& path, std::optional<WriterLock> lock) {
+  const bool read_only = !lock;
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) throw StoreError(path + ": no such store");
+  Store s = OpenFile(path, read_only);
+  if (lock) s.lock_.emplace(std::move(*lock));
   {
     // SQLite's own check of the file's structure: a damaged store is neither resumed nor read.
     std::string problem;
@@ -376,6 +582,7 @@ void Store::Write(const std::vector<RunRecord>& rows) {
     qs += ", ?";
   }
   sql += ") VALUES(" + qs + ")";
+  CheckInPlace();
   Exec("BEGIN IMMEDIATE");
   try {
     Statement st(db_, sql);
@@ -481,15 +688,23 @@ void Store::Write(const std::vector<RunRecord>& rows) {
       }
       st.Step();
     }
+    Exec("COMMIT");
   } catch (...) {
-    Exec("ROLLBACK");
+    // SQLite may have rolled the transaction back itself (SQLITE_FULL, SQLITE_IOERR): a
+    // ROLLBACK then fails with "no transaction is active" and would hide the cause.
+    if (!sqlite3_get_autocommit(db_)) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
     throw;
   }
-  Exec("COMMIT");
+}
+
+long Store::Count() const {
+  Statement st(db_, "SELECT count(*) FROM runs");
+  return st.Step() ? static_cast<long>(sqlite3_column_int64(st.get(), 0)) : 0;
 }
 
 void Store::ForEach(const std::function<void(const RunRecord&)>& f) const {
   // A merge of four scans in run-id order: one run's rows in memory at a time.
+  const ReadTransaction snapshot(db_);
   Statement st(db_, SelectRuns() + " ORDER BY run_id");
   Statement ev(db_, std::string("SELECT ") + kEventColumns + " FROM events ORDER BY run_id, seq");
   Statement pr(db_, std::string("SELECT ") + kPairColumns + " FROM pairs ORDER BY run_id, seq");
@@ -527,6 +742,7 @@ std::vector<RunRecord> Store::ReadAll() const {
 }
 
 bool Store::Read(long run_id, RunRecord* out) const {
+  const ReadTransaction snapshot(db_);
   Statement st(db_, SelectRuns() + " WHERE run_id = ?");
   sqlite3_bind_int64(st.get(), 1, run_id);
   if (!st.Step()) return false;
@@ -579,7 +795,7 @@ void StoreWriter::Close() {
   }
   cv_.notify_one();
   if (thread_.joinable()) thread_.join();
-  if (!error_.empty()) throw StoreError(error_);
+  if (error_) std::rethrow_exception(error_);
 }
 
 void StoreWriter::Loop() {
@@ -593,12 +809,13 @@ void StoreWriter::Loop() {
       batch.swap(queue_);
       done = closing_ && batch.empty();
     }
-    if (!batch.empty() && error_.empty()) {
+    if (!batch.empty() && !error_) {
       try {
         store_.Write(batch);
         written_ += static_cast<long>(batch.size());
-      } catch (const std::exception& e) {
-        error_ = e.what();
+      } catch (...) {
+        error_ = std::current_exception();
+        failed_ = true;
       }
     }
     batch.clear();

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <thread>
 
+#include "campaign_runs.h"
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
 #include "wingman/mc/stats.h"
@@ -26,46 +27,12 @@
 namespace wingman::mc {
 namespace {
 
-const std::string kData = std::string(WINGMAN_SOURCE_DIR) + "/tests/data/";
-
-std::string Temp(const std::string& name) {
-  const std::string p = ::testing::TempDir() + "/wm_mc_" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
-                        name;
-  std::filesystem::remove(p);
-  std::filesystem::remove(p + "-wal");
-  std::filesystem::remove(p + "-shm");
-  std::filesystem::remove(p + "-inflight");
-  return p;
-}
-
 RunnerOptions Options(const std::string& out, int threads) {
   RunnerOptions o;
   o.out_path = out;
   o.threads = threads;
   o.progress = false;
   return o;
-}
-
-void ExpectSameRows(const std::vector<RunRecord>& a, const std::vector<RunRecord>& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    std::string diff;
-    EXPECT_TRUE(SameBits(a[i], b[i], &diff)) << "run " << a[i].run_id << ": " << diff;
-  }
-}
-
-std::vector<RunRecord> Rows(const std::string& path) { return Store::Open(path, true).ReadAll(); }
-
-/// Waits (up to 60 s) until a campaign that another process is writing has stored rows.
-void WaitForRows(const std::string& path) {
-  for (int i = 0; i < 1200; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    try {
-      if (!Store::Open(path, true).Statuses().empty()) return;
-    } catch (const StoreError&) {  // not created yet
-    }
-  }
 }
 
 TEST(Campaign, SamplingIsAPureFunctionOfTheRunId) {
@@ -318,8 +285,6 @@ TEST(Store, ADamagedStoreIsRefusedWithHowToRecover) {
   }
   EXPECT_THROW((void)RunCampaign(c, Options(p, 2)), StoreError);  // not "resumed"
 }
-
-int Cli(const std::string& args);  // below: runs the wingman program
 
 void Sql(const std::string& path, const std::string& sql) {
   sqlite3* db = nullptr;
@@ -589,12 +554,6 @@ TEST(Runner, InjectedFaultsAreRecordedAndTheRestComplete) {
   EXPECT_GE(ok, c.runs - 4);
 }
 
-// Runs the CLI in a child process group; returns its exit status (or -signal).
-int Cli(const std::string& args) {
-  const int rc = std::system((std::string(WINGMAN_BINARY) + " " + args).c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
 TEST(Runner, ARunThatCrashesTheProcessIsRecordedAfterARestart) {
   const std::string dir = ::testing::TempDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
@@ -618,27 +577,6 @@ TEST(Runner, ARunThatCrashesTheProcessIsRecordedAfterARestart) {
       EXPECT_NE(r.status, "crashed");
     }
   }
-}
-
-/// Writes a longer copy of the test campaign (`runs` runs of a 120 s scenario) into the
-/// temporary directory, so that a signal lands in the middle of it; returns its path.
-std::string LongCampaign(const std::string& stem, int runs) {
-  const std::string dir = ::testing::TempDir();
-  auto slurp = [](const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream b;
-    b << in.rdbuf();
-    return b.str();
-  };
-  std::string scen = slurp(kData + "mc-scenario.yaml");
-  scen.replace(scen.find("duration_s: 30"), 14, "duration_s: 120");
-  std::ofstream(dir + "/" + stem + "-scenario.yaml") << scen;
-  std::string body = slurp(kData + "mc-campaign.yaml");
-  body.replace(body.find("runs: 24"), 8, "runs: " + std::to_string(runs));
-  body.replace(body.find("scenario: mc-scenario.yaml"), 26, "scenario: " + stem + "-scenario.yaml");
-  const std::string camp = dir + "/" + stem + "-campaign.yaml";
-  std::ofstream(camp) << body;
-  return camp;
 }
 
 TEST(Runner, KilledAndResumedEqualsUninterrupted) {

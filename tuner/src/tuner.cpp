@@ -268,13 +268,38 @@ class Run {
       const std::string line = JournalLine(h, b) + "\n";
       if (std::fwrite(line.data(), 1, line.size(), journal_) != line.size() ||
           std::fflush(journal_) != 0 || ::fsync(fileno(journal_)) != 0) {
-        throw JournalError("cannot write " + opt_.journal_path + ": " + std::strerror(errno));
+        JournalFault(errno);
       }
     }
     if (!fresh) ++resumed_, resumed_runs_ += h.runs;
     seen_[h.values] = Seen{history_.size(), std::move(b)};
     history_.push_back(std::move(h));
     if (opt_.progress) opt_.progress(history_.back(), best_);
+  }
+
+  /// The journal cannot take this evaluation: the tuning stops, its journal keeps every
+  /// evaluation before (a torn last line is evaluated again on resume).
+  [[noreturn]] void JournalFault(int err) const {
+    using Cause = mc::StoreWriteError::Cause;
+    const std::string why = std::strerror(err);
+    const std::string kept =
+        std::to_string(history_.size()) + " evaluations are journaled in " + opt_.journal_path;
+    if (err == ENOSPC || err == EDQUOT) {
+      throw mc::StoreWriteError(Cause::kDiskFull, "disk full: " + kept +
+                                                      "; free space and run the same command "
+                                                      "to resume (" +
+                                                      why + ")");
+    }
+    if (err == EROFS) {
+      throw mc::StoreWriteError(Cause::kReadOnly, "read-only: " + kept +
+                                                      "; make it writable and run the same "
+                                                      "command to resume (" +
+                                                      why + ")");
+    }
+    throw mc::StoreWriteError(Cause::kIoError, "I/O error: " + kept +
+                                                   "; check the device and run the same "
+                                                   "command to resume (" +
+                                                   why + ")");
   }
 
   /// Reads what an earlier process of this job journaled (a torn last line, from a kill in

@@ -42,8 +42,14 @@ struct RunnerSummary {
                                                               int shard_n);
 
 /// Opens or creates the store for `c` and runs every run id of the shard that is not stored
-/// yet. Throws StoreError when the file holds a different campaign or shard.
+/// yet. Throws StoreError when the file holds a different campaign or shard or has another
+/// writer, and StoreWriteError (what is stored and how to resume) as soon as the store cannot
+/// take a write: no run is flown after that.
 RunnerSummary RunCampaign(const CampaignSpec& c, const RunnerOptions& opt);
+
+/// Throws `e` again with StoreFaultMessage's words: how many runs the store at `path` holds
+/// (or that none was created), and how to resume.
+[[noreturn]] void RethrowStoreFault(const StoreWriteError& e, const std::string& path);
 
 /// What every run of a campaign shares, built once: the Latin-hypercube strata, run 0's
 /// scenario and its LQR/ZOH plant (reused by every run whose dispersions leave the plant's

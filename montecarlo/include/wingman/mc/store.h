@@ -3,11 +3,15 @@
 /// scenario texts, their hash, the seed, the generator, the code version and host, and one
 /// row per run. Existing files are never overwritten or deleted.
 
+#include <sys/types.h>
+
 #include <atomic>
 #include <condition_variable>
+#include <exception>
 #include <functional>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -29,14 +33,60 @@ class StoreError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// A write the store could not take, from the machine rather than from wingman: the disk (or
+/// the store's size limit) is full, an I/O error, a file system that became read-only, or the
+/// store removed or replaced under its writer. Rows committed before it stay (but with
+/// kRemoved, where they went with the file). Writers stop at once and exit kExitStoreFault.
+class StoreWriteError : public StoreError {
+ public:
+  enum class Cause { kDiskFull, kIoError, kReadOnly, kRemoved };
+  StoreWriteError(Cause cause, const std::string& message) : StoreError(message), cause_(cause) {}
+  [[nodiscard]] Cause cause() const { return cause_; }
+
+ private:
+  Cause cause_;
+};
+
+/// Exit status of a command stopped by a StoreWriteError (docs/MONTECARLO.md, "Exit status").
+inline constexpr int kExitStoreFault = 4;
+
+/// What to tell the user of a write fault on `path` when `stored` runs are stored there:
+/// `disk full: 496 runs are stored in FILE; free space and run the same command to resume`,
+/// then the system's own words.
+[[nodiscard]] std::string StoreFaultMessage(const StoreWriteError& e, const std::string& path,
+                                            long stored);
+
+/// The one writer of a store: an exclusive lock (flock) on `STORE-writer`, which holds the
+/// holder's process id, host and start time. A second writer of the same store is refused at
+/// once with the holder's; readers take no lock. The lock goes with its process, however
+/// that ends (a SIGKILL included), so a killed campaign resumes without clean-up.
+class WriterLock {
+ public:
+  /// Takes the lock of the store at `store_path` or throws StoreError naming the holder.
+  explicit WriterLock(const std::string& store_path);
+  WriterLock(WriterLock&& o) noexcept;
+  WriterLock& operator=(WriterLock&&) = delete;
+  WriterLock(const WriterLock&) = delete;
+  ~WriterLock();
+
+ private:
+  int fd_{-1};
+  std::string path_;
+};
+
 /// A store opened by one process. Not thread-safe: one writer (see StoreWriter).
 class Store {
  public:
-  /// Creates `path` (it must not exist) with the given metadata.
+  /// Creates `path` (it must not exist) with the given metadata, as its one writer (the lock
+  /// is taken first when not given).
   static Store Create(const std::string& path, const std::map<std::string, std::string>& meta);
+  static Store Create(const std::string& path, const std::map<std::string, std::string>& meta,
+                      WriterLock lock);
   /// Opens an existing store after SQLite's quick_check; throws StoreError for a damaged
-  /// file, another store schema, or a file that is not a campaign store.
+  /// file, another store schema, or a file that is not a campaign store. Opened to write, it
+  /// holds the store's WriterLock (taken here when not given).
   static Store Open(const std::string& path, bool read_only);
+  static Store Open(const std::string& path, WriterLock lock);
   /// True for a regular file that holds nothing: empty, or an SQLite file without tables
   /// (what a kill during the creation of a store by an older wingman left behind).
   static bool HoldsNothing(const std::string& path);
@@ -54,8 +104,12 @@ class Store {
   void ForEachStatus(const std::function<void(long, const std::string&)>& f) const;
   /// True when a row for `run_id` is stored.
   [[nodiscard]] bool Has(long run_id) const;
-  /// Writes rows in one transaction (a re-run replaces the row of its id).
+  /// Writes rows in one transaction (a re-run replaces the row of its id). Throws
+  /// StoreWriteError when the machine refuses the write (nothing of `rows` is then stored)
+  /// or when the file at the store's path is no longer the one opened.
   void Write(const std::vector<RunRecord>& rows);
+  /// The number of stored runs.
+  [[nodiscard]] long Count() const;
   /// Every row in run-id order.
   void ForEach(const std::function<void(const RunRecord&)>& f) const;
   [[nodiscard]] std::vector<RunRecord> ReadAll() const;
@@ -68,10 +122,17 @@ class Store {
 
  private:
   Store(sqlite3* db, std::string path) : db_(db), path_(std::move(path)) {}
+  static Store OpenFile(const std::string& path, bool read_only);
+  static Store OpenChecked(const std::string& path, std::optional<WriterLock> lock);
   static void CreateSchema(Store& s, const std::map<std::string, std::string>& meta);
   void Exec(const std::string& sql) const;
+  /// Throws StoreWriteError(kRemoved) when `path_` no longer names the file opened.
+  void CheckInPlace() const;
   sqlite3* db_{nullptr};
   std::string path_;
+  dev_t dev_{0};
+  ino_t ino_{0};
+  std::optional<WriterLock> lock_;  ///< a writer's; released after the database is closed
 };
 
 /// One writer thread fed by a queue; rows are committed in batches (every `batch` rows or
@@ -84,6 +145,8 @@ class StoreWriter {
   /// Flushes everything pushed so far and stops the thread. Rethrows a write error.
   void Close();
   [[nodiscard]] long written() const { return written_.load(); }
+  /// True once a write failed: what is pushed after it is dropped, and producers should stop.
+  [[nodiscard]] bool failed() const { return failed_.load(); }
 
  private:
   void Loop();
@@ -95,7 +158,8 @@ class StoreWriter {
   std::vector<RunRecord> queue_;
   bool closing_{false};
   std::atomic<long> written_{0};
-  std::string error_;
+  std::atomic<bool> failed_{false};
+  std::exception_ptr error_;
   std::thread thread_;
 };
 
