@@ -601,6 +601,7 @@ void CheckNoHeadingOnRoute(const ScenarioSpec& s, const ScheduleEntry& e, const 
 
 ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file) {
   const YAML::Node root = LoadYaml(yaml_text, file);
+  RefuseOtherKind(root, file, "a scenario");
   return ParseScenarioNode(root, file);
 }
 

@@ -430,6 +430,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   CheckArithmetic();  // the dispersions' bounds and the first run call SLEEF
   const YAML::Node root = LoadYaml(text, file);
   if (!root || !root.IsMap()) throw ConfigError(file, 0, "", "expected a mapping");
+  RefuseOtherKind(root, file, "a campaign");
   Map m(file, root, "");
   CampaignSpec c;
   c.file = file;
@@ -471,6 +472,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   if (auto g = m.Sub("generators")) {
     if (auto o = g->Sub("obstacles")) {
       ObstacleGenerator x;
+      x.line = LineOf(o->node());
       ReadCount(*o, &x.count_min, &x.count_max);
       x.north_m = ReadRange(*o, "north_m", {}, kPositionM);
       x.east_m = ReadRange(*o, "east_m", {}, kPositionM);
@@ -485,6 +487,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     }
     if (auto s = g->Sub("shapes")) {
       ShapeGenerator x;
+      x.line = LineOf(s->node());
       ReadCount(*s, &x.count_min, &x.count_max);
       x.time_s = ReadRange(*s, "time_s", {}, kNonNegative);
       const YAML::Node names = s->Raw("names");
@@ -503,6 +506,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     }
     if (auto mm = g->Sub("manoeuvres")) {
       ManoeuvreGenerator x;
+      x.line = LineOf(mm->node());
       ReadCount(*mm, &x.count_min, &x.count_max);
       x.time_s = ReadRange(*mm, "time_s", {}, kNonNegative);
       x.heading_change_deg =
@@ -519,6 +523,12 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     YAML::Emitter e;
     e << d;
     c.disturbances_yaml = e.c_str();
+    c.disturbance_lines.emplace_back("disturbances", LineOf(d));
+    for (const auto& kv : d) {
+      if (kv.first.IsScalar()) {
+        c.disturbance_lines.emplace_back("disturbances." + kv.first.Scalar(), LineOf(kv.first));
+      }
+    }
   }
   if (const YAML::Node ov = m.Raw("overrides")) {
     if (!ov.IsMap()) {
@@ -675,6 +685,7 @@ CampaignSpec LoadCampaign(const std::string& path) {
   const std::string text = ReadConfigText(path, path, 0, "");
   // The scenario path is relative to the campaign file.
   const YAML::Node root = LoadYaml(text, path);
+  RefuseOtherKind(root, path, "a campaign");
   if (!root.IsMap() || !root["scenario"] || !root["scenario"].IsScalar()) {
     throw ConfigError(path, root.IsMap() ? LineOf(root) : 0, "scenario",
                       "missing; expected the path of a scenario file");
@@ -683,6 +694,11 @@ CampaignSpec LoadCampaign(const std::string& path) {
   if (scen.is_relative()) scen = std::filesystem::path(path).parent_path() / scen;
   const std::string scenario_text =
       ReadConfigText(scen.string(), path, LineOf(root["scenario"]), "scenario");
+  if (const std::string kind = KindOfText(scenario_text); !kind.empty() && kind != "a scenario") {
+    throw ConfigError(
+        path, LineOf(root["scenario"]), "scenario",
+        "'" + scen.string() + "' is " + kind + " file, not a scenario (" + KindHint(kind) + ")");
+  }
   return ParseCampaign(text, path, scen.lexically_normal().string(), scenario_text);
 }
 
@@ -994,6 +1010,15 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     }
   }
   SampledRun out;
+  // Where the generators' entries went (list key, first index, count, the generator's line
+  // and key), for errors at their origin.
+  struct Generated {
+    std::string list;
+    std::size_t first, count;
+    int line;
+    const char* key;
+  };
+  std::vector<Generated> generated;
   // The generators and the scenario parser both read keys the campaign or a tuning job may
   // have written: their errors are attributed below.
   try {
@@ -1008,6 +1033,8 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       YAML::Node list =
           ListToAppend(tree["world"], "obstacles", "world.obstacles", where, "obstacle generator");
       nlohmann::json made = nlohmann::json::array();
+      generated.push_back({"world.obstacles", list.size(), static_cast<std::size_t>(n), o.line,
+                           "generators.obstacles"});
       for (int k = 0; k < n; ++k) {
         YAML::Node ob;
         const double north = in(o.north_m), east = in(o.east_m), alt = in(o.altitude_m);
@@ -1037,6 +1064,8 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       nlohmann::json made = nlohmann::json::array();
       if (c.shapes) {
         const int n = count(c.shapes->count_min, c.shapes->count_max);
+        generated.push_back({"schedule", sched.size(), static_cast<std::size_t>(n), c.shapes->line,
+                             "generators.shapes"});
         for (int k = 0; k < n; ++k) {
           YAML::Node e;
           const double t = in(c.shapes->time_s);
@@ -1051,6 +1080,8 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       }
       if (c.manoeuvres) {
         const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
+        generated.push_back({"schedule", sched.size(), static_cast<std::size_t>(n),
+                             c.manoeuvres->line, "generators.manoeuvres"});
         double heading = 0.0;
         if (tree["leader"] && tree["leader"]["heading_deg"]) {
           const YAML::Node h = tree["leader"]["heading_deg"];
@@ -1087,6 +1118,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     // last writer of the key wins, as it did in the tree.
     std::optional<Source> by;
     std::string set;
+    bool drawn_entry = false;
     auto consider = [&](const std::string& path, const Source& src) {
       const std::string p = Canonical(ParsePath(path, src));
       if (Within(e.key(), p) || Within(p, e.key())) {
@@ -1100,9 +1132,27 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     }
     for (const Override& o : c.overrides) consider(o.path, Of(o));
     for (const Override& o : overrides) consider(o.path, Of(o));
+    // The campaign's disturbances replace the scenario's after every write.
+    for (const auto& [key, line] : c.disturbance_lines) consider(key, {c.file, line, key});
+    // An entry a generator appended: `schedule[i]...` with i among its entries.
+    for (const Generated& g : generated) {
+      const std::string& k = e.key();
+      if (k.size() <= g.list.size() + 1 || k.compare(0, g.list.size(), g.list) != 0 ||
+          k[g.list.size()] != '[') {
+        continue;
+      }
+      const std::size_t i = std::strtoul(k.c_str() + g.list.size() + 1, nullptr, 10);
+      if (i >= g.first && i < g.first + g.count) {
+        by = Source{c.file, g.line, g.key};
+        set = g.list + "[" + std::to_string(i) + "]";
+        drawn_entry = true;
+      }
+    }
     if (!by) throw;
     throw ConfigError(by->file, by->line, by->key,
-                      "the scenario refuses the value set at '" + set + "': " + e.what());
+                      std::string("the scenario refuses the ") +
+                          (drawn_entry ? "entry drawn at '" : "value set at '") + set + "': " +
+                          e.file() + ": " + (e.key().empty() ? "" : e.key() + ": ") + e.message());
   }
   if (c.separation_threshold_m) {
     out.scenario.metrics.separation_distance_m = *c.separation_threshold_m;

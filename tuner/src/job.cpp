@@ -13,6 +13,10 @@
 namespace wingman::tune {
 
 using detail::Describe;
+using detail::KindHint;
+using detail::KindOfText;
+using detail::ReadConfigText;
+using detail::RefuseOtherKind;
 using detail::kAny;
 using detail::kNonNegative;
 using detail::kPositive;
@@ -179,6 +183,7 @@ namespace {
 TuningJob ReadJob(const std::string& text, const std::string& path, const mc::CampaignSpec* given) {
   const YAML::Node root = LoadYaml(text, path);
   if (!root || !root.IsMap()) throw ConfigError(path, 0, "", "expected a mapping");
+  RefuseOtherKind(root, path, "a tuning job");
   Map m(path, root, "");
   TuningJob job;
   job.file = path;
@@ -207,6 +212,12 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
     }
     if (!std::filesystem::is_regular_file(cp)) {
       m.Fail(root["campaign"], "campaign", "expected a regular file, got '" + cp.string() + "'");
+    }
+    const std::string kind =
+        KindOfText(ReadConfigText(cp.string(), path, LineOf(root["campaign"]), "campaign"));
+    if (!kind.empty() && kind != "a campaign") {
+      m.Fail(root["campaign"], "campaign",
+             "'" + cp.string() + "' is " + kind + " file, not a campaign (" + KindHint(kind) + ")");
     }
     job.campaign = mc::LoadCampaign(cp.lexically_normal().string());
   }

@@ -145,6 +145,28 @@ inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
                       "expected a config of at most " + std::to_string(kMaxConfigBytes) +
                           " bytes, got " + std::to_string(text.size()));
   }
+  // YAML admits no control character but tab, line feed and carriage return, inside quoted
+  // strings too (c-printable; they are written as escapes there): yaml-cpp takes a NUL byte
+  // as the end of a value and reads on.
+  int line = 1;
+  std::size_t column = 1;
+  for (const char ch : text) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u == '\n') {
+      ++line;
+      column = 1;
+      continue;
+    }
+    if ((u < 0x20 && u != '\t' && u != '\r') || u == 0x7f) {
+      static const char* hex = "0123456789ABCDEF";
+      throw ConfigError(file, line, "",
+                        std::string("expected text, got the control character 0x") + hex[u >> 4] +
+                            hex[u & 15] + " at column " + std::to_string(column) +
+                            " (YAML allows only tab, line feed and carriage return; inside a "
+                            "double-quoted string write it as an escape such as \\x00)");
+    }
+    ++column;
+  }
   std::vector<YAML::Node> docs;
   try {
     {  // first the events alone, bounded; then the nodes
@@ -176,6 +198,48 @@ inline YAML::Node LoadYaml(const std::string& text, const std::string& file) {
   if (docs.empty()) return YAML::Node();
   CheckExpandedSize(docs[0], file);
   return docs[0];
+}
+
+/// What a config's top-level keys say it is, by keys that only one kind has together:
+/// "a tuning job" (campaign, parameters), "a campaign" (scenario with runs, seed or
+/// dispersions), "a scenario" (duration_s with leader, followers or schedule); "" otherwise.
+inline std::string KindOf(const YAML::Node& root) {
+  if (!root.IsMap()) return "";
+  const YAML::Node& r = root;  // const: looking a key up adds nothing
+  auto has = [&](const char* k) { return static_cast<bool>(r[k]); };
+  if (has("campaign") && has("parameters")) return "a tuning job";
+  if (has("scenario") && (has("runs") || has("seed") || has("dispersions"))) return "a campaign";
+  if (has("duration_s") && (has("leader") || has("followers") || has("schedule"))) {
+    return "a scenario";
+  }
+  return "";
+}
+
+/// KindOf a config's text; "" when it is not YAML a loader would take.
+inline std::string KindOfText(const std::string& text) {
+  try {
+    return KindOf(LoadYaml(text, ""));
+  } catch (const ConfigError&) {
+    return "";
+  }
+}
+
+/// What each kind of file is for, for the message that names a file of the wrong kind.
+inline std::string KindHint(const std::string& kind) {
+  if (kind == "a scenario") return "a scenario is flown by wingman sim and named by a campaign";
+  if (kind == "a campaign") return "a campaign is flown by wingman mc and named by a tuning job";
+  return "a tuning job is run by wingman tune";
+}
+
+/// Refuses, at its first line, a config of another kind than `expected` ("a campaign"): a
+/// scenario where a campaign belongs is named as such, not reported as a missing key.
+inline void RefuseOtherKind(const YAML::Node& root, const std::string& file,
+                            const std::string& expected) {
+  const std::string kind = KindOf(root);
+  if (kind.empty() || kind == expected) return;
+  throw ConfigError(
+      file, LineOf(root), "",
+      "expected " + expected + " file, got " + kind + " file (" + KindHint(kind) + ")");
 }
 
 inline std::string Describe(const YAML::Node& n) {

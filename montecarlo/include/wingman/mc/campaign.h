@@ -34,6 +34,7 @@ struct Range {
 
 /// A random number of spheres in a box of the NED frame, some moving.
 struct ObstacleGenerator {
+  int line{0};  ///< of `generators.obstacles` in the campaign file
   int count_min{0}, count_max{0};
   Range north_m, east_m, altitude_m, radius_m{10, 30}, tolerance_m{10, 30};
   double moving_probability{0};
@@ -42,6 +43,7 @@ struct ObstacleGenerator {
 
 /// A random sequence of shape changes at random times.
 struct ShapeGenerator {
+  int line{0};  ///< of `generators.shapes`
   int count_min{0}, count_max{0};
   Range time_s;
   std::vector<std::string> shapes;
@@ -49,6 +51,7 @@ struct ShapeGenerator {
 
 /// Random leader heading changes (with a vertical speed) at random times.
 struct ManoeuvreGenerator {
+  int line{0};  ///< of `generators.manoeuvres`
   int count_min{0}, count_max{0};
   Range time_s, heading_change_deg{-90, 90}, vertical_speed_mps{0, 0};
 };
@@ -138,7 +141,10 @@ struct CampaignSpec {
   std::optional<ObstacleGenerator> obstacles;
   std::optional<ShapeGenerator> shapes;
   std::optional<ManoeuvreGenerator> manoeuvres;
-  std::string disturbances_yaml;    ///< merged into each run's scenario as `disturbances`
+  std::string disturbances_yaml;  ///< merged into each run's scenario as `disturbances`
+  /// The campaign's line of each key of its `disturbances` (the block's own first), so that a
+  /// value the scenario refuses is reported there.
+  std::vector<std::pair<std::string, int>> disturbance_lines;
   std::vector<Override> overrides;  ///< `overrides:`, set in every run after the draws
   std::vector<Requirement> requirements;
   /// `statistics.separation_threshold_m`: written into every run's scenario as
