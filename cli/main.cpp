@@ -6,9 +6,13 @@
 // to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE and _LIVE (0 or 1) say which
 // parts this program holds; the core commands are in every one.
 
+#include <sys/statvfs.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <charconv>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -31,6 +35,8 @@ using wingman::ConfigError;
 
 constexpr int kExitRunFailed = 1;
 constexpr int kExitBadInput = 2;
+/// Output that could not be written (docs/MONTECARLO.md, the store's exit status).
+constexpr int kExitStoreFault = 4;
 
 int RunSim(const std::string& config, const std::string& trace_path, int trace_every, bool json,
            const std::string& commands, const std::string& guidance) {
@@ -361,26 +367,41 @@ int main(int argc, char** argv) {
     helper = "wingman-live";
   }
   if (helper) return wingman::cli::ExecHelper(helper, argv);
-  try {
+  auto dispatch = [&]() -> int {
+    try {
 #if WINGMAN_CLI_MC || WINGMAN_CLI_MPI
-    if (const int rc = wingman::cli::RunMcCommands(mc); rc >= 0) return rc;
+      if (const int rc = wingman::cli::RunMcCommands(mc); rc >= 0) return rc;
 #endif
 #if WINGMAN_CLI_TUNE
-    if (*tune.cmd) return wingman::cli::RunTune(tune);
+      if (*tune.cmd) return wingman::cli::RunTune(tune);
 #endif
 #if WINGMAN_CLI_LIVE
-    if (*live.cmd) return wingman::cli::RunLive(live);
+      if (*live.cmd) return wingman::cli::RunLive(live);
 #endif
-    if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
-    if (*fld) return RunField(config, field_time, field_follower, field_out, json);
-    if (*air) return RunAirframe(config, json, cls, strict);
-    if (*val) return RunValidate(files);
-  } catch (const ConfigError& e) {
-    std::cerr << e.what() << "\n";
-    return kExitBadInput;
-  } catch (const std::exception& e) {
-    std::cerr << "wingman: " << e.what() << "\n";
-    return kExitBadInput;
+      if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
+      if (*fld) return RunField(config, field_time, field_follower, field_out, json);
+      if (*air) return RunAirframe(config, json, cls, strict);
+      if (*val) return RunValidate(files);
+    } catch (const ConfigError& e) {
+      std::cerr << e.what() << "\n";
+      return kExitBadInput;
+    } catch (const std::exception& e) {
+      std::cerr << "wingman: " << e.what() << "\n";
+      return kExitBadInput;
+    }
+    return 0;
+  };
+  const int rc = dispatch();
+  // What a command printed must all have been written: a full disk under `> FILE` otherwise
+  // leaves a cut file and exit 0.
+  std::cout.flush();
+  if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    // The write that failed is past (errno is another call's by now): the file system says.
+    struct statvfs fs;
+    const bool full = ::fstatvfs(STDOUT_FILENO, &fs) == 0 && fs.f_bavail == 0;
+    std::cerr << "wingman: cannot write the standard output ("
+              << (full ? "its disk is full" : "an I/O error") << "); what it printed is cut\n";
+    return kExitStoreFault;
   }
-  return 0;
+  return rc;
 }

@@ -6,7 +6,9 @@
 #include <sys/stat.h>
 
 #include <atomic>
+#include <cerrno>
 #include <csignal>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -182,7 +184,10 @@ int RunMc() {
       ok = ok && g.pass;
     }
     if (!a.junit.empty()) {
-      std::ofstream(a.junit) << mc::JUnitXml(c.name, results);
+      std::ofstream junit(a.junit);
+      junit << mc::JUnitXml(c.name, results);
+      junit.close();
+      if (!junit) throw mc::OutputFault(a.junit, errno);
       std::cout << "junit           " << a.junit << "\n";
     }
     std::cout << (ok ? "gate: pass\n" : "gate: FAIL\n");
@@ -365,6 +370,15 @@ int RunExport() {
     *out << nlohmann::json{{"meta", meta}, {"runs", rows}}.dump(
                 1, ' ', false, nlohmann::json::error_handler_t::replace)
          << "\n";
+  }
+  if (file.is_open()) {
+    file.close();
+    if (!file) {  // a full disk: no cut export is left behind
+      const int err = errno;
+      std::filesystem::remove(a.out_file);
+      const mc::StoreWriteError e = mc::OutputFault(a.out_file, err);
+      throw mc::StoreWriteError(e.cause(), std::string(e.what()) + "; the cut file was removed");
+    }
   }
   return 0;
 }

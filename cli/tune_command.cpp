@@ -61,7 +61,8 @@ std::string Gate(const tune::Assessment& a) {
 void WriteFile(const std::filesystem::path& p, const std::string& text) {
   std::ofstream out(p, std::ios::trunc);
   out << text;
-  if (!out) throw std::runtime_error("cannot write " + p.string());
+  out.close();
+  if (!out) throw mc::OutputFault(p.string(), errno);
 }
 
 int Tune(const TuneArgs& a) {

@@ -264,6 +264,14 @@ sqlite3* OpenDb(const std::string& path, int flags) {
 
 }  // namespace
 
+StoreWriteError OutputFault(const std::string& path, int err) {
+  using Cause = StoreWriteError::Cause;
+  const Cause cause = err == ENOSPC || err == EDQUOT ? Cause::kDiskFull
+                      : err == EROFS                 ? Cause::kReadOnly
+                                                     : Cause::kIoError;
+  return StoreWriteError(cause, "cannot write " + path + " (" + std::strerror(err) + ")");
+}
+
 std::string StoreFaultMessage(const StoreWriteError& e, const std::string& path, long stored) {
   const std::string runs = stored < 0
                                ? "the runs committed before it are"

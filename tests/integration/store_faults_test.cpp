@@ -81,8 +81,8 @@ TEST(StoreFaults, AStoreAtItsSizeLimitStopsFlyingKeepsItsRowsAndResumesToTheSame
   // SQLite's max_page_count: the store cannot grow past 100 pages of 4 KiB (a fifth of what
   // the campaign needs), as on a full disk.
   t0 = Clock::now();
-  EXPECT_EQ(Shell("WINGMAN_TEST_STORE_MAX_PAGES=100 " + std::string(WINGMAN_BINARY) + " mc " + camp +
-                  " --out " + limited + " --threads 2 --quiet >/dev/null 2>" + err),
+  EXPECT_EQ(Shell("WINGMAN_TEST_STORE_MAX_PAGES=100 " + std::string(WINGMAN_BINARY) + " mc " +
+                  camp + " --out " + limited + " --threads 2 --quiet >/dev/null 2>" + err),
             kExitStoreFault);
   const double limited_s = Since(t0);
   const std::string msg = Slurp(err);
@@ -107,11 +107,11 @@ TEST(StoreFaults, AFileSystemThatFillsUpStopsTheCampaignAndNothingIsLost) {
   ASSERT_EQ(Cli("mc " + camp + " --out " + whole + " --threads 2 --quiet >/dev/null"), 0);
   // A 1 MiB tmpfs (half of what the campaign needs): the store fills it; what it holds is
   // copied out before the mount goes.
-  ASSERT_EQ(InMountNamespace("mount -t tmpfs -o size=1m none " + mnt + " && " + WINGMAN_BINARY +
-                             " mc " + camp + " --out " + mnt + "/s.db --threads 2 --quiet " +
-                             ">/dev/null 2>" + err + "; echo $? >" + status + "; cp " + mnt +
-                             "/s.db* " + kept + "/"),
-            0)
+  ASSERT_EQ(
+      InMountNamespace("mount -t tmpfs -o size=1m none " + mnt + " && " + WINGMAN_BINARY + " mc " +
+                       camp + " --out " + mnt + "/s.db --threads 2 --quiet " + ">/dev/null 2>" +
+                       err + "; echo $? >" + status + "; cp " + mnt + "/s.db* " + kept + "/"),
+      0)
       << "a tmpfs in a mount namespace of the test's own is needed (unshare, mount)";
   EXPECT_EQ(std::stoi(Slurp(status)), kExitStoreFault) << Slurp(err);
   const std::string msg = Slurp(err);
@@ -147,6 +147,30 @@ TEST(StoreFaults, AReadOnlyFileSystemIsRefusedBeforeAnythingFliesAndStillRead) {
   // Exit statuses in order: the new store 2, the resume 2, stats on the read-only store 0.
   EXPECT_NE(msg.find("\n2\n"), std::string::npos) << msg;
   EXPECT_TRUE(msg.size() >= 2 && msg.substr(msg.size() - 2) == "0\n") << msg;
+}
+
+TEST(StoreFaults, OutputThatCannotBeWrittenIsNeverCutSilently) {
+  const std::string camp = LongCampaign("output", 200);
+  const std::string store = Temp("store.db"), mnt = Dir("mnt"), out = Temp("out");
+  ASSERT_EQ(Cli("mc " + camp + " --out " + store + " --threads 2 --quiet >/dev/null"), 0);
+  // A 64 KiB tmpfs: the export (about 0.5 MB) does not fit, written to a file or to `>`.
+  const std::string bin = WINGMAN_BINARY;
+  ASSERT_EQ(InMountNamespace("mount -t tmpfs -o size=64k none " + mnt + " && { " + bin +
+                             " export " + store + " --json --out " + mnt + "/e.json; echo $?; " +
+                             "ls " + mnt + "; " + bin + " export " + store + " --json >" + mnt +
+                             "/stdout.json; echo $?; } >" + out + " 2>&1"),
+            0);
+  const std::string msg = Slurp(out);
+  EXPECT_NE(msg.find("cannot write " + mnt +
+                     "/e.json (No space left on device); the cut file "
+                     "was removed\n4\n"),
+            std::string::npos)
+      << msg;
+  EXPECT_EQ(msg.find("e.json\n"), std::string::npos) << msg;  // `ls` found no cut export
+  EXPECT_NE(msg.find("cannot write the standard output (its disk is full); what it printed is "
+                     "cut\n4\n"),
+            std::string::npos)
+      << msg;
 }
 
 TEST(StoreFaults, AStoreRemovedUnderItsWriterStopsIt) {

@@ -47,6 +47,10 @@ class StoreWriteError : public StoreError {
   Cause cause_;
 };
 
+/// The StoreWriteError of an output file (an export, a JUnit file, a tuning result) that the
+/// system refused with errno `err`: "cannot write FILE (No space left on device)".
+[[nodiscard]] StoreWriteError OutputFault(const std::string& path, int err);
+
 /// Exit status of a command stopped by a StoreWriteError (docs/MONTECARLO.md, "Exit status").
 inline constexpr int kExitStoreFault = 4;
 
