@@ -71,6 +71,9 @@ int Tune(const TuneArgs& a) {
   if (a.max_runs > 0) job.optimizer.max_runs = a.max_runs;
   const std::filesystem::path dir(a.out);
   std::filesystem::create_directories(dir);
+  // One tuner per directory: a second would interleave the journal (or, with --fresh, delete
+  // the first one's journal and certification store).
+  const mc::WriterLock journal_lock((dir / "journal.tsv").string());
   const std::vector<tune::RunSet> sets = tune::RunSets(job);
   if (!tune::Disjoint(sets)) {  // LoadTuningJob's checks make this impossible
     throw std::logic_error("training, validation and certification runs overlap");

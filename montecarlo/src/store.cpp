@@ -322,8 +322,8 @@ WriterLock::WriterLock(const std::string& store_path) : path_(store_path + "-wri
       const std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n))
                                        : "a process that has not yet said which";
       throw StoreError(store_path + " is being written by " + holder +
-                       "; a store has one writer. Wait for it to finish, or stop it and run the "
-                       "same command to resume; stats, export and verify read it meanwhile");
+                       "; it has one writer at a time (readers read it meanwhile). Wait for "
+                       "it to finish, or stop it and run the same command to resume");
     }
     struct stat locked, named;
     if (::fstat(fd, &locked) == 0 && ::stat(path_.c_str(), &named) == 0 &&

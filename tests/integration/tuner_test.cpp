@@ -638,6 +638,28 @@ TEST(TuneCli, WritesResultsAndRejectsABadJob) {
   EXPECT_NE(m.find("parameters"), std::string::npos) << m;
 }
 
+TEST(TuneCli, ASecondTunerOfOneDirectoryIsRefusedAtOnce) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "wingman-tune-two";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "journal.tsv") << "a first tuner's journal\n";
+  // This process is the first tuner of the directory: --fresh must not touch its files.
+  const mc::WriterLock first((dir / "journal.tsv").string());
+  const std::string out = dir.string() + ".out";
+  const int rc = std::system((std::string(WINGMAN_BINARY) + " tune " + Data("tune-job.yaml") +
+                              " --fresh --out " + dir.string() + " --quiet > " + out + " 2>&1")
+                                 .c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  std::ifstream msg(out);
+  const std::string m((std::istreambuf_iterator<char>(msg)), {});
+  EXPECT_NE(m.find("journal.tsv is being written by process " + std::to_string(::getpid())),
+            std::string::npos)
+      << m;
+  std::ifstream journal(dir / "journal.tsv");
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(journal)), {}),
+            "a first tuner's journal\n");
+}
+
 std::string FileText(const std::filesystem::path& p) {
   std::ifstream in(p);
   return std::string((std::istreambuf_iterator<char>(in)), {});
