@@ -96,8 +96,9 @@ int RunSim(const std::string& config, const std::string& trace_path, int trace_e
   if (trace_file.is_open()) {
     trace_file.close();
     if (!trace_file) {
-      std::cerr << "wingman sim: writing the trace file " << trace_path << " failed\n";
-      return kExitRunFailed;
+      std::cerr << "wingman sim: writing the trace file " << trace_path
+                << " failed (a full disk?); the trace is cut\n";
+      return kExitStoreFault;
     }
   }
   if (json) {
@@ -221,8 +222,8 @@ int RunField(const std::string& config, double time_s, int follower, const std::
   if (out.is_open()) {
     out.close();
     if (!out) {
-      std::cerr << "wingman field: writing " << out_path << " failed\n";
-      return kExitRunFailed;
+      std::cerr << "wingman field: writing " << out_path << " failed (a full disk?); it is cut\n";
+      return kExitStoreFault;
     }
     summary["field_csv"] = out_path;
   }

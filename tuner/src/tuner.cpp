@@ -764,7 +764,8 @@ Certification Certify(const TuningJob& job, const std::vector<double>& values,
   {
     std::ofstream out(yaml, std::ios::trunc);
     out << c.campaign_yaml;
-    if (!out) throw std::runtime_error("cannot write " + yaml.string());
+    out.close();
+    if (!out) throw mc::OutputFault(yaml.string(), errno);
   }
   const mc::CampaignSpec spec = mc::LoadCampaign(yaml.string());
   mc::RunnerOptions ro;
