@@ -103,6 +103,10 @@ void AddLiveCommand(CLI::App& app, LiveArgs* a) {
   a->cmd->add_flag("--no-wait", a->no_wait,
                    "Start the clock at once instead of when the first page connects");
   a->cmd->add_flag("--paused", a->paused, "Start paused (the page resumes or steps)");
+  a->cmd
+      ->add_option("--max-streams", a->max_streams,
+                   "Event streams (pages) served at once; one more is refused with 503")
+      ->check(CLI::Range(1, 256));
 }
 
 }  // namespace wingman::cli

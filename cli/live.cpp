@@ -3,9 +3,17 @@
 // Threads: the simulator runs in the calling thread (Simulate with a trace sink called every
 // step and a command source); cpp-httplib serves the page, the event stream and the command
 // posts from its own threads. Everything they share is in `Shared`, behind one mutex: the
-// queue of accepted commands, the recorded session, the events, the latest frame (a JSON
-// string the simulator thread builds) and the pacing controls. The simulator's own state
-// (live metrics, the shape flown, the last samples) is touched by the simulator thread only.
+// queue of accepted commands, the recorded session, the events, the latest frame (the SSE
+// event the simulator thread builds once, shared by every stream) and the pacing controls.
+// The simulator's own state (live metrics, the shape flown, the last samples) is touched by
+// the simulator thread only.
+//
+// Load: every event stream holds one server thread for its life (cpp-httplib writes a
+// response from the thread that read the request), so the pool has a thread for each of at
+// most `--max-streams` streams plus spare ones for the page, the posts and the refusals; a
+// stream beyond the cap gets 503 at once. A client that stops reading blocks only its own
+// thread, never the mutex: its writes fail once its socket buffer stays full for the write
+// timeout, and its stream ends. The simulator never waits on a client.
 //
 // Determinism: a command posted to /command is handed to the simulator when it next asks,
 // at the start of a step, stamped with that step's time `k * dt_s` written in shortest
@@ -27,11 +35,13 @@
 #include <functional>
 #include <iostream>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include "json_out.h"
 #include "live_page.h"
@@ -54,6 +64,14 @@ constexpr auto kFramePeriod = std::chrono::milliseconds(33);      // about 30 fr
 constexpr auto kWriterMinPeriod = std::chrono::milliseconds(25);  // at most 40 writes a second
 constexpr auto kFieldPeriod = std::chrono::milliseconds(500);     // the heat map at 2 Hz
 constexpr int kHeatCells = 61;                                    // heat map cells per side
+// The server under load (docs/LIVE.md, "Load").
+// Server threads: two per admitted page (its stream; its page load and posts, whose
+// connection a browser keeps alive and idle for seconds) and spare ones (refusals and more).
+constexpr int kThreadsPerStream = 2;
+constexpr int kSpareThreads = 16;
+constexpr auto kWriteTimeout = std::chrono::seconds(2);  // a full socket buffer this long: drop
+constexpr int kSendBufferBytes = 256 * 1024;  // per connection (Linux doubles it): ~3 s of stream
+constexpr int kRetryAfterS = 5;               // a refused stream's Retry-After
 
 // SIGINT/SIGTERM: the handler only counts (a lock-free atomic is async-signal-safe).
 std::atomic<int> g_interrupts{0};
@@ -103,11 +121,12 @@ struct Shared {
   std::optional<double> step_until_s;  ///< while paused: run (unpaced) to this time
   long control_version{0};
   int field_follower{1};
-  int clients{0};
-  // Output.
-  std::string frame;  ///< the latest frame (JSON)
+  int clients{0};  ///< the event streams open (at most --max-streams)
+  // Output: the SSE events themselves, built once by the simulator thread; a stream copies
+  // the pointer under the mutex and writes the bytes after releasing it.
+  std::shared_ptr<const std::string> frame;  ///< the latest frame's `frame` event
   long frame_seq{0};
-  std::string field;  ///< the latest heat map (JSON)
+  std::shared_ptr<const std::string> field;  ///< the latest heat map's `field` event
   long field_seq{0};
   bool closing{false};  ///< the stream writers finish their streams
 };
@@ -525,14 +544,21 @@ class Session {
     const int follower = sh_.field_follower;
     const bool paused = sh_.paused;
     lk.unlock();  // the frame is built from the simulator thread's own state
-    std::string frame =
-        Frame(status, scale, paused, follower).dump(-1, ' ', false, json::error_handler_t::replace);
-    std::string heat;
-    if (field) heat = Heat(follower).dump(-1, ' ', false, json::error_handler_t::replace);
+    auto frame = std::make_shared<const std::string>(
+        "event: frame\ndata: " +
+        Frame(status, scale, paused, follower)
+            .dump(-1, ' ', false, json::error_handler_t::replace) +
+        "\n\n");
+    std::shared_ptr<const std::string> heat;
+    if (field) {
+      heat = std::make_shared<const std::string>(
+          "event: field\ndata: " +
+          Heat(follower).dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n");
+    }
     lk.lock();
     sh_.frame = std::move(frame);
     ++sh_.frame_seq;
-    if (field && !heat.empty()) {
+    if (heat) {
       sh_.field = std::move(heat);
       ++sh_.field_seq;
       next_field_ = now + kFieldPeriod;
@@ -705,19 +731,35 @@ class Session {
 
 /// Server-Sent Events: `hello` once, then `frame` (the latest, at most ~30 per second),
 /// `field` (the heat map), `event` and `command` (every log line, each once, in order).
-void ServeEvents(Shared& sh, const std::string& hello, httplib::Response& res) {
+/// At most `max_streams` at once: one more gets 503 with Retry-After at once.
+void ServeEvents(Shared& sh, int max_streams, const std::string& hello, httplib::Response& res) {
   struct Cursor {
     bool hello{false};
     long frame{0}, field{0};
     std::size_t events{0}, commands{0};
     Clock::time_point last_write{Clock::now()};
   };
-  auto cur = std::make_shared<Cursor>();
+  bool admitted = false;
   {
     std::lock_guard lk(sh.mu);
-    ++sh.clients;
+    if (sh.clients < max_streams) {
+      ++sh.clients;  // before the provider is set: the releaser below gives the place back
+      admitted = true;
+    }
+  }
+  if (!admitted) {
+    res.status = 503;
+    res.set_header("Retry-After", std::to_string(kRetryAfterS));
+    res.set_header("Cache-Control", "no-store");
+    res.set_header("Connection", "close");
+    res.set_content("wingman live: " + std::to_string(max_streams) +
+                        " event streams are open, the most this server serves (--max-streams); "
+                        "try again later\n",
+                    "text/plain; charset=utf-8");
+    return;
   }
   sh.sim_cv.notify_all();
+  auto cur = std::make_shared<Cursor>();
   res.set_header("Cache-Control", "no-store");
   res.set_header("X-Accel-Buffering", "no");
   res.set_chunked_content_provider(
@@ -728,6 +770,12 @@ void ServeEvents(Shared& sh, const std::string& hello, httplib::Response& res) {
           out += "event: hello\ndata: " + hello + "\n\n";
           cur->hello = true;
         }
+        // Under the mutex only what is new is taken (the frame and the field as pointers to
+        // the events the simulator built); the bytes are formatted and written after.
+        std::vector<std::string> commands;
+        std::vector<Event> events;
+        std::shared_ptr<const std::string> frame, field;
+        std::size_t first_command = 0;
         bool done = false;
         {
           std::unique_lock lk(sh.mu);
@@ -735,32 +783,41 @@ void ServeEvents(Shared& sh, const std::string& hello, httplib::Response& res) {
             return sh.closing || sh.frame_seq != cur->frame || sh.field_seq != cur->field ||
                    sh.events.size() != cur->events || sh.recorded.size() != cur->commands;
           });
-          for (; cur->commands < sh.recorded.size(); ++cur->commands) {
-            out += "event: command\ndata: " +
-                   json({{"n", cur->commands + 1}, {"line", sh.recorded[cur->commands]}}).dump() +
-                   "\n\n";
-          }
-          for (; cur->events < sh.events.size(); ++cur->events) {
-            const Event& e = sh.events[cur->events];
-            out += "event: event\ndata: " +
-                   json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}})
-                       .dump(-1, ' ', false, json::error_handler_t::replace) +
-                   "\n\n";
-          }
-          if (sh.field_seq != cur->field && !sh.field.empty()) {
-            out += "event: field\ndata: " + sh.field + "\n\n";
+          first_command = cur->commands;
+          commands.assign(sh.recorded.begin() + static_cast<std::ptrdiff_t>(cur->commands),
+                          sh.recorded.end());
+          cur->commands = sh.recorded.size();
+          events.assign(sh.events.begin() + static_cast<std::ptrdiff_t>(cur->events),
+                        sh.events.end());
+          cur->events = sh.events.size();
+          if (sh.field_seq != cur->field && sh.field) {
+            field = sh.field;
             cur->field = sh.field_seq;
           }
-          if (sh.frame_seq != cur->frame && !sh.frame.empty()) {
-            out += "event: frame\ndata: " + sh.frame + "\n\n";
+          if (sh.frame_seq != cur->frame && sh.frame) {
+            frame = sh.frame;
             cur->frame = sh.frame_seq;
           }
           done = sh.closing;
         }
+        for (std::size_t i = 0; i < commands.size(); ++i) {
+          out += "event: command\ndata: " +
+                 json({{"n", first_command + i + 1}, {"line", commands[i]}}).dump() + "\n\n";
+        }
+        for (const Event& e : events) {
+          out += "event: event\ndata: " +
+                 json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}})
+                     .dump(-1, ' ', false, json::error_handler_t::replace) +
+                 "\n\n";
+        }
+        if (field) out += *field;
+        if (frame) out += *frame;
         const auto now = Clock::now();
         if (out.empty() && now - cur->last_write > std::chrono::seconds(2)) {
           out = ": keep-alive\n\n";  // a dead page shows up as a failed write
         }
+        // A client that stopped reading blocks here, in its own thread and without the
+        // mutex, until the write timeout fails the write and ends its stream.
         if (!out.empty()) {
           if (!sink.write(out.data(), out.size())) return false;
           cur->last_write = now;
@@ -824,6 +881,14 @@ std::optional<std::string> Control(const ScenarioSpec& spec, Shared& sh, const s
   return std::nullopt;
 }
 
+/// cpp-httplib's server with a longer listen queue: it listens with a backlog of 5, and a
+/// burst of clients beyond it waits for the kernel's SYN retry (a second) to be answered.
+class LiveServer : public httplib::Server {
+ public:
+  /// After a bind: listen() again on the listening socket sets its backlog (Linux).
+  void SetBacklog(int n) { ::listen(svr_sock_, n); }
+};
+
 bool Loopback(const std::string& host) {
   return host == "127.0.0.1" || host == "localhost" || host == "::1";
 }
@@ -847,9 +912,21 @@ int RunLive(const LiveArgs& a) {
   const std::string hello =
       Hello(spec, a.config).dump(-1, ' ', false, json::error_handler_t::replace);
 
-  httplib::Server svr;
-  svr.new_task_queue = [] { return new httplib::ThreadPool(16); };
+  LiveServer svr;
+  // A thread for every admitted stream, and for the rest (a stream holds its thread for its
+  // life; a connection waiting for a thread would wait for a stream to end).
+  svr.new_task_queue = [n = kThreadsPerStream * a.max_streams + kSpareThreads] {
+    return new httplib::ThreadPool(static_cast<std::size_t>(n));
+  };
   svr.set_payload_max_length(16 * 1024);
+  // A client whose socket buffer stays full this long is dropped (its write fails); the
+  // buffer is bounded so that one that never reads is found within seconds, not minutes.
+  svr.set_write_timeout(kWriteTimeout);
+  svr.set_socket_options([](socket_t sock) {
+    httplib::default_socket_options(sock);
+    const int bytes = kSendBufferBytes;  // set on the listening socket, inherited by accept
+    setsockopt(sock, SOL_SOCKET, SO_SNDBUF, &bytes, sizeof bytes);
+  });
   int port = 0;
   const bool loopback = Loopback(a.host);
   // A page on another site must not drive this one (DNS rebinding, cross-site posts): with a
@@ -878,8 +955,9 @@ int RunLive(const LiveArgs& a) {
                    "connect-src 'self'; img-src data: blob:");
     res.set_content(std::string(kLivePage), "text/html; charset=utf-8");
   });
-  svr.Get("/events",
-          [&](const httplib::Request&, httplib::Response& res) { ServeEvents(sh, hello, res); });
+  svr.Get("/events", [&](const httplib::Request&, httplib::Response& res) {
+    ServeEvents(sh, a.max_streams, hello, res);
+  });
   svr.Post("/command", [&](const httplib::Request& req, httplib::Response& res) {
     std::optional<std::string> err;
     {
@@ -905,6 +983,7 @@ int RunLive(const LiveArgs& a) {
               << " (in use? try --port 0)\n";
     return kExitBadInput;
   }
+  svr.SetBacklog(SOMAXCONN);  // a burst of pages connects at once
   std::thread server([&] { svr.listen_after_bind(); });
   // However the session ends (an exception included), the streams close and the server
   // thread is joined: a joinable std::thread at exit would abort the program.

@@ -19,6 +19,7 @@ struct LiveArgs {
   bool stay{false};        ///< keep serving the final state after the run until SIGINT
   bool no_wait{false};     ///< start the clock at once instead of at the first page
   bool paused{false};      ///< start paused (the page resumes or steps)
+  int max_streams{64};     ///< event streams served at once; one more gets 503
 };
 void AddLiveCommand(CLI::App& app, LiveArgs* args);
 /// Runs a parsed `live`; throws ConfigError on a bad scenario file.
