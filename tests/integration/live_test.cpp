@@ -2,21 +2,30 @@
 // posted while it flies, and the recorded session replayed by `wingman sim` to the same bits.
 // Every wait is bounded; the program is killed if it outlives the test.
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <fcntl.h>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
+#include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
+#include <string>
 #include <thread>
+#include <utility>
 
 namespace {
 
@@ -43,6 +52,11 @@ std::string ShortScenario() {
   const std::string path = Temp("short.yaml");
   std::ofstream(path) << text;
   return path;
+}
+
+/// The 2D no-fly scenario whole: 200 s at 1x, longer than any test that streams at 1x.
+std::string Scenario() {
+  return std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/apf-2d-nofly.yaml";
 }
 
 /// wingman live in a child process, stdout and stderr to files.
@@ -109,11 +123,11 @@ class LiveProcess {
   bool exited_{false};
 };
 
-/// Reads the event stream until `done` says so or the timeout passes; returns the events
-/// as (name, data) pairs.
+/// Reads the event stream until `done` says so, `stop` is set or the timeout passes; returns
+/// the events as (name, data) pairs.
 std::vector<std::pair<std::string, json>> ReadEvents(
     int port, const std::function<bool(const std::string&, const json&)>& done,
-    std::chrono::seconds timeout) {
+    std::chrono::seconds timeout, const std::atomic<bool>* stop = nullptr) {
   std::vector<std::pair<std::string, json>> got;
   httplib::Client cli("127.0.0.1", port);
   cli.set_read_timeout(5, 0);
@@ -134,9 +148,121 @@ std::vector<std::pair<std::string, json>> ReadEvents(
       got.emplace_back(name, json::parse(payload));
       if (done(name, got.back().second)) return false;
     }
-    return Clock::now() < end;
+    return Clock::now() < end && !(stop && *stop);
   });
   return got;
+}
+
+/// An event stream read in its own thread until stopped: counts the frames and keeps the
+/// first and the last frame's clocks.
+class StreamReader {
+ public:
+  explicit StreamReader(int port)
+      : thread_([this, port] {
+          ReadEvents(
+              port,
+              [this](const std::string& name, const json& j) {
+                if (name == "frame") {
+                  std::lock_guard lk(mu_);
+                  const double t = j["t_s"].get<double>(), w = j["wall_s"].get<double>();
+                  if (frames_++ == 0) first_ = {t, w};
+                  last_ = {t, w};
+                }
+                return false;
+              },
+              std::chrono::seconds(90), &stop_);
+          ended_ = true;
+        }) {}
+  ~StreamReader() { Stop(); }
+  int frames() {
+    std::lock_guard lk(mu_);
+    return frames_;
+  }
+  /// Simulated seconds over the server's wall seconds between the first and last frame.
+  std::pair<double, double> Advance() {
+    std::lock_guard lk(mu_);
+    return {last_.first - first_.first, last_.second - first_.second};
+  }
+  bool ended() const { return ended_; }
+  void Stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  /// Waits until `n` more frames than now have come, or the timeout; whether they did.
+  bool More(int n, std::chrono::seconds timeout) {
+    const int want = frames() + n;
+    const auto end = Clock::now() + timeout;
+    while (Clock::now() < end && frames() < want && !ended_) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return frames() >= want;
+  }
+
+ private:
+  std::mutex mu_;
+  int frames_{0};
+  std::pair<double, double> first_, last_;
+  std::atomic<bool> stop_{false}, ended_{false};
+  std::thread thread_;  // last: started once the rest is built
+};
+
+/// GET /events on a socket of its own: for the answer's head (a refusal's status and headers,
+/// which httplib's client gives only at the end of a stream), and for a client that sends
+/// its request and never reads (its receive buffer as small as the kernel allows).
+class RawStream {
+ public:
+  RawStream(int port, bool small_buffer) {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    if (small_buffer) {
+      const int bytes = 4096;
+      setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes);
+    }
+    timeval tv{};
+    tv.tv_usec = 200 * 1000;
+    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    const std::string req = "GET /events HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port) +
+                            "\r\nAccept: text/event-stream\r\n\r\n";
+    ok_ = connect(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0 &&
+          send(fd_, req.data(), req.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(req.size());
+  }
+  ~RawStream() { close(fd_); }
+  bool ok() const { return ok_; }
+  /// What the server sent, read until `want` is in it, the connection closes or the timeout.
+  std::string ReadUntil(const std::string& want, std::chrono::seconds timeout) {
+    const auto end = Clock::now() + timeout;
+    char buf[4096];
+    while (Clock::now() < end && got_.find(want) == std::string::npos) {
+      const ssize_t n = recv(fd_, buf, sizeof buf, 0);
+      if (n == 0) break;
+      if (n > 0) got_.append(buf, static_cast<std::size_t>(n));
+    }
+    return got_;
+  }
+
+ private:
+  int fd_{-1};
+  bool ok_{false};
+  std::string got_;
+};
+
+/// Opens streams until one is admitted (its `hello` comes) or the timeout; the admitted one.
+std::unique_ptr<RawStream> AdmittedStream(int port, std::chrono::seconds timeout) {
+  const auto end = Clock::now() + timeout;
+  while (Clock::now() < end) {
+    auto s = std::make_unique<RawStream>(port, false);
+    const std::string head = s->ReadUntil("\r\n\r\n", std::chrono::seconds(5));
+    if (head.rfind("HTTP/1.1 200", 0) == 0 &&
+        s->ReadUntil("event: hello", std::chrono::seconds(5)).find("event: hello") !=
+            std::string::npos) {
+      return s;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  return nullptr;
 }
 
 /// The HTTP status, or -1 when the request failed: a failed request must fail the test, not
@@ -295,6 +421,68 @@ TEST(Live, PausesStepsAndStopsOnSigint) {
   ASSERT_EQ(live.Wait(std::chrono::seconds(30)), 0) << live.err();
   const json j = json::parse(live.out());
   EXPECT_DOUBLE_EQ(j["end_time_s"].get<double>(), 30.0);
+}
+
+// Load (docs/LIVE.md, "Load"): at most --max-streams streams; one more gets 503 at once with
+// Retry-After while the others go on; a stream that ends gives its place back.
+TEST(Live, RefusesStreamsBeyondTheCapAtOnceAndTheOthersGoOn) {
+  LiveProcess live({"live", Scenario(), "--port", "0", "--no-wait", "--max-streams", "2"});
+  const int port = live.Port();
+  ASSERT_GT(port, 0) << live.err();
+  auto a = std::make_unique<StreamReader>(port);
+  StreamReader b(port);
+  ASSERT_TRUE(a->More(5, std::chrono::seconds(20))) << live.err();
+  ASSERT_TRUE(b.More(5, std::chrono::seconds(20))) << live.err();
+
+  // The third: refused at once (a thread of its own answers it; before the cap, a stream
+  // beyond the server's threads waited for one of the streams to end).
+  RawStream third(port, false);
+  ASSERT_TRUE(third.ok());
+  const std::string refused = third.ReadUntil("try again later", std::chrono::seconds(10));
+  EXPECT_EQ(refused.rfind("HTTP/1.1 503", 0), 0u) << refused;
+  EXPECT_NE(refused.find("Retry-After: 5\r\n"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("2 event streams are open"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("--max-streams"), std::string::npos) << refused;
+  EXPECT_EQ(refused.find("event: "), std::string::npos) << refused;
+  // The admitted ones go on, and the posts are still served.
+  EXPECT_TRUE(a->More(10, std::chrono::seconds(20)));
+  EXPECT_TRUE(b.More(10, std::chrono::seconds(20)));
+  httplib::Client cli("127.0.0.1", port);
+  cli.set_read_timeout(5, 0);
+  EXPECT_EQ(Status(cli.Post("/control", "scale 1", "text/plain")), 200);
+  EXPECT_EQ(Status(cli.Get("/")), 200);
+
+  // A stream that ends gives its place back: the next is admitted.
+  a.reset();
+  EXPECT_TRUE(AdmittedStream(port, std::chrono::seconds(20))) << live.err();
+  EXPECT_TRUE(b.More(10, std::chrono::seconds(20)));
+}
+
+// A client that sends its request and never reads blocks only itself: another stream keeps
+// its frames and the simulator its pace, and the server drops the silent one once its socket
+// buffer stays full for the write timeout (its place is then free again).
+TEST(Live, AClientThatNeverReadsStallsNeitherTheOthersNorThePace) {
+  LiveProcess live({"live", Scenario(), "--port", "0", "--no-wait", "--max-streams", "2"});
+  const int port = live.Port();
+  ASSERT_GT(port, 0) << live.err();
+  RawStream silent(port, true);
+  ASSERT_TRUE(silent.ok());
+  StreamReader reader(port);
+  ASSERT_TRUE(reader.More(5, std::chrono::seconds(20))) << live.err();
+  // Both places are taken, the silent client's too (its buffers hold seconds of frames).
+  RawStream third(port, false);
+  EXPECT_EQ(third.ReadUntil("try again later", std::chrono::seconds(10)).rfind("HTTP/1.1 503", 0),
+            0u);
+  // About 30 frames a second; 90 is 3 s of them, and more than the silent client's
+  // buffers hold before its writes block.
+  EXPECT_TRUE(reader.More(90, std::chrono::seconds(40))) << reader.frames() << " frames";
+  const auto [sim_s, wall_s] = reader.Advance();
+  EXPECT_GT(wall_s, 1.0);
+  EXPECT_GT(sim_s, 0.25 * wall_s) << sim_s << " simulated s in " << wall_s << " s";
+  // The silent one is dropped: a new stream is admitted.
+  EXPECT_TRUE(AdmittedStream(port, std::chrono::seconds(60))) << live.err();
+  EXPECT_FALSE(reader.ended());
+  EXPECT_TRUE(reader.More(10, std::chrono::seconds(20)));
 }
 
 TEST(Live, BadInputNamesTheProblem) {
