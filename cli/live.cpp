@@ -923,7 +923,11 @@ int RunLive(const LiveArgs& a) {
   // buffer is bounded so that one that never reads is found within seconds, not minutes.
   svr.set_write_timeout(kWriteTimeout);
   svr.set_socket_options([](socket_t sock) {
-    httplib::default_socket_options(sock);
+    // SO_REUSEADDR (a restart binds at once past TIME_WAIT), not cpp-httplib's default
+    // SO_REUSEPORT, with which a second `wingman live` on the same port started without a
+    // word and the kernel split the connections between the two.
+    const int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     const int bytes = kSendBufferBytes;  // set on the listening socket, inherited by accept
     setsockopt(sock, SOL_SOCKET, SO_SNDBUF, &bytes, sizeof bytes);
   });

@@ -485,6 +485,19 @@ TEST(Live, AClientThatNeverReadsStallsNeitherTheOthersNorThePace) {
   EXPECT_TRUE(reader.More(10, std::chrono::seconds(20)));
 }
 
+TEST(Live, ASecondServerOnTheSamePortIsRefused) {
+  // cpp-httplib's default SO_REUSEPORT let a second server share the port, and the kernel
+  // split the pages' connections between the two.
+  LiveProcess first({"live", ShortScenario(), "--port", "0", "--no-wait", "--stay"});
+  const int port = first.Port();
+  ASSERT_GT(port, 0) << first.err();
+  LiveProcess second({"live", ShortScenario(), "--port", std::to_string(port), "--no-wait"});
+  EXPECT_EQ(second.Wait(std::chrono::seconds(10)), 2);
+  EXPECT_NE(second.err().find("cannot listen on 127.0.0.1:" + std::to_string(port)),
+            std::string::npos)
+      << second.err();
+}
+
 TEST(Live, BadInputNamesTheProblem) {
   LiveProcess missing({"live", "/nonexistent/x.yaml", "--port", "0"});
   EXPECT_EQ(missing.Wait(std::chrono::seconds(10)), 2);
