@@ -16,11 +16,13 @@ nlohmann::json StatsJson(const mc::CampaignStats& s) {
           {"lower95", JsonNumber(x.lower95)},
           {"upper95", JsonNumber(x.upper95)}};
     }
+    // A "never" (+inf) is JSON's null beside `never`, the number of such runs among n.
     metrics[m.name] = {{"n", m.n},
-                       {"mean", m.n ? JsonNumber(m.mean) : nullptr},
-                       {"mean_lower95", m.n ? JsonNumber(m.mean_lower95) : nullptr},
-                       {"mean_upper95", m.n ? JsonNumber(m.mean_upper95) : nullptr},
-                       {"sd", m.n ? JsonNumber(m.sd) : nullptr},
+                       {"never", m.never},
+                       {"mean", m.n > m.never ? JsonNumber(m.mean) : nullptr},
+                       {"mean_lower95", m.n > m.never ? JsonNumber(m.mean_lower95) : nullptr},
+                       {"mean_upper95", m.n > m.never ? JsonNumber(m.mean_upper95) : nullptr},
+                       {"sd", m.n > m.never ? JsonNumber(m.sd) : nullptr},
                        {"min", m.n ? JsonNumber(m.min) : nullptr},
                        {"max", m.n ? JsonNumber(m.max) : nullptr},
                        {"quantiles", q}};

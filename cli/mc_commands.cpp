@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
+#include <sstream>
 
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
@@ -45,15 +47,29 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
   o << std::setprecision(4);
   o << "  metric (runs ok)               n      mean [95% CI]             p1 [95% CI]             "
        "p50       p95 [95% CI]            p99       min       max\n";
+  // A censored metric's "never" (+inf): a run that did not do what the metric times.
+  auto v = [](double x) {
+    if (std::isinf(x) && x > 0) return std::string("never");
+    std::ostringstream t;
+    t << std::setprecision(4) << x;
+    return t.str();
+  };
   for (const mc::MetricStat& m : s.metrics) {
     if (m.n == 0) continue;
     auto q = [&](int i) { return m.quantiles[static_cast<std::size_t>(i)]; };
+    const bool finite = m.n > m.never;
     o << "  " << std::left << std::setw(27) << m.name << std::right << std::setw(7) << m.n << "  "
-      << std::setw(9) << m.mean << " [" << m.mean_lower95 << ", " << m.mean_upper95 << "]  "
-      << std::setw(9) << q(0).value << " [" << q(0).lower95 << ", " << q(0).upper95 << "]  "
-      << std::setw(9) << q(2).value << "  " << std::setw(9) << q(3).value << " [" << q(3).lower95
-      << ", " << q(3).upper95 << "]  " << std::setw(9) << q(4).value << " " << std::setw(9) << m.min
-      << " " << std::setw(9) << m.max << "\n";
+      << std::setw(9) << (finite ? v(m.mean) : "-") << " ["
+      << (finite ? v(m.mean_lower95) + ", " + v(m.mean_upper95) : "-") << "]  " << std::setw(9)
+      << v(q(0).value) << " [" << v(q(0).lower95) << ", " << v(q(0).upper95) << "]  "
+      << std::setw(9) << v(q(2).value) << "  " << std::setw(9) << v(q(4).value) << " ["
+      << v(q(4).lower95) << ", " << v(q(4).upper95) << "]  " << std::setw(9) << v(q(5).value) << " "
+      << std::setw(9) << v(m.min) << " " << std::setw(9) << v(m.max) << "\n";
+    if (m.never > 0) {
+      o << "  " << std::setw(36) << "" << m.never << " of the " << m.n
+        << " never reached every shape they were ordered (" << v(100.0 * m.never / m.n)
+        << " %): never, beyond every bound, in the quantiles; the mean of the others\n";
+    }
   }
   auto line = [&](const std::string& label, const mc::EventStat& e) {
     o << "    " << std::left << std::setw(44) << label << std::right << std::setw(6) << e.events

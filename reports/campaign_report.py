@@ -91,8 +91,16 @@ class Campaign:
         self.stats = json.loads(out)
         self.name = self.meta.get("campaign_name", os.path.basename(path))
 
+    def never(self, col):
+        """Runs whose value of a censored metric (a time to formation) is "never"."""
+        return (self.stats["metrics"].get(col) or {}).get("never", 0)
+
     def values(self, col):
-        return [r[col] for r in self.rows if r["status"] == "ok" and r[col] is not None]
+        """The finite values of ok runs; of a censored metric, those of the runs that reached
+        every shape (the others are `never`, beyond every value)."""
+        censored = self.never(col) > 0
+        return [r[col] for r in self.rows if r["status"] == "ok" and r[col] is not None and
+                not (censored and r["formations_reached"] < r["formations_commanded"])]
 
 
 def ecdf_plot(campaigns, out):
@@ -107,9 +115,10 @@ def ecdf_plot(campaigns, out):
             v = sorted(c.values(col))
             if not v:
                 continue
-            n = len(v)
-            ax.step(v, [(i + 1) / n for i in range(n)], where="post", color=colour,
-                    label="%s (n = %d)" % (c.name, n))
+            never = c.never(col)
+            n = len(v) + never  # the never ones are beyond the plot: the curve ends below 1
+            ax.step(v, [(i + 1) / n for i in range(len(v))], where="post", color=colour,
+                    label="%s (n = %d%s)" % (c.name, n, ", %d never" % never if never else ""))
             st = c.stats["metrics"].get(col)
             if st and st["quantiles"]:
                 for key, y in (("p1", 0.01), ("p50", 0.5), ("p95", 0.95)):
@@ -488,12 +497,17 @@ def metric_table(campaigns):
                 h.append("<td>0</td>" + "<td></td>" * 6)
                 continue
             q = m["quantiles"]
-            h.append("<td>%d</td><td>%s [%s, %s]</td><td>%s [%s, %s]</td><td>%s</td>"
+            never = m.get("never", 0)
+            # A censored metric's null quantile is "never"; its mean is of the runs that
+            # reached every shape.
+            f = (lambda x: "never" if x is None else fmt(x)) if never else fmt
+            n = "%d (%d never)" % (m["n"], never) if never else "%d" % m["n"]
+            h.append("<td>%s</td><td>%s [%s, %s]</td><td>%s [%s, %s]</td><td>%s</td>"
                      "<td>%s [%s, %s]</td><td>%s</td><td>%s</td>" % (
-                         m["n"], fmt(m["mean"]), fmt(m["mean_lower95"]), fmt(m["mean_upper95"]),
-                         fmt(q["p1"]["value"]), fmt(q["p1"]["lower95"]), fmt(q["p1"]["upper95"]),
-                         fmt(q["p50"]["value"]), fmt(q["p95"]["value"]), fmt(q["p95"]["lower95"]),
-                         fmt(q["p95"]["upper95"]), fmt(m["min"]), fmt(m["max"])))
+                         n, fmt(m["mean"]), fmt(m["mean_lower95"]), fmt(m["mean_upper95"]),
+                         f(q["p1"]["value"]), f(q["p1"]["lower95"]), f(q["p1"]["upper95"]),
+                         f(q["p50"]["value"]), f(q["p95"]["value"]), f(q["p95"]["lower95"]),
+                         f(q["p95"]["upper95"]), f(m["min"]), f(m["max"])))
         h.append("</tr>")
     h.append("</table>")
     return "".join(h)

@@ -5,6 +5,8 @@
 #include <boost/math/distributions/students_t.hpp>
 #include <boost/math/special_functions/beta.hpp>
 #include <cmath>
+#include <iomanip>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -27,10 +29,16 @@ void ClopperPearson(long k, long n, double* lower, double* upper) {
 
 namespace {
 
+constexpr double kNever = std::numeric_limits<double>::infinity();
+
 double Quantile(const std::vector<double>& sorted, double p) {
   const double h = (sorted.size() - 1) * p;
   const std::size_t lo = static_cast<std::size_t>(std::floor(h));
   const std::size_t hi = std::min(lo + 1, sorted.size() - 1);
+  // Between a value and a "never" (+inf) the quantile is never, at a value it is the value
+  // (the interpolation alone would give inf * 0 = NaN there).
+  if (h == static_cast<double>(lo) || sorted[lo] == sorted[hi]) return sorted[lo];
+  if (std::isinf(sorted[hi])) return sorted[hi];
   return sorted[lo] + (h - lo) * (sorted[hi] - sorted[lo]);
 }
 
@@ -58,6 +66,11 @@ std::size_t Column(const std::string& name) {
 }
 
 }  // namespace
+
+bool IsCensored(const std::string& metric) {
+  return std::any_of(std::begin(kCensoredMetrics), std::end(kCensoredMetrics),
+                     [&](const char* name) { return metric == name; });
+}
 
 EventSelector Effective(const EventClass& c, EventSelector s) {
   if (s.who.empty()) s.who = c.default_who;
@@ -118,29 +131,47 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
   CampaignStats s;
   s.runs = static_cast<long>(rows.size());
   for (const RunRecord& r : rows) ++s.statuses[r.status];
+  const std::size_t commanded = Column("formations_commanded"),
+                    reached = Column("formations_reached");
+  // A run that flew to its end with a shape ordered after the start and did not reach every
+  // one: its time to formation is "never" (the mean of the shapes it reached says nothing of
+  // the one it did not).
+  auto unreached = [&](const RunRecord& r) {
+    return r.status == "ok" && r.metrics[commanded] > 0 &&
+           r.metrics[reached] < r.metrics[commanded];
+  };
   for (std::size_t c = 0; c < kMetricColumns.size(); ++c) {
     MetricStat m;
     m.name = kMetricColumns[c];
+    const bool censored = IsCensored(m.name);
     std::vector<double> v;
     for (const RunRecord& r : rows) {  // run-id order
-      if (r.status == "ok" && std::isfinite(r.metrics[c])) v.push_back(r.metrics[c]);
+      if (censored && unreached(r)) {
+        ++m.never;
+      } else if (r.status == "ok" && std::isfinite(r.metrics[c])) {
+        v.push_back(r.metrics[c]);
+      }
     }
-    m.n = static_cast<long>(v.size());
-    if (m.n > 0) {
+    const long finite = static_cast<long>(v.size());
+    m.n = finite + m.never;
+    if (finite > 0) {
       double sum = 0;
       for (double x : v) sum += x;
-      m.mean = sum / m.n;
+      m.mean = sum / finite;
       double ss = 0;
       for (double x : v) ss += (x - m.mean) * (x - m.mean);
-      m.sd = m.n > 1 ? std::sqrt(ss / (m.n - 1)) : 0.0;
+      m.sd = finite > 1 ? std::sqrt(ss / (finite - 1)) : 0.0;
       const double t =
-          m.n > 1 ? boost::math::quantile(boost::math::students_t(m.n - 1.0), 0.975) : 0.0;
-      m.mean_lower95 = m.mean - t * m.sd / std::sqrt(static_cast<double>(m.n));
-      m.mean_upper95 = m.mean + t * m.sd / std::sqrt(static_cast<double>(m.n));
+          finite > 1 ? boost::math::quantile(boost::math::students_t(finite - 1.0), 0.975) : 0.0;
+      m.mean_lower95 = m.mean - t * m.sd / std::sqrt(static_cast<double>(finite));
+      m.mean_upper95 = m.mean + t * m.sd / std::sqrt(static_cast<double>(finite));
+    }
+    if (m.n > 0) {
+      v.insert(v.end(), static_cast<std::size_t>(m.never), kNever);
       std::sort(v.begin(), v.end());
       m.min = v.front();
       m.max = v.back();
-      for (double p : {0.01, 0.05, 0.50, 0.95, 0.99})
+      for (double p : {0.01, 0.05, 0.50, 0.90, 0.95, 0.99})
         m.quantiles.push_back(QuantileWithInterval(v, p));
     }
     s.metrics.push_back(m);
@@ -189,14 +220,10 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
       kRunShares[0], [](const RunRecord&) { return true; },
       [](const RunRecord& r) { return r.status != "ok"; });
   // The runs that flew to their end with a shape ordered after the start and did not reach
-  // every one: time_to_formation_max_s has no value for them, so its quantiles are over the
-  // others; this says how many they left out.
-  const std::size_t commanded = Column("formations_commanded"),
-                    reached = Column("formations_reached");
+  // every one: the `never` of the times to formation, as a probability with its interval.
   share(
       kRunShares[1],
-      [&](const RunRecord& r) { return r.status == "ok" && r.metrics[commanded] > 0; },
-      [&](const RunRecord& r) { return r.metrics[reached] < r.metrics[commanded]; });
+      [&](const RunRecord& r) { return r.status == "ok" && r.metrics[commanded] > 0; }, unreached);
   // Breakdowns: every value seen of every dimension, each a selection of its own.
   for (const EventClass& ec : kEventClasses) {
     std::set<std::string> who, pair_names, phases;
@@ -283,11 +310,20 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
     }
     for (const MetricStat& m : s.metrics) {
       if (m.name != q.metric || m.n == 0) continue;
-      label << m.name << " " << q.stat << " (n = " << m.n << ")";
-      if (q.stat == "mean") g.value = m.mean, g.known = true;
-      if (q.stat == "mean_lower95") g.value = m.mean_lower95, g.known = true;
-      if (q.stat == "mean_upper95") g.value = m.mean_upper95, g.known = true;
-      if (q.stat == "sd") g.value = m.sd, g.known = true;
+      label << m.name << " " << q.stat << " (n = " << m.n;
+      if (m.never > 0) {
+        label << ", " << m.never << " never = " << std::setprecision(3)
+              << 100.0 * static_cast<double>(m.never) / static_cast<double>(m.n) << " %"
+              << std::setprecision(6);
+      }
+      label << ")";
+      // With "never" among the runs, a mean or a spread of the times is never (beyond every
+      // bound), not the finite values' own.
+      const bool unbounded = m.never > 0;
+      if (q.stat == "mean") g.value = unbounded ? kNever : m.mean, g.known = true;
+      if (q.stat == "mean_lower95") g.value = unbounded ? kNever : m.mean_lower95, g.known = true;
+      if (q.stat == "mean_upper95") g.value = unbounded ? kNever : m.mean_upper95, g.known = true;
+      if (q.stat == "sd") g.value = unbounded ? kNever : m.sd, g.known = true;
       if (q.stat == "min") g.value = m.min, g.known = true;
       if (q.stat == "max") g.value = m.max, g.known = true;
       for (const QuantileStat& qs : m.quantiles) {
@@ -304,7 +340,12 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
       g.pass = false;
     } else {
       g.pass = (!q.min || g.value >= *q.min) && (!q.max || g.value <= *q.max);
-      t << label.str() << " = " << g.value;
+      t << label.str() << " = ";
+      if (std::isinf(g.value) && g.value > 0) {
+        t << "never";
+      } else {
+        t << g.value;
+      }
       if (q.min) t << (g.value >= *q.min ? " >= " : " < ") << *q.min;
       if (q.max) t << (g.value <= *q.max ? " <= " : " > ") << *q.max;
     }

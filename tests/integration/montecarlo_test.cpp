@@ -792,9 +792,10 @@ TEST(Stats, QuantilesAndGate) {
   EXPECT_NE(xml.find("tests=\"3\" failures=\"2\""), std::string::npos);
 }
 
-// The runs that time_to_formation_max_s leaves out, counted: of the ok runs with a shape ordered
+// The runs that never reached a shape they were ordered: of the ok runs with a shape ordered
 // after the start, those that did not reach every one (a failed run and a run with no shape
-// ordered are not among them), with a requirement on their share.
+// ordered are not among them), counted in the times to formation as "never" (beyond every
+// bound), never left out of their quantiles, and as a share with its requirement.
 TEST(Stats, RunsThatNeverReachTheirShapesAreCountedBesideTheTimeToFormation) {
   std::vector<RunRecord> rows;
   for (int i = 0; i < 100; ++i) {
@@ -815,15 +816,34 @@ TEST(Stats, RunsThatNeverReachTheirShapesAreCountedBesideTheTimeToFormation) {
   EXPECT_EQ(unreached->n, 89);       // 100 less the failed run less the ten without an order
   EXPECT_EQ(unreached->events, 20);  // i % 10 in {7, 8}
   for (const MetricStat& m : s.metrics) {
-    if (m.name == std::string("time_to_formation_max_s")) {
-      EXPECT_EQ(m.n + unreached->events, 89);
+    for (const char* name : {"time_to_formation_max_s", "time_to_formation_mean_s"}) {
+      if (m.name != std::string(name)) continue;
+      EXPECT_EQ(m.n, 89) << name;  // the 69 that reached every shape and the 20 that did not
+      EXPECT_EQ(m.never, 20) << name;
+      EXPECT_TRUE(std::isinf(m.max)) << name;
+      EXPECT_EQ(m.min, 11.0) << name;                            // run 1's 10 + 1 s
+      EXPECT_TRUE(std::isinf(m.quantiles[4].value)) << name;     // p95: 20 of 89 are never
+      EXPECT_TRUE(std::isfinite(m.quantiles[2].value)) << name;  // p50: 69 of 89 reached
     }
   }
-  const auto g = EvaluateRequirements(
-      s, {{"formation_unreached", "probability_upper95", std::nullopt, 0.1, {}, "x"}});
-  ASSERT_TRUE(g[0].known);
+  const std::optional<double> none;
+  const auto g =
+      EvaluateRequirements(s, {{"formation_unreached", "probability_upper95", none, 0.1, {}, "x"},
+                               {"time_to_formation_max_s", "p95", none, 1e9, {}, "x"},
+                               {"time_to_formation_max_s", "p50", none, 120, {}, "x"},
+                               {"time_to_formation_max_s", "mean", none, 1e9, {}, "x"},
+                               {"time_to_formation_max_s", "min", 0.0, none, {}, "x"}});
+  ASSERT_EQ(g.size(), 5u);
+  for (const GateResult& r : g) ASSERT_TRUE(r.known) << r.text;
   EXPECT_FALSE(g[0].pass);
   EXPECT_NE(g[0].text.find("20 of 89"), std::string::npos) << g[0].text;
+  // No bound holds a run that never formed up: p95 fails however large the bound.
+  EXPECT_FALSE(g[1].pass);
+  EXPECT_NE(g[1].text.find("(n = 89, 20 never = 22.5 %) = never > 1e+09: FAIL"), std::string::npos)
+      << g[1].text;
+  EXPECT_TRUE(g[2].pass) << g[2].text;
+  EXPECT_FALSE(g[3].pass) << g[3].text;  // a mean with "never" among the runs is never
+  EXPECT_TRUE(g[4].pass) << g[4].text;
 }
 
 }  // namespace

@@ -17,12 +17,22 @@ struct QuantileStat {
   double lower95{0}, upper95{0};  ///< distribution-free interval from binomial ranks
 };
 
+/// The metrics whose value is "never" for a run that did not do the thing they time (a time
+/// to formation of a run that did not reach every shape it was ordered): such a run counts
+/// as beyond every bound (+inf), never as left out (IsCensored).
+inline constexpr const char* kCensoredMetrics[] = {"time_to_formation_max_s",
+                                                   "time_to_formation_mean_s"};
+[[nodiscard]] bool IsCensored(const std::string& metric);
+
 struct MetricStat {
   std::string name;
-  long n{0};  ///< runs with status ok and a value
+  long n{0};      ///< runs with status ok and a value, the `never` ones included
+  long never{0};  ///< of them, runs whose value is "never" (+inf; a censored metric's)
+  /// mean, sd and their interval: of the n - never finite values (a requirement on them fails
+  /// when never > 0); min of them; max is +inf when never > 0; the quantiles are of all n.
   double mean{0}, sd{0}, min{0}, max{0};
   double mean_lower95{0}, mean_upper95{0};  ///< Student t
-  std::vector<QuantileStat> quantiles;      ///< 1, 5, 50, 95, 99 %
+  std::vector<QuantileStat> quantiles;      ///< 1, 5, 50, 90, 95, 99 %; +inf for the never ones
 };
 
 /// How many runs had at least one event of a class that the selector takes.
