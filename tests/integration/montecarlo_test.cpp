@@ -66,7 +66,7 @@ TEST(Campaign, SamplingIsAPureFunctionOfTheRunId) {
 // and the call's) written, keys the scenario lacks among them. A campaign with a generator
 // always clones.
 TEST(Campaign, RunsWrittenInPlaceEqualRunsSampledFromTheClone) {
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = TestDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
                              std::filesystem::copy_options::overwrite_existing);
   const std::string text =
@@ -157,7 +157,7 @@ TEST(Campaign, RunsWrittenInPlaceEqualRunsSampledFromTheClone) {
 }
 
 TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = TestDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
                              std::filesystem::copy_options::overwrite_existing);
   auto expect = [&](const std::string& body, const std::string& key, const std::string& frag) {
@@ -555,7 +555,7 @@ TEST(Runner, InjectedFaultsAreRecordedAndTheRestComplete) {
 }
 
 TEST(Runner, ARunThatCrashesTheProcessIsRecordedAfterARestart) {
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = TestDir();
   std::filesystem::copy_file(kData + "mc-scenario.yaml", dir + "/mc-scenario.yaml",
                              std::filesystem::copy_options::overwrite_existing);
   std::ifstream in(kData + "mc-campaign.yaml");

@@ -57,9 +57,7 @@ int ExitOf(pid_t pid) {
 
 /// A directory of its own for a test that mounts a file system in it.
 std::string Dir(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/wm_mc_" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
-                        name;
+  const std::string d = TestPath(name);
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;

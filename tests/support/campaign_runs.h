@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -20,12 +21,28 @@ namespace wingman::mc {
 
 inline const std::string kData = std::string(WINGMAN_SOURCE_DIR) + "/tests/data/";
 
-/// A store path in the test's temporary directory, named after the test, with nothing left
-/// at it (nor its -wal, -shm, -inflight and -writer files).
+/// The directory of this build's test files: the test suites of two builds (a release and a
+/// sanitizer build) run at once on one machine must not remove each other's stores.
+inline std::string TestDir() {
+  static const std::string dir = [] {
+    const std::string d = ::testing::TempDir() + "/wingman-tests-" +
+                          std::to_string(std::hash<std::string>{}(WINGMAN_BINARY) % 1000000);
+    std::filesystem::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+/// A path in TestDir named after the test: `TestDir()/wm_mc_TEST_name`.
+inline std::string TestPath(const std::string& name) {
+  return TestDir() + "/wm_mc_" + ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+         "_" + name;
+}
+
+/// A store path named after the test, with nothing left at it (nor its -wal, -shm,
+/// -inflight and -writer files).
 inline std::string Temp(const std::string& name) {
-  const std::string p = ::testing::TempDir() + "/wm_mc_" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
-                        name;
+  const std::string p = TestPath(name);
   for (const char* suffix : {"", "-wal", "-shm", "-inflight", "-writer"}) {
     std::filesystem::remove(p + suffix);
   }
@@ -74,7 +91,7 @@ inline std::string Slurp(const std::string& path) {
 /// Writes a longer copy of the test campaign (`runs` runs of a 120 s scenario) into the
 /// temporary directory, so that a signal lands in the middle of it; returns its path.
 inline std::string LongCampaign(const std::string& stem, int runs) {
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = TestDir();
   std::string scen = Slurp(kData + "mc-scenario.yaml");
   scen.replace(scen.find("duration_s: 30"), 14, "duration_s: 120");
   std::ofstream(dir + "/" + stem + "-scenario.yaml") << scen;
