@@ -4,6 +4,7 @@
 #include "json_stats.h"
 
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 
 #include <atomic>
 #include <cerrno>
@@ -251,6 +252,7 @@ int RunExport() {
       return kBadInput;
     }
     file.open(a.out_file);
+    if (!file) throw mc::OutputFault(a.out_file, errno);
     out = &file;
   }
   const mc::Store store = mc::Store::Open(a.store, true);
@@ -390,7 +392,10 @@ int RunExport() {
   if (file.is_open()) {
     file.close();
     if (!file) {  // a full disk: no cut export is left behind
-      const int err = errno;
+      // The write that failed is past (errno is another call's by now): the file system says.
+      struct statvfs fs;
+      const std::string dir = std::filesystem::absolute(a.out_file).parent_path().string();
+      const int err = ::statvfs(dir.c_str(), &fs) == 0 && fs.f_bavail == 0 ? ENOSPC : EIO;
       std::filesystem::remove(a.out_file);
       const mc::StoreWriteError e = mc::OutputFault(a.out_file, err);
       throw mc::StoreWriteError(e.cause(), std::string(e.what()) + "; the cut file was removed");

@@ -72,7 +72,9 @@ def query(db, sql):
 class Campaign:
     def __init__(self, path, wingman):
         self.path = path
-        db = sqlite3.connect("file:%s?mode=ro" % urllib.parse.quote(path), uri=True)
+        db = sqlite3.connect("file:%s?mode=ro" % urllib.parse.quote(path), uri=True,
+                             isolation_level=None)
+        db.execute("BEGIN")  # one snapshot: a campaign may be writing the store meanwhile
         self.meta = dict(db.execute("SELECT key, value FROM meta"))
         self.rows = query(db, "SELECT * FROM runs ORDER BY run_id")
         has_events = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'events'").fetchone()
@@ -92,8 +94,12 @@ class Campaign:
         self.name = self.meta.get("campaign_name", os.path.basename(path))
 
     def never(self, col):
-        """Runs whose value of a censored metric (a time to formation) is "never"."""
-        return (self.stats["metrics"].get(col) or {}).get("never", 0)
+        """Runs whose value of a censored metric (a time to formation) is "never", counted in
+        this snapshot's rows as `wingman stats` counts them."""
+        if not (self.stats["metrics"].get(col) or {}).get("never", 0):
+            return 0
+        return sum(1 for r in self.rows if r["status"] == "ok" and r["formations_commanded"] and
+                   r["formations_reached"] < r["formations_commanded"])
 
     def values(self, col):
         """The finite values of ok runs; of a censored metric, those of the runs that reached
@@ -533,9 +539,10 @@ def requirement_table(campaigns):
             if x is None:
                 h.append("<td></td>")
             else:
+                # A known null value is a censored time's "never" (the gate's text says so).
+                value = "never" if x["known"] and x["value"] is None else fmt(x["value"])
                 h.append('<td class="%s">%s %s</td>' % ("pass" if x["pass"] else "fail",
-                                                       "PASS" if x["pass"] else "FAIL",
-                                                       fmt(x["value"])))
+                                                       "PASS" if x["pass"] else "FAIL", value))
         h.append("</tr>")
     h.append("</table>")
     return "".join(h)

@@ -18,7 +18,9 @@ def quantile(metrics, key, q):
     if not m or not m.get("n"):
         return "-"
     v = m["quantiles"][q]
-    return f"{v['value']:.1f} [{v['lower95']:.1f}, {v['upper95']:.1f}]"
+    # A censored time's null is "never" (runs that never formed up, docs/MONTECARLO.md).
+    f = lambda x: "never" if x is None else f"{x:.1f}"  # noqa: E731
+    return f"{f(v['value'])} [{f(v['lower95'])}, {f(v['upper95'])}]"
 
 
 print("| campaign | variant | runs ok | P(collision) | P(obstacle contact), followers "

@@ -59,7 +59,21 @@ MpiSession::~MpiSession() {
   if (finalize_) MPI_Finalize();
 }
 
+namespace {
+RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt);
+}  // namespace
+
 RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
+  try {
+    return RunMpi(c, opt);
+  } catch (const StoreWriteError& e) {
+    RethrowStoreFault(e, opt.out_path);  // rank 0's: how many runs are stored, how to resume
+  }
+}
+
+namespace {
+
+RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   int rank = 0, size = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &size);
@@ -174,11 +188,7 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     MPI_Send(batch.data(), static_cast<int>(batch.size()), MPI_LONG_LONG, st.MPI_SOURCE, kTagWork,
              MPI_COMM_WORLD);
   }
-  try {
-    writer.Close();  // every result received is committed
-  } catch (const StoreWriteError& e) {
-    RethrowStoreFault(e, opt.out_path);  // the workers have been sent their empty batches
-  }
+  writer.Close();  // every result received is committed; the workers have their empty batches
   while (next < p.size() && !p.Pending(next)) ++next;
   sum.interrupted = abandoned || next < p.size();
   for (const auto& [r, runs] : in_flight)
@@ -188,5 +198,7 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
 }
+
+}  // namespace
 
 }  // namespace wingman::mc

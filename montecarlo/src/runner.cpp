@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -56,11 +57,14 @@ bool SamePlantInputs(const ScenarioSpec& a, const ScenarioSpec& b) {
 class InFlight {
  public:
   InFlight(const std::string& path, int slots) {
-    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC, 0644);
-    if (fd_ < 0) throw StoreError("cannot write " + path);
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw OutputFault(path, errno);
     const std::vector<long long> zero(static_cast<std::size_t>(slots), 0);
-    if (::pwrite(fd_, zero.data(), zero.size() * sizeof(long long), 0) < 0) {
-      throw StoreError("cannot write " + path);
+    const auto bytes = static_cast<ssize_t>(zero.size() * sizeof(long long));
+    if (::pwrite(fd_, zero.data(), static_cast<std::size_t>(bytes), 0) != bytes) {
+      const int err = errno;
+      ::close(fd_);
+      throw OutputFault(path, err ? err : ENOSPC);
     }
   }
   ~InFlight() {
@@ -89,13 +93,14 @@ class InFlight {
 
 /// Runs one run in a forked child and returns its record, or a `crashed` record when the
 /// child dies. Called only while the process has a single thread.
-RunRecord RunIsolated(const CampaignSpec& c, const RunContext& ctx, long run) {
+RunRecord RunIsolated(const CampaignSpec& c, const RunContext& ctx, long run, const Store& store) {
   int fds[2];
   if (::pipe(fds) != 0) throw StoreError("cannot create a pipe for an isolated run");
   std::fflush(nullptr);
   const pid_t pid = ::fork();
   if (pid < 0) throw StoreError("cannot fork an isolated run");
   if (pid == 0) {
+    store.CloseLockInChild();  // a SIGKILLed parent's lock must go with it
     ::close(fds[0]);
     const std::string bytes = Serialize(ExecuteRun(c, ctx, run));
     std::size_t at = 0;
@@ -265,18 +270,20 @@ std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
 }
 
 [[noreturn]] void RethrowStoreFault(const StoreWriteError& e, const std::string& path) {
+  if (e.explained()) throw e;
   struct stat st;
   if (e.cause() != StoreWriteError::Cause::kRemoved && ::stat(path.c_str(), &st) != 0) {
-    throw StoreWriteError(e.cause(), std::string(e.what()) + ": no store was created at " + path +
-                                         "; free space (or make it writable) and run the same "
-                                         "command");
+    throw StoreWriteError(e.cause(),
+                          std::string(e.what()) + ": no store was created at " + path +
+                              "; free space (or make it writable) and run the same command",
+                          true);
   }
   long stored = -1;
   try {
     stored = Store::Open(path, true).Count();
   } catch (const StoreError&) {  // said as "the runs committed before it"
   }
-  throw StoreWriteError(e.cause(), StoreFaultMessage(e, path, stored));
+  throw StoreWriteError(e.cause(), StoreFaultMessage(e, path, stored), true);
 }
 
 PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const RunnerOptions& opt,
@@ -318,7 +325,7 @@ PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const Run
     bool twice = false;
     for (const RunRecord& r : recovered) twice = twice || r.run_id == run;
     if (twice) continue;
-    recovered.push_back(RunIsolated(c, ctx, run));
+    recovered.push_back(RunIsolated(c, ctx, run, store));
     if (recovered.back().status == "crashed") ++sum->crashed_found;
   }
   store.Write(recovered);
@@ -346,7 +353,7 @@ PendingRuns PrepareStore(const CampaignSpec& c, const RunContext& ctx, const Run
   sum->skipped += skipped;
   p.count = size - skipped - static_cast<long>(isolated.size());
   std::vector<RunRecord> again;
-  for (long run : isolated) again.push_back(RunIsolated(c, ctx, run));
+  for (long run : isolated) again.push_back(RunIsolated(c, ctx, run, store));
   store.Write(again);
   sum->executed += static_cast<long>(again.size());
   return p;

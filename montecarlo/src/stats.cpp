@@ -340,6 +340,11 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
       g.pass = false;
     } else {
       g.pass = (!q.min || g.value >= *q.min) && (!q.max || g.value <= *q.max);
+      // A mean or a spread with "never" among the runs is no figure: no bound holds it.
+      if (std::isinf(g.value) && !ec && !IsProbability(q.metric) &&
+          (q.stat.rfind("mean", 0) == 0 || q.stat == "sd")) {
+        g.pass = false;
+      }
       t << label.str() << " = ";
       if (std::isinf(g.value) && g.value > 0) {
         t << "never";

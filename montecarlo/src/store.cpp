@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <filesystem>
 #include <limits>
 
 namespace wingman::mc {
@@ -34,7 +35,9 @@ std::string Err(sqlite3* db, const std::string& what) {
   if (db && sqlite3_extended_errcode(db) == SQLITE_READONLY_DBMOVED) {
     throw StoreWriteError(Cause::kRemoved, msg);  // SQLite saw the file go from its path
   }
-  if (code != SQLITE_FULL && code != SQLITE_IOERR && code != SQLITE_READONLY) {
+  // A reader's error is not a refused write (exit 2, not 4), whatever its code.
+  if ((code != SQLITE_FULL && code != SQLITE_IOERR && code != SQLITE_READONLY) ||
+      (db && sqlite3_db_readonly(db, "main") == 1)) {
     throw StoreError(msg);
   }
   const int sys = sqlite3_system_errno(db);  // the failed system call's, for these codes
@@ -81,7 +84,9 @@ class ReadTransaction {
     owned_ = true;
   }
   ~ReadTransaction() {
-    if (owned_) sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr);
+    if (owned_ && sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK) {
+      sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // never left open
+    }
   }
   ReadTransaction(const ReadTransaction&) = delete;
   ReadTransaction& operator=(const ReadTransaction&) = delete;
@@ -219,32 +224,42 @@ bool OnReadOnlyFileSystem(const std::string& path) {
   return ::statvfs(path.c_str(), &fs) == 0 && (fs.f_flag & ST_RDONLY);
 }
 
+/// An immutable reader of a store on a read-only file system, where SQLite cannot make the
+/// -shm file a WAL reader needs. Refused while a non-empty -wal holds its last writes, which
+/// an immutable reader would not see.
+sqlite3* OpenImmutable(const std::string& path) {
+  struct stat wal;
+  if (::stat((path + "-wal").c_str(), &wal) == 0 && wal.st_size > 0) {
+    throw StoreError(path + ": its last writes are still in " + path +
+                     "-wal, which SQLite cannot fold into the store on a read-only file "
+                     "system; copy the store with its -wal file to a writable place and read it "
+                     "there");
+  }
+  std::string uri = "file:";
+  for (const char ch : std::filesystem::absolute(path).lexically_normal().string()) {
+    if (ch == '%' || ch == '?' || ch == '#') {
+      static const char* hex = "0123456789ABCDEF";
+      uri += '%';
+      uri += hex[static_cast<unsigned char>(ch) >> 4];
+      uri += hex[ch & 15];
+    } else {
+      uri += ch;
+    }
+  }
+  uri += "?immutable=1";
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(uri.c_str(), &db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, nullptr) !=
+      SQLITE_OK) {
+    const std::string msg = Err(db, "cannot open the store " + path);
+    sqlite3_close(db);
+    throw StoreError(msg);
+  }
+  return db;
+}
+
 sqlite3* OpenDb(const std::string& path, int flags) {
   sqlite3* db = nullptr;
-  std::string name = path;
-  if ((flags & SQLITE_OPEN_READONLY) && OnReadOnlyFileSystem(path)) {
-    struct stat wal;
-    if (::stat((path + "-wal").c_str(), &wal) == 0 && wal.st_size > 0) {
-      throw StoreError(path + ": its last writes are still in " + path +
-                       "-wal, which SQLite cannot fold into the store on a read-only file "
-                       "system; copy the store with its -wal file to a writable place and read "
-                       "it there");
-    }
-    name = "file:";
-    for (const char ch : path) {
-      if (ch == '%' || ch == '?' || ch == '#') {
-        static const char* hex = "0123456789ABCDEF";
-        name += '%';
-        name += hex[static_cast<unsigned char>(ch) >> 4];
-        name += hex[ch & 15];
-      } else {
-        name += ch;
-      }
-    }
-    name += "?immutable=1";
-    flags |= SQLITE_OPEN_URI;
-  }
-  if (sqlite3_open_v2(name.c_str(), &db, flags, nullptr) != SQLITE_OK) {
+  if (sqlite3_open_v2(path.c_str(), &db, flags, nullptr) != SQLITE_OK) {
     const std::string msg = Err(db, "cannot open the store " + path);
     sqlite3_close(db);
     throw StoreError(msg);
@@ -257,6 +272,11 @@ sqlite3* OpenDb(const std::string& path, int flags) {
   if (sqlite3_exec(db, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr) != SQLITE_OK) {
     const std::string msg = Err(db, "cannot configure the store " + path);
     sqlite3_close(db);
+    if ((flags & SQLITE_OPEN_READONLY) && OnReadOnlyFileSystem(path)) {
+      db = OpenImmutable(path);
+      sqlite3_exec(db, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr);
+      return db;
+    }
     throw StoreError(msg);
   }
   return db;
@@ -299,53 +319,50 @@ std::string StoreFaultMessage(const StoreWriteError& e, const std::string& path,
 }
 
 WriterLock::WriterLock(const std::string& store_path) : path_(store_path + "-writer") {
-  // The holder removes its lock file at the end: a file opened just before that removal is
-  // locked in vain, so the lock is ours only while the path still names the file locked.
-  for (int attempt = 0; attempt < 100; ++attempt) {
-    const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd < 0) {
-      const int err = errno;
-      throw StoreError(store_path + ": cannot take the store's writer lock " + path_ + " (" +
-                       std::strerror(err) +
-                       "); a store is written where its writer can create "
-                       "files");
+  // The lock file stays in place when its holder ends (an empty file that holds no lock):
+  // removing it would let a writer that opened it just before lock a file no longer at the
+  // path, beside one that made a new file there.
+  const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    const int err = errno;
+    const std::string what = store_path + ": cannot take the store's writer lock " + path_ + " (" +
+                             std::strerror(err) + ")";
+    if (err == ENOSPC || err == EDQUOT || err == EIO) {
+      throw StoreWriteError(OutputFault(path_, err).cause(), what);
     }
-    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-      const int err = errno;
-      char buf[512] = {0};
-      const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
-      ::close(fd);
-      if (err != EWOULDBLOCK) {
-        throw StoreError(store_path + ": cannot take the store's writer lock " + path_ + " (" +
-                         std::strerror(err) + ")");
-      }
-      const std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n))
-                                       : "a process that has not yet said which";
-      throw StoreError(store_path + " is being written by " + holder +
-                       "; it has one writer at a time (readers read it meanwhile). Wait for "
-                       "it to finish, or stop it and run the same command to resume");
-    }
-    struct stat locked, named;
-    if (::fstat(fd, &locked) == 0 && ::stat(path_.c_str(), &named) == 0 &&
-        locked.st_dev == named.st_dev && locked.st_ino == named.st_ino) {
-      char host[256] = {0};
-      if (::gethostname(host, sizeof host - 1) != 0) std::strcpy(host, "unknown");
-      const std::time_t t = std::time(nullptr);
-      char when[32];
-      std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-      const std::string me =
-          "process " + std::to_string(::getpid()) + " on host " + host + " (since " + when + ")";
-      // Who holds it, for the message of a second writer; the lock is the flock, so a file
-      // system too full to take these bytes still refuses a second writer.
-      (void)!::ftruncate(fd, 0);
-      (void)!::pwrite(fd, me.data(), me.size(), 0);
-      fd_ = fd;
-      return;
-    }
-    ::close(fd);
+    throw StoreError(what + "; a store is written where its writer can create files");
   }
-  throw StoreError(store_path + ": cannot take the store's writer lock " + path_ +
-                   " (it was removed and made again 100 times while this process tried)");
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    char buf[512] = {0};
+    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+    ::close(fd);
+    if (err != EWOULDBLOCK) {
+      throw StoreError(store_path + ": cannot take the store's writer lock " + path_ + " (" +
+                       std::strerror(err) + ")");
+    }
+    const std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n))
+                                     : "a process that has not yet said which";
+    throw StoreError(store_path + " is being written by " + holder +
+                     "; it has one writer at a time (readers read it meanwhile). Wait for it "
+                     "to finish, or stop it and run the same command to resume");
+  }
+  char host[256] = {0};
+  if (::gethostname(host, sizeof host - 1) != 0) std::strcpy(host, "unknown");
+  const std::time_t t = std::time(nullptr);
+  char when[32];
+  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  const std::string me =
+      "process " + std::to_string(::getpid()) + " on host " + host + " (since " + when + ")";
+  // Who holds it, for the message of a second writer; the lock is the flock, so a file
+  // system too full to take these bytes still refuses a second writer.
+  (void)!::ftruncate(fd, 0);
+  (void)!::pwrite(fd, me.data(), me.size(), 0);
+  fd_ = fd;
+}
+
+void WriterLock::CloseInChild() const {
+  if (fd_ >= 0) ::close(fd_);
 }
 
 WriterLock::WriterLock(WriterLock&& o) noexcept : fd_(o.fd_), path_(std::move(o.path_)) {
@@ -354,7 +371,7 @@ WriterLock::WriterLock(WriterLock&& o) noexcept : fd_(o.fd_), path_(std::move(o.
 
 WriterLock::~WriterLock() {
   if (fd_ < 0) return;
-  ::unlink(path_.c_str());  // before the lock goes: see the constructor
+  (void)!::ftruncate(fd_, 0);  // no holder named while none holds it
   ::close(fd_);
 }
 
@@ -504,6 +521,8 @@ Store Store::OpenChecked(const std::string& path, std::optional<WriterLock> lock
     try {
       Statement q(s.db_, "PRAGMA quick_check(1)");
       if (q.Step()) problem = Text(q.get(), 0);
+    } catch (const StoreWriteError&) {
+      throw;  // the machine refused (a full disk, say): the store is not damaged
     } catch (const StoreError& e) {
       problem = e.what();
     }
@@ -520,6 +539,8 @@ Store Store::OpenChecked(const std::string& path, std::optional<WriterLock> lock
   std::map<std::string, std::string> meta;
   try {
     meta = s.Meta();
+  } catch (const StoreWriteError&) {
+    throw;
   } catch (const StoreError&) {  // no meta table
   }
   if (!meta.count("format") || meta.at("format").rfind("wingman-campaign", 0) != 0) {

@@ -183,7 +183,6 @@ TEST(StoreFaults, AStoreRemovedUnderItsWriterStopsIt) {
   EXPECT_NE(msg.find("store removed: " + store + " was removed or replaced"), std::string::npos)
       << msg;
   EXPECT_FALSE(std::filesystem::exists(store));  // nothing written to a new file at the path
-  EXPECT_FALSE(std::filesystem::exists(store + "-writer"));
 }
 
 TEST(StoreFaults, ASecondWriterIsRefusedWithTheHolderWhileReadersRead) {
@@ -206,7 +205,8 @@ TEST(StoreFaults, ASecondWriterIsRefusedWithTheHolderWhileReadersRead) {
     EXPECT_EQ(Cli("export " + store + " --csv --table events >/dev/null"), 0);
     EXPECT_EQ(Cli("verify " + store + " --replay 0.02 >/dev/null"), 0);
   }
-  EXPECT_EQ(kill(pid, 0), 0) << "the campaign ended before the readers did: nothing was shown";
+  EXPECT_EQ(waitpid(pid, nullptr, WNOHANG), 0)
+      << "the campaign ended before the readers did: nothing was shown";
   // The lock goes with its process, however it ends: a SIGKILL leaves nothing to clean.
   kill(pid, SIGKILL);
   EXPECT_EQ(ExitOf(pid), -1);
@@ -228,8 +228,8 @@ TEST(StoreFaults, OneWriterLockPerStoreEvenInOneProcess) {
           << e.what();
     }
   }
-  EXPECT_FALSE(std::filesystem::exists(store + "-writer"));  // released and removed
-  const WriterLock again(store);                             // free again
+  EXPECT_EQ(Slurp(store + "-writer"), "");  // released: it names no holder
+  const WriterLock again(store);            // free again
 }
 
 }  // namespace

@@ -639,7 +639,8 @@ TEST(TuneCli, WritesResultsAndRejectsABadJob) {
 }
 
 TEST(TuneCli, ASecondTunerOfOneDirectoryIsRefusedAtOnce) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "wingman-tune-two";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("wingman-tune-two-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "journal.tsv") << "a first tuner's journal\n";

@@ -40,11 +40,15 @@ class StoreError : public std::runtime_error {
 class StoreWriteError : public StoreError {
  public:
   enum class Cause { kDiskFull, kIoError, kReadOnly, kRemoved };
-  StoreWriteError(Cause cause, const std::string& message) : StoreError(message), cause_(cause) {}
+  StoreWriteError(Cause cause, const std::string& message, bool explained = false)
+      : StoreError(message), cause_(cause), explained_(explained) {}
   [[nodiscard]] Cause cause() const { return cause_; }
+  /// Says already what is stored and how to resume (RethrowStoreFault's).
+  [[nodiscard]] bool explained() const { return explained_; }
 
  private:
   Cause cause_;
+  bool explained_;
 };
 
 /// The StoreWriteError of an output file (an export, a JUnit file, a tuning result) that the
@@ -63,7 +67,8 @@ inline constexpr int kExitStoreFault = 4;
 /// The one writer of a store: an exclusive lock (flock) on `STORE-writer`, which holds the
 /// holder's process id, host and start time. A second writer of the same store is refused at
 /// once with the holder's; readers take no lock. The lock goes with its process, however
-/// that ends (a SIGKILL included), so a killed campaign resumes without clean-up.
+/// that ends (a SIGKILL included), so a killed campaign resumes without clean-up; the file
+/// stays, empty.
 class WriterLock {
  public:
   /// Takes the lock of the store at `store_path` or throws StoreError naming the holder.
@@ -72,6 +77,9 @@ class WriterLock {
   WriterLock& operator=(WriterLock&&) = delete;
   WriterLock(const WriterLock&) = delete;
   ~WriterLock();
+  /// In a child forked without exec: closes the child's copy, so that the lock goes with
+  /// the parent (a flock is held while any descriptor of its open file stays open).
+  void CloseInChild() const;
 
  private:
   int fd_{-1};
@@ -114,6 +122,11 @@ class Store {
   void Write(const std::vector<RunRecord>& rows);
   /// The number of stored runs.
   [[nodiscard]] long Count() const;
+  /// In a child forked without exec (an isolated run): lets the writer lock go with the
+  /// parent (WriterLock::CloseInChild).
+  void CloseLockInChild() const {
+    if (lock_) lock_->CloseInChild();
+  }
   /// Every row in run-id order.
   void ForEach(const std::function<void(const RunRecord&)>& f) const;
   [[nodiscard]] std::vector<RunRecord> ReadAll() const;
