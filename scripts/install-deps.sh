@@ -13,6 +13,7 @@ packages=(
   clang-format python3 python3-matplotlib python3-yaml
   chromium
   clang libclang-rt-dev libomp-dev
+  time
 )
 
 missing=()
