@@ -39,7 +39,14 @@ endif()
 if(WINGMAN_WITH_MPI)
   target_compile_definitions(wingman_tests PRIVATE WINGMAN_WITH_MPI_HELPER=1)
 endif()
-gtest_discover_tests(wingman_tests DISCOVERY_TIMEOUT 60)
+# The tests' temporary files (stores, campaigns and traces at fixed names under gtest's
+# TempDir(), which reads TEST_TMPDIR) go in a directory of the build directory's own: the
+# suites of two build directories run at once (a sanitizer run beside the release one) would
+# otherwise write, remove and lock each other's stores in /tmp.
+set(WINGMAN_TEST_TMPDIR ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+file(MAKE_DIRECTORY ${WINGMAN_TEST_TMPDIR})
+gtest_discover_tests(wingman_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR})
 add_test(NAME Reports.CampaignComparisonAndTuningPlot
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reports/reports_test.sh $<TARGET_FILE:wingman>
                  ${PROJECT_SOURCE_DIR})

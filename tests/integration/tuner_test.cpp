@@ -56,7 +56,7 @@ std::string Data(const std::string& f) {
 /// Writes a job next to the test campaign with `body` after the campaign line.
 std::string WriteJob(const std::string& name, const std::string& body) {
   const std::string path =
-      std::filesystem::temp_directory_path() / ("wingman-tune-" + name + ".yaml");
+      std::filesystem::path(::testing::TempDir()) / ("wingman-tune-" + name + ".yaml");
   std::ofstream(path) << "campaign: " << Data("mc-campaign.yaml") << "\n" << body;
   return path;
 }
@@ -170,10 +170,10 @@ std::string WriteJobOn(const std::string& name, const std::string& campaign_tail
   text.replace(text.find("scenario: mc-scenario.yaml"), 26,
                "scenario: " + Data("mc-scenario.yaml"));
   const std::string cp =
-      std::filesystem::temp_directory_path() / ("wingman-tune-" + name + "-campaign.yaml");
+      std::filesystem::path(::testing::TempDir()) / ("wingman-tune-" + name + "-campaign.yaml");
   std::ofstream(cp) << text << campaign_tail;
   const std::string jp =
-      std::filesystem::temp_directory_path() / ("wingman-tune-" + name + ".yaml");
+      std::filesystem::path(::testing::TempDir()) / ("wingman-tune-" + name + ".yaml");
   std::ofstream(jp) << "campaign: " << cp << "\n" << job_body;
   return jp;
 }
@@ -340,7 +340,8 @@ TEST(Tune, Nsga2GivesADeterministicParetoFrontAndChoosesOnItWithTheRequirements)
 
 TEST(Tune, AKilledJobResumesFromItsJournalToTheSameResult) {
   const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
-  const std::string journal = std::filesystem::temp_directory_path() / "wingman-tune-journal.tsv";
+  const std::string journal =
+      std::filesystem::path(::testing::TempDir()) / "wingman-tune-journal.tsv";
   std::filesystem::remove(journal);
   TuneOptions whole;
   whole.threads = 2;
@@ -512,7 +513,8 @@ TEST(Tune, EvaluationBudgetStopsAndIsReportedNotConverged) {
 TEST(TunedCampaign, FliesExactlyWhatTheTunerEvaluated) {
   const TuningJob j = LoadTuningJob(Data("tune-job.yaml"));
   const std::vector<double> best = {5.25, 31000};
-  const std::string path = std::filesystem::temp_directory_path() / "wingman-tuned-campaign.yaml";
+  const std::string path =
+      std::filesystem::path(::testing::TempDir()) / "wingman-tuned-campaign.yaml";
   std::ofstream(path) << TunedCampaignYaml(j, best);
   const mc::CampaignSpec c = mc::LoadCampaign(path);
   EXPECT_EQ(c.name, "mc-test-tuned");
@@ -557,7 +559,7 @@ TEST(Tune, AnExceptionInsideTheOptimiserReachesTheCallerWithItsMessage) {
 /// A campaign on a copy of the test scenario with `extra_apf` added under `apf:`.
 std::string WriteCampaign(const std::string& name, const std::string& extra_apf,
                           const std::string& campaign_tail) {
-  const auto dir = std::filesystem::temp_directory_path();
+  const auto dir = std::filesystem::path(::testing::TempDir());
   std::ifstream in(Data("mc-scenario.yaml"));
   std::string scen((std::istreambuf_iterator<char>(in)), {});
   const std::size_t at = scen.find("apf:\n") + 5;
@@ -604,7 +606,8 @@ TEST(CampaignOverrides, BadInputIsLocated) {
 }
 
 TEST(TuneCli, WritesResultsAndRejectsABadJob) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "wingman-tune-cli";
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "wingman-tune-cli";
   std::filesystem::remove_all(dir);
   const std::string cmd = std::string(WINGMAN_BINARY) + " tune " + Data("tune-job.yaml") +
                           " --out " + dir.string() + " --quiet --threads 2 > " +
@@ -679,7 +682,7 @@ TEST(TuneCli, SigkilledMidJobResumesToTheSameFilesAndCertifies) {
       "kill", "",
       "training_runs: 12\nvalidation_runs: 8\n" + kTwoGains +
           "certification: {runs: 10}\noptimizer: {method: bobyqa, max_evaluations: 30}\n");
-  const auto tmp = std::filesystem::temp_directory_path();
+  const auto tmp = std::filesystem::path(::testing::TempDir());
   const std::filesystem::path whole = tmp / "wingman-tune-whole",
                               killed = tmp / "wingman-tune-killed";
   std::filesystem::remove_all(whole);
