@@ -18,7 +18,7 @@ case "$mode" in
   asan)
     dir=build-asan
     filter=${2:-.}
-    exclude='Mpi|MPI'
+    exclude='(^|\.)Mpi|MPI'
     cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DWINGMAN_SANITIZE=address >/dev/null
     export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
     export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
@@ -28,11 +28,15 @@ case "$mode" in
     # (false positives). LLVM's libomp with the Archer tool tells TSan about OpenMP's
     # synchronisation, so what TSan reports is real; no suppressions are used. Archer asks for
     # ignore_noninstrumented_modules (accesses inside libomp itself are not ours to check).
-    # The threaded tests: the runner at 1 and 2 threads, shards, resume, injected faults; the
-    # tuner's batches and optimisers; the store and its writer thread; the live server.
+    # The threaded tests: the runner at 1 and 2 threads, shards, resume, injected faults,
+    # crash recovery, SIGINT and SIGKILL; the tuner's batches, optimisers and killed jobs; the
+    # store, its writer thread and its faults; the live server and its Ctrl-C. They fork while
+    # the forking process has one thread, and the child execs a TSan build of the program (a
+    # report exits 66) or flies one isolated run alone. MPI is left out (OpenMPI and mpiexec
+    # are not instrumented).
     dir=build-tsan
     filter=${2:-'Runner|Tune|Evaluator|Batch|Thread|Store|Live'}
-    exclude='Mpi|MPI|Crash|Kill|Sigint|Signal'
+    exclude='(^|\.)Mpi|MPI'
     cmake -S . -B $dir "${generator[@]}" "${common[@]}" -DCMAKE_CXX_COMPILER=clang++ \
       -DWINGMAN_SANITIZE=thread >/dev/null
     archer=$(find /usr/lib/llvm-*/lib -name libarcher.so | sort -V | tail -1)

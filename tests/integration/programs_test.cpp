@@ -16,6 +16,7 @@
 
 #include <fcntl.h>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -40,6 +41,11 @@ Mapped RunAndReadMaps(const std::vector<std::string>& args) {
   Mapped m;
   const pid_t pid = ::fork();
   if (pid == 0) {
+    // In an ASan build LeakSanitizer would abort the program at its exit ("does not work
+    // under ptrace": it stops the world with ptrace itself); the maps are read here, and the
+    // other tests check the same programs for leaks.
+    const char* asan = std::getenv("ASAN_OPTIONS");
+    ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + ":detect_leaks=0").c_str(), 1);
     ::ptrace(PTRACE_TRACEME, 0, nullptr, nullptr);
     const int null = ::open("/dev/null", O_RDWR);
     ::dup2(null, 0);
