@@ -643,7 +643,7 @@ TEST(TuneCli, WritesResultsAndRejectsABadJob) {
 
 TEST(TuneCli, ASecondTunerOfOneDirectoryIsRefusedAtOnce) {
   const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("wingman-tune-two-" + std::to_string(::getpid()));
+      std::filesystem::path(::testing::TempDir()) / "wingman-tune-two";
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "journal.tsv") << "a first tuner's journal\n";

@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <functional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -21,17 +20,10 @@ namespace wingman::mc {
 
 inline const std::string kData = std::string(WINGMAN_SOURCE_DIR) + "/tests/data/";
 
-/// The directory of this build's test files: the test suites of two builds (a release and a
-/// sanitizer build) run at once on one machine must not remove each other's stores.
-inline std::string TestDir() {
-  static const std::string dir = [] {
-    const std::string d = ::testing::TempDir() + "/wingman-tests-" +
-                          std::to_string(std::hash<std::string>{}(WINGMAN_BINARY) % 1000000);
-    std::filesystem::create_directories(d);
-    return d;
-  }();
-  return dir;
-}
+/// The directory of the tests' files: gtest's TempDir(), which ctest points at the build
+/// directory's own tests/tmp (tests/CMakeLists.txt), so that two builds' suites run at once
+/// never share a store.
+inline std::string TestDir() { return ::testing::TempDir(); }
 
 /// A path in TestDir named after the test: `TestDir()/wm_mc_TEST_name`.
 inline std::string TestPath(const std::string& name) {
