@@ -8,9 +8,9 @@
 #                                                MPI helper (no MPI test runs under a sanitizer),
 #                                                line tables only (reports keep file:line), and
 #                                                for tsan the default selection but the two
-#                                                StoreFaults tests that fly a 2,000-run campaign
-#                                                three times (half the run's CPU; the same
-#                                                refused-write path is taken by the others)
+#                                                StoreFaults tests that fly 2,000-run campaigns
+#                                                in three commands (half the CPU; the path of a
+#                                                write refused in the writer thread stays)
 # Any sanitizer report fails the test it comes from (halt_on_error / no recovery).
 set -euo pipefail
 cd "$(dirname "$0")/.."
