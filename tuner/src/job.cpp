@@ -13,16 +13,16 @@
 namespace wingman::tune {
 
 using detail::Describe;
+using detail::kAny;
 using detail::KindHint;
 using detail::KindOfText;
-using detail::ReadConfigText;
-using detail::RefuseOtherKind;
-using detail::kAny;
 using detail::kNonNegative;
 using detail::kPositive;
 using detail::LineOf;
 using detail::LoadYaml;
 using detail::Map;
+using detail::ReadConfigText;
+using detail::RefuseOtherKind;
 
 namespace {
 
