@@ -18,6 +18,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <variant>
 
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
@@ -67,8 +68,13 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
       << v(q(4).lower95) << ", " << v(q(4).upper95) << "]  " << std::setw(9) << v(q(5).value) << " "
       << std::setw(9) << v(m.min) << " " << std::setw(9) << v(m.max) << "\n";
     if (m.never > 0) {
-      o << "  " << std::setw(36) << "" << m.never << " of the " << m.n
-        << " never reached every shape they were ordered (" << v(100.0 * m.never / m.n)
+      const std::size_t bracket = m.name.find('[');
+      const std::string what =
+          bracket == std::string::npos
+              ? "every shape they were ordered"
+              : m.name.substr(bracket + 1, m.name.size() - bracket - 2) + " once ordered";
+      o << "  " << std::setw(36) << "" << m.never << " of the " << m.n << " never reached " << what
+        << " (" << v(100.0 * m.never / m.n)
         << " %): never, beyond every bound, in the quantiles; the mean of the others\n";
     }
   }
@@ -237,6 +243,91 @@ int RunStats() {
   return 0;
 }
 
+// The export's renderings, from the record schema (record.h): a number as the store holds it
+// (nothing for NaN), a text as it is (CSV quoting where needed), a flag as 0 or 1.
+std::string CsvText(const std::string& v) {
+  if (v.find_first_of(",\"\n") == std::string::npos) return v;
+  std::string o = "\"";
+  for (char ch : v) o += ch == '"' ? std::string("\"\"") : std::string(1, ch);
+  return o + "\"";
+}
+void CsvField(std::ostream& o, const std::string& v, bool) { o << CsvText(v); }
+void CsvField(std::ostream& o, int v, bool nullable) {
+  if (!nullable || v >= 0) o << v;
+}
+void CsvField(std::ostream& o, double v, bool) {
+  if (std::isfinite(v)) o << v;
+}
+void CsvField(std::ostream& o, bool v, bool) { o << (v ? 1 : 0); }
+nlohmann::json JsonField(const std::string& v, bool nullable) {
+  return nullable && v.empty() ? nlohmann::json(nullptr) : nlohmann::json(v);
+}
+nlohmann::json JsonField(int v, bool nullable) {
+  return nullable && v < 0 ? nlohmann::json(nullptr) : nlohmann::json(v);
+}
+nlohmann::json JsonField(double v, bool) { return JsonNumber(v); }
+nlohmann::json JsonField(bool v, bool) { return v; }
+
+/// `wingman export --csv --table NAME` of a child table: run_id, seq and the schema's columns.
+template <typename Row>
+void WriteTableCsv(std::ostream& out, const mc::Store& store, const mc::Table<Row>& t) {
+  out << "run_id,seq";
+  for (const mc::Column<Row>& c : t.columns) out << ',' << c.name;
+  out << '\n';
+  store.ForEach([&](const mc::RunRecord& r) {
+    const std::vector<Row>& rows = r.*t.rows;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      out << r.run_id << ',' << i;
+      for (const mc::Column<Row>& c : t.columns) {
+        out << ',';
+        std::visit([&](auto member) { CsvField(out, rows[i].*member, c.nullable); }, c.member);
+      }
+      out << '\n';
+    }
+  });
+}
+
+void WriteRunsCsv(std::ostream& out, const mc::Store& store) {
+  out << "run_id,status,wall_s";
+  for (const char* c : mc::kMetricColumns) out << ',' << c;
+  out << ",message,dispersed\n";
+  auto quoted = [](const std::string& v) {  // always quoted: a message or a JSON object
+    std::string o = "\"";
+    for (char ch : v) o += ch == '"' ? std::string("\"\"") : std::string(1, ch);
+    return o + "\"";
+  };
+  store.ForEach([&](const mc::RunRecord& r) {
+    out << r.run_id << ',' << r.status << ',' << r.wall_s;
+    for (double v : r.metrics) CsvField(out << ',', v, true);
+    out << ',' << quoted(r.message) << ',' << quoted(r.dispersed_json) << '\n';
+  });
+}
+
+/// One run of `wingman export --json`: its columns, metrics, drawn values and child tables.
+nlohmann::json RunJson(const mc::RunRecord& r) {
+  nlohmann::json m = nlohmann::json::object();
+  for (std::size_t i = 0; i < r.metrics.size(); ++i)
+    m[mc::kMetricColumns[i]] = JsonNumber(r.metrics[i]);
+  nlohmann::json run = {{"run_id", r.run_id},
+                        {"status", r.status},
+                        {"message", r.message},
+                        {"wall_s", r.wall_s},
+                        {"metrics", m},
+                        {"dispersed", nlohmann::json::parse(r.dispersed_json, nullptr, false)}};
+  mc::ForEachTable([&](const auto& t) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const auto& row : r.*t.rows) {
+      nlohmann::json o = nlohmann::json::object();
+      for (const auto& c : t.columns) {
+        std::visit([&](auto member) { o[c.name] = JsonField(row.*member, c.nullable); }, c.member);
+      }
+      rows.push_back(std::move(o));
+    }
+    run[t.name] = std::move(rows);
+  });
+  return run;
+}
+
 int RunExport() {
   McArgs& a = A();
   if (a.csv == a.as_json) {
@@ -256,134 +347,16 @@ int RunExport() {
     out = &file;
   }
   const mc::Store store = mc::Store::Open(a.store, true);
-  auto real = [](std::ostream& o, double v) -> std::ostream& {
-    if (std::isfinite(v)) o << v;
-    return o;
-  };
-  auto events_json = [](const mc::RunRecord& r) {
-    nlohmann::json ev = nlohmann::json::array();
-    for (const mc::EventRow& e : r.events) {
-      ev.push_back({{"kind", e.kind},
-                    {"who", mc::WhoLabel(e.a, e.b)},
-                    {"a", e.a},
-                    {"b", e.b < 0 ? nlohmann::json(nullptr) : nlohmann::json(e.b)},
-                    {"object", e.object},
-                    {"start_s", JsonNumber(e.start_s)},
-                    {"duration_s", JsonNumber(e.duration_s)},
-                    {"worst", JsonNumber(e.worst)},
-                    {"worst_time_s", JsonNumber(e.worst_time_s)},
-                    {"where_ned_m",
-                     {JsonNumber(e.where_ned_m[0]), JsonNumber(e.where_ned_m[1]),
-                      JsonNumber(e.where_ned_m[2])}},
-                    {"where_leader_m",
-                     {JsonNumber(e.where_leader_m[0]), JsonNumber(e.where_leader_m[1]),
-                      JsonNumber(e.where_leader_m[2])}},
-                    {"phase", e.phase},
-                    {"phase_object", e.phase_object},
-                    {"leader_inside", e.leader_inside},
-                    {"slot_inside", e.slot_inside},
-                    {"link_stale", e.link_stale},
-                    {"link_dropped", e.link_dropped},
-                    {"saturated", e.saturated},
-                    {"link_age_s", JsonNumber(e.link_age_s)},
-                    {"leader_turning", e.leader_turning}});
-    }
-    return ev;
-  };
-  if (a.csv && a.table == "events") {
-    *out << "run_id,seq,kind,who,a,b,object,start_s,duration_s,worst,worst_time_s,north_m,east_m,"
-            "down_m,forward_m,right_m,below_m,phase,phase_object,leader_inside,slot_inside,"
-            "link_stale,link_dropped,saturated,link_age_s,leader_turning\n"
-         << std::setprecision(17);
-    store.ForEach([&](const mc::RunRecord& r) {
-      for (std::size_t i = 0; i < r.events.size(); ++i) {
-        const mc::EventRow& e = r.events[i];
-        *out << r.run_id << ',' << i << ',' << e.kind << ',' << mc::WhoLabel(e.a, e.b) << ',' << e.a
-             << ',';
-        if (e.b >= 0) *out << e.b;
-        *out << ',' << e.object;
-        for (double v :
-             {e.start_s, e.duration_s, e.worst, e.worst_time_s, e.where_ned_m[0], e.where_ned_m[1],
-              e.where_ned_m[2], e.where_leader_m[0], e.where_leader_m[1], e.where_leader_m[2]}) {
-          real(*out << ',', v);
-        }
-        *out << ',' << e.phase << ',' << e.phase_object << ',' << e.leader_inside << ','
-             << e.slot_inside << ',' << e.link_stale << ',' << e.link_dropped << ',' << e.saturated
-             << ',';
-        real(*out, e.link_age_s) << ',' << e.leader_turning << '\n';
-      }
-    });
-  } else if (a.csv && a.table == "pairs") {
-    *out << "run_id,a,b,who,min_m,time_s\n" << std::setprecision(17);
-    store.ForEach([&](const mc::RunRecord& r) {
-      for (const mc::PairRow& p : r.pairs) {
-        *out << r.run_id << ',' << p.a << ',' << p.b << ',' << mc::WhoLabel(p.a, p.b) << ',';
-        real(*out, p.min_m) << ',';
-        real(*out, p.time_s) << '\n';
-      }
-    });
-  } else if (a.csv && a.table == "clearances") {
-    *out << "run_id,aircraft,who,object_kind,object,min_m,time_s,inside_s\n"
-         << std::setprecision(17);
-    store.ForEach([&](const mc::RunRecord& r) {
-      for (const mc::ClearanceRow& c : r.clearances) {
-        *out << r.run_id << ',' << c.aircraft << ',' << AircraftLabel(c.aircraft) << ','
-             << (c.zone ? "zone" : "obstacle") << ',' << c.object << ',';
-        real(*out, c.min_m) << ',';
-        real(*out, c.time_s) << ',';
-        real(*out, c.inside_s) << '\n';
-      }
-    });
+  *out << std::setprecision(17);
+  if (a.csv && a.table == "runs") {
+    WriteRunsCsv(*out, store);
   } else if (a.csv) {
-    *out << "run_id,status,wall_s";
-    for (const char* c : mc::kMetricColumns) *out << ',' << c;
-    *out << ",message,dispersed\n" << std::setprecision(17);
-    auto csv = [](const std::string& s) {
-      std::string o = "\"";
-      for (char ch : s) o += ch == '"' ? std::string("\"\"") : std::string(1, ch);
-      return o + "\"";
-    };
-    store.ForEach([&](const mc::RunRecord& r) {
-      *out << r.run_id << ',' << r.status << ',' << r.wall_s;
-      for (double v : r.metrics) {
-        *out << ',';
-        if (std::isfinite(v)) *out << v;
-      }
-      *out << ',' << csv(r.message) << ',' << csv(r.dispersed_json) << '\n';
+    mc::ForEachTable([&](const auto& t) {
+      if (a.table == t.name) WriteTableCsv(*out, store, t);
     });
   } else {
     nlohmann::json rows = nlohmann::json::array();
-    store.ForEach([&](const mc::RunRecord& r) {
-      nlohmann::json m = nlohmann::json::object();
-      for (std::size_t i = 0; i < r.metrics.size(); ++i)
-        m[mc::kMetricColumns[i]] = JsonNumber(r.metrics[i]);
-      nlohmann::json pairs = nlohmann::json::array(), clearances = nlohmann::json::array();
-      for (const mc::PairRow& p : r.pairs) {
-        pairs.push_back({{"a", p.a},
-                         {"b", p.b},
-                         {"who", mc::WhoLabel(p.a, p.b)},
-                         {"min_m", JsonNumber(p.min_m)},
-                         {"time_s", JsonNumber(p.time_s)}});
-      }
-      for (const mc::ClearanceRow& c : r.clearances) {
-        clearances.push_back({{"aircraft", c.aircraft},
-                              {"who", AircraftLabel(c.aircraft)},
-                              {"object_kind", c.zone ? "zone" : "obstacle"},
-                              {"object", c.object},
-                              {"min_m", JsonNumber(c.min_m)},
-                              {"time_s", JsonNumber(c.time_s)},
-                              {"inside_s", JsonNumber(c.inside_s)}});
-      }
-      rows.push_back({{"run_id", r.run_id},
-                      {"status", r.status},
-                      {"message", r.message},
-                      {"wall_s", r.wall_s},
-                      {"metrics", m},
-                      {"dispersed", nlohmann::json::parse(r.dispersed_json, nullptr, false)},
-                      {"events", events_json(r)},
-                      {"pairs", pairs},
-                      {"clearances", clearances}});
-    });
+    store.ForEach([&](const mc::RunRecord& r) { rows.push_back(RunJson(r)); });
     nlohmann::json meta = store.Meta();
     *out << nlohmann::json{{"meta", meta}, {"runs", rows}}.dump(
                 1, ' ', false, nlohmann::json::error_handler_t::replace)

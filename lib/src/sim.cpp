@@ -55,6 +55,8 @@ const char* EventKindName(EventKind k) {
       return "envelope_exit";
     case EventKind::kNonFinite:
       return "non_finite";
+    case EventKind::kFormationUnreached:
+      return "formation_unreached";
   }
   return "unknown";
 }
@@ -101,6 +103,11 @@ struct Craft {
   double data_time_s{0};     ///< when the data of the follower's command were sampled
   bool dropped{false};       ///< its latest link message was lost
   Kinematics leader_packet;  ///< PID law on a link: the leader's state as last received
+  // While the ordered shape is yet to be reached: since when the follower is within the
+  // tolerance of its slot (NaN: not now), and its largest slot error since the order.
+  double in_slot_since_s{std::numeric_limits<double>::quiet_NaN()};
+  double window_worst_m{-std::numeric_limits<double>::infinity()};
+  double window_worst_s{0};
 };
 
 /// Events while they last, one slot each: whether it is on, apart (what every step tests),
@@ -366,6 +373,7 @@ class Flight {
                    const std::vector<Kinematics>& state) const;
   void Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
              EventKind k, int a, int b, int object);
+  void CloseFormationWindow();
 
   const SimOptions& opt;
   const TraceSink& trace;
@@ -594,6 +602,7 @@ void Flight::ApplyDueEntries() {
 }
 
 void Flight::Apply(const ScheduleEntry& e) {
+  if (e.shape) CloseFormationWindow();  // before the entry changes the leader's targets
   if (e.manoeuvre) {
     for (int i = 0; i < n; ++i) {
       // The leader always, autonomous followers too: they fly the manoeuvre on their own.
@@ -619,6 +628,10 @@ void Flight::Apply(const ScheduleEntry& e) {
     }
   }
   if (e.shape) {
+    for (int i = 1; i < n; ++i) {
+      crafts[i].in_slot_since_s = std::numeric_limits<double>::quiet_NaN();
+      crafts[i].window_worst_m = -std::numeric_limits<double>::infinity();
+    }
     shape = *e.shape;
     m.formations.push_back({shape.name, t, std::nullopt, {}});
     reach_open = true;
@@ -800,6 +813,32 @@ void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, c
   } else if (o->on[slot]) {
     CloseEvent(o, slot, t);
   }
+}
+
+// A shape's window closes (the next shape ordered, or the run's end) at the last recorded
+// step: each follower that had not held its slot for the hold time by then is an event, with
+// its place, phase and circumstances at that step.
+void Flight::CloseFormationWindow() {
+  if (!reach_open || m.formations.size() < 2 || recorded == 0) return;
+  const FormationReach& reach = m.formations.back();
+  const double end_s = last_recorded_s;
+  const double now_s = t;
+  t = end_s;  // the step the state is of, for StartEvent's circumstances
+  for (int i = 1; i < n; ++i) {
+    const Craft& c = crafts[i];
+    if (c.in_slot_since_s <= end_s - formation_hold_s + 1e-9) continue;  // held (NaN: not)
+    Event e = StartEvent(EventKind::kFormationUnreached, i, -1,
+                         static_cast<int>(m.formations.size()) - 1, reach.commanded_s, kinematics);
+    e.duration_s = end_s - reach.commanded_s;
+    e.worst = std::isfinite(c.window_worst_m) ? c.window_worst_m
+                                              : std::numeric_limits<double>::quiet_NaN();
+    e.worst_time_s = c.window_worst_s;
+    e.final = c.slot_error_m;
+    Place(&e, kinematics[i].pos_ned_m);
+    m.events.push_back(e);
+  }
+  t = now_s;
+  reach_open = false;
 }
 
 bool Flight::Probe() {
@@ -1268,6 +1307,16 @@ void Flight::AircraftMetrics() {
   }
   if (any_sat) ++sat_steps_any;
   if (reach_open) {
+    for (int i = 1; i < n; ++i) {
+      Craft& c = crafts[i];
+      if (c.slot_error_m > c.window_worst_m)
+        c.window_worst_m = c.slot_error_m, c.window_worst_s = t;
+      if (!(c.slot_error_m <= formation_tolerance_m)) {
+        c.in_slot_since_s = std::numeric_limits<double>::quiet_NaN();
+      } else if (std::isnan(c.in_slot_since_s)) {
+        c.in_slot_since_s = t;
+      }
+    }
     if (all_in_slot) {
       if (!in_slot_since) in_slot_since = t;
       if (t - *in_slot_since >= formation_hold_s - 1e-9) {
@@ -1325,6 +1374,7 @@ RunResult Flight::Finish() {
       if (open->on[k]) CloseEvent(open, k, last_recorded_s);
     }
   }
+  CloseFormationWindow();
   // Clearances aircraft-major, obstacles then zones.
   for (int i = 0; i < n; ++i) {
     for (int q = n_zones; q < n_objects; ++q) m.clearances.push_back(clearance[q * n + i]);

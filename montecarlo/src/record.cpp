@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <type_traits>
+#include <variant>
 
 namespace wingman::mc {
 
@@ -69,17 +71,23 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
   for (const Event& e : m.events) {
     EventRow row;
     row.kind = EventKindName(e.kind);
+    row.who = WhoLabel(e.a, e.b);
     row.a = e.a;
     row.b = e.b;
-    row.object = object_name(e.kind == EventKind::kNoFlyEntry, e.object);
+    row.object = e.kind == EventKind::kFormationUnreached
+                     ? m.formations[static_cast<std::size_t>(e.object)].shape
+                     : object_name(e.kind == EventKind::kNoFlyEntry, e.object);
     row.start_s = e.start_s;
     row.duration_s = e.duration_s;
     row.worst = e.worst;
     row.worst_time_s = e.worst_time_s;
-    for (int k = 0; k < 3; ++k) {
-      row.where_ned_m[k] = e.where_ned_m[k];
-      row.where_leader_m[k] = e.where_leader_m[k];
-    }
+    row.final = e.final;
+    row.north_m = e.where_ned_m.x();
+    row.east_m = e.where_ned_m.y();
+    row.down_m = e.where_ned_m.z();
+    row.forward_m = e.where_leader_m.x();
+    row.right_m = e.where_leader_m.y();
+    row.below_m = e.where_leader_m.z();
     row.phase = PhaseName(e.phase);
     row.phase_object = object_name(e.phase_zone, e.phase_object);
     row.leader_inside = e.at_start.leader_inside;
@@ -91,10 +99,22 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
     row.link_age_s = e.at_start.link_age_s;
     rec.events.push_back(row);
   }
-  for (const PairSeparation& p : m.pairs) rec.pairs.push_back({p.a, p.b, p.min_m, p.time_s});
+  for (const PairSeparation& p : m.pairs) {
+    rec.pairs.push_back({p.a, p.b, WhoLabel(p.a, p.b), p.min_m, p.time_s});
+  }
   for (const AircraftClearance& c : m.clearances) {
-    rec.clearances.push_back(
-        {c.aircraft, c.zone, object_name(c.zone, c.object), c.min_m, c.time_s, c.inside_s});
+    rec.clearances.push_back({c.aircraft, AircraftLabel(c.aircraft), c.zone ? "zone" : "obstacle",
+                              object_name(c.zone, c.object), c.min_m, c.time_s, c.inside_s});
+  }
+  for (const FormationReach& f : m.formations) {
+    FormationRow row;
+    row.shape = f.shape;
+    row.commanded_s = f.commanded_s;
+    row.reached_after_s = f.reached_after_s.value_or(kNan);
+    for (std::size_t k = 0; k < f.assignment.size(); ++k) {
+      row.assignment += (k ? " " : "") + std::to_string(f.assignment[k] + 1);
+    }
+    rec.formations.push_back(row);
   }
   return rec;
 }
@@ -121,15 +141,17 @@ std::string Checksum(const RunRecord& r) {
   };
   canon(c.wall_s);
   for (double& v : c.metrics) canon(v);
-  for (EventRow& e : c.events) {
-    for (double* v : {&e.start_s, &e.duration_s, &e.worst, &e.worst_time_s, &e.link_age_s}) {
-      canon(*v);
+  ForEachTable([&](const auto& table) {
+    for (auto& row : c.*table.rows) {
+      for (const auto& col : table.columns) {
+        std::visit(
+            [&](auto member) {
+              if constexpr (std::is_same_v<decltype(row.*member), double&>) canon(row.*member);
+            },
+            col.member);
+      }
     }
-    for (double& v : e.where_ned_m) canon(v);
-    for (double& v : e.where_leader_m) canon(v);
-  }
-  for (PairRow& p : c.pairs) canon(p.min_m), canon(p.time_s);
-  for (ClearanceRow& k : c.clearances) canon(k.min_m), canon(k.time_s), canon(k.inside_s);
+  });
   return Fnv1a64(Serialize(c));
 }
 
@@ -150,26 +172,18 @@ bool SameBits(const RunRecord& a, const RunRecord& b, std::string* diff) {
     }
   }
   // The rows compare through their exact serialisation (doubles bit for bit).
-  auto rows = [](const RunRecord& r, int table) {
-    RunRecord only;
-    if (table == 0) only.events = r.events;
-    if (table == 1) only.pairs = r.pairs;
-    if (table == 2) only.clearances = r.clearances;
-    return Serialize(only);
-  };
-  const char* tables[] = {"events", "pairs", "clearances"};
-  for (int t = 0; t < 3; ++t) {
-    if (rows(a, t) != rows(b, t)) {
-      const std::size_t na = t == 0   ? a.events.size()
-                             : t == 1 ? a.pairs.size()
-                                      : a.clearances.size();
-      const std::size_t nb = t == 0   ? b.events.size()
-                             : t == 1 ? b.pairs.size()
-                                      : b.clearances.size();
-      return report(std::string(tables[t]) + ": " + std::to_string(na) + " vs " +
-                    std::to_string(nb) + " rows, or their values differ");
+  std::string differ;
+  ForEachTable([&](const auto& table) {
+    if (!differ.empty()) return;
+    RunRecord only_a, only_b;
+    only_a.*table.rows = a.*table.rows;
+    only_b.*table.rows = b.*table.rows;
+    if (Serialize(only_a) != Serialize(only_b)) {
+      differ = std::string(table.name) + ": " + std::to_string((a.*table.rows).size()) + " vs " +
+               std::to_string((b.*table.rows).size()) + " rows, or their values differ";
     }
-  }
+  });
+  if (!differ.empty()) return report(differ);
   return true;
 }
 
@@ -189,7 +203,6 @@ bool GetString(const std::string& in, std::size_t* at, std::string* s) {
   *at += n;
   return true;
 }
-}  // namespace
 
 template <typename T>
 void Put(std::string* out, const T& v) {
@@ -203,6 +216,23 @@ bool Get(const std::string& in, std::size_t* at, T* v) {
   return true;
 }
 
+void PutField(std::string* out, const std::string& v) { PutString(out, v); }
+void PutField(std::string* out, int v) { Put(out, v); }
+void PutField(std::string* out, double v) { Put(out, v); }
+void PutField(std::string* out, bool v) { Put(out, static_cast<std::uint8_t>(v)); }
+bool GetField(const std::string& in, std::size_t* at, std::string* v) {
+  return GetString(in, at, v);
+}
+bool GetField(const std::string& in, std::size_t* at, int* v) { return Get(in, at, v); }
+bool GetField(const std::string& in, std::size_t* at, double* v) { return Get(in, at, v); }
+bool GetField(const std::string& in, std::size_t* at, bool* v) {
+  std::uint8_t b = 0;
+  if (!Get(in, at, &b)) return false;
+  *v = b != 0;
+  return true;
+}
+}  // namespace
+
 std::string Serialize(const RunRecord& r) {
   std::string out;
   const std::int64_t id = r.run_id;
@@ -212,37 +242,14 @@ std::string Serialize(const RunRecord& r) {
   PutString(&out, r.dispersed_json);
   out.append(reinterpret_cast<const char*>(&r.wall_s), sizeof r.wall_s);
   out.append(reinterpret_cast<const char*>(r.metrics.data()), sizeof(double) * r.metrics.size());
-  Put(&out, static_cast<std::uint64_t>(r.events.size()));
-  for (const EventRow& e : r.events) {
-    PutString(&out, e.kind);
-    Put(&out, e.a);
-    Put(&out, e.b);
-    PutString(&out, e.object);
-    for (double v : {e.start_s, e.duration_s, e.worst, e.worst_time_s, e.link_age_s}) Put(&out, v);
-    Put(&out, e.where_ned_m);
-    Put(&out, e.where_leader_m);
-    PutString(&out, e.phase);
-    PutString(&out, e.phase_object);
-    const std::uint8_t flags = e.leader_inside | e.slot_inside << 1 | e.link_stale << 2 |
-                               e.link_dropped << 3 | e.saturated << 4 | e.leader_turning << 5;
-    Put(&out, flags);
-  }
-  Put(&out, static_cast<std::uint64_t>(r.pairs.size()));
-  for (const PairRow& p : r.pairs) {
-    Put(&out, p.a);
-    Put(&out, p.b);
-    Put(&out, p.min_m);
-    Put(&out, p.time_s);
-  }
-  Put(&out, static_cast<std::uint64_t>(r.clearances.size()));
-  for (const ClearanceRow& c : r.clearances) {
-    Put(&out, c.aircraft);
-    Put(&out, static_cast<std::uint8_t>(c.zone));
-    PutString(&out, c.object);
-    Put(&out, c.min_m);
-    Put(&out, c.time_s);
-    Put(&out, c.inside_s);
-  }
+  ForEachTable([&](const auto& table) {
+    Put(&out, static_cast<std::uint64_t>((r.*table.rows).size()));
+    for (const auto& row : r.*table.rows) {
+      for (const auto& col : table.columns) {
+        std::visit([&](auto member) { PutField(&out, row.*member); }, col.member);
+      }
+    }
+  });
   return out;
 }
 
@@ -259,44 +266,22 @@ bool Deserialize(const std::string& in, RunRecord* r) {
   }
   if (!Get(in, &at, &r->wall_s) || !Get(in, &at, &r->metrics)) return false;
   // Counts are bounded by what the buffer can hold, so a corrupt count cannot allocate.
-  std::uint64_t n = 0;
-  if (!Get(in, &at, &n) || n > in.size()) return false;
-  r->events.assign(n, EventRow{});
-  for (EventRow& e : r->events) {
-    std::uint8_t flags = 0;
-    if (!GetString(in, &at, &e.kind) || !Get(in, &at, &e.a) || !Get(in, &at, &e.b) ||
-        !GetString(in, &at, &e.object) || !Get(in, &at, &e.start_s) ||
-        !Get(in, &at, &e.duration_s) || !Get(in, &at, &e.worst) || !Get(in, &at, &e.worst_time_s) ||
-        !Get(in, &at, &e.link_age_s) || !Get(in, &at, &e.where_ned_m) ||
-        !Get(in, &at, &e.where_leader_m) || !GetString(in, &at, &e.phase) ||
-        !GetString(in, &at, &e.phase_object) || !Get(in, &at, &flags)) {
-      return false;
+  bool ok = true;
+  ForEachTable([&](const auto& table) {
+    std::uint64_t n = 0;
+    if (!ok || !Get(in, &at, &n) || n > in.size()) {
+      ok = false;
+      return;
     }
-    e.leader_inside = flags & 1;
-    e.slot_inside = flags & 2;
-    e.link_stale = flags & 4;
-    e.link_dropped = flags & 8;
-    e.saturated = flags & 16;
-    e.leader_turning = flags & 32;
-  }
-  if (!Get(in, &at, &n) || n > in.size()) return false;
-  r->pairs.assign(n, PairRow{});
-  for (PairRow& p : r->pairs) {
-    if (!Get(in, &at, &p.a) || !Get(in, &at, &p.b) || !Get(in, &at, &p.min_m) ||
-        !Get(in, &at, &p.time_s)) {
-      return false;
+    auto& rows = r->*table.rows;
+    rows.assign(n, {});
+    for (auto& row : rows) {
+      for (const auto& col : table.columns) {
+        std::visit([&](auto member) { ok = ok && GetField(in, &at, &(row.*member)); }, col.member);
+      }
     }
-  }
-  if (!Get(in, &at, &n) || n > in.size()) return false;
-  r->clearances.assign(n, ClearanceRow{});
-  for (ClearanceRow& c : r->clearances) {
-    std::uint8_t zone = 0;
-    if (!Get(in, &at, &c.aircraft) || !Get(in, &at, &zone) || !GetString(in, &at, &c.object) ||
-        !Get(in, &at, &c.min_m) || !Get(in, &at, &c.time_s) || !Get(in, &at, &c.inside_s)) {
-      return false;
-    }
-    c.zone = zone != 0;
-  }
+  });
+  if (!ok) return false;
   return at == in.size();
 }
 

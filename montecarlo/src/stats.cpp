@@ -7,6 +7,7 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -58,16 +59,10 @@ QuantileStat QuantileWithInterval(const std::vector<double>& sorted, double p) {
   return q;
 }
 
-std::size_t Column(const std::string& name) {
-  for (std::size_t i = 0; i < kMetricColumns.size(); ++i) {
-    if (name == kMetricColumns[i]) return i;
-  }
-  return kMetricColumns.size();
-}
-
 }  // namespace
 
 bool IsCensored(const std::string& metric) {
+  if (metric.rfind("time_to_formation_s[", 0) == 0) return true;
   return std::any_of(std::begin(kCensoredMetrics), std::end(kCensoredMetrics),
                      [&](const char* name) { return metric == name; });
 }
@@ -126,63 +121,123 @@ bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e) {
   return true;
 }
 
+namespace {
+
+/// The statistics of one metric over the runs: `v` its finite values, `never` the runs whose
+/// value is "never" (beyond every bound).
+MetricStat Describe(const std::string& name, std::vector<double> v, long never) {
+  MetricStat m;
+  m.name = name;
+  m.never = never;
+  const long finite = static_cast<long>(v.size());
+  m.n = finite + m.never;
+  if (finite > 0) {
+    double sum = 0;
+    for (double x : v) sum += x;
+    m.mean = sum / finite;
+    double ss = 0;
+    for (double x : v) ss += (x - m.mean) * (x - m.mean);
+    m.sd = finite > 1 ? std::sqrt(ss / (finite - 1)) : 0.0;
+    const double t =
+        finite > 1 ? boost::math::quantile(boost::math::students_t(finite - 1.0), 0.975) : 0.0;
+    m.mean_lower95 = m.mean - t * m.sd / std::sqrt(static_cast<double>(finite));
+    m.mean_upper95 = m.mean + t * m.sd / std::sqrt(static_cast<double>(finite));
+  }
+  if (m.n > 0) {
+    v.insert(v.end(), static_cast<std::size_t>(m.never), kNever);
+    std::sort(v.begin(), v.end());
+    m.min = v.front();
+    m.max = v.back();
+    for (double p : {0.01, 0.05, 0.50, 0.90, 0.95, 0.99})
+      m.quantiles.push_back(QuantileWithInterval(v, p));
+  }
+  return m;
+}
+
+/// A run that flew to its end with a shape ordered after the start: it could miss one.
+bool OrderedAShape(const RunRecord& r) {
+  static const std::size_t commanded = MetricIndex("formations_commanded");
+  return r.status == "ok" && r.metrics[commanded] > 0;
+}
+
+/// A run that ordered a shape after the start and did not reach every one: its time to
+/// formation is "never" (the mean of the shapes it reached says nothing of the one it did not).
+bool Unreached(const RunRecord& r) {
+  static const std::size_t commanded = MetricIndex("formations_commanded"),
+                           reached = MetricIndex("formations_reached");
+  return OrderedAShape(r) && r.metrics[reached] < r.metrics[commanded];
+}
+
+/// Each metric column over the ok runs; a censored one with the unreached runs as never.
+void MetricColumns(const std::vector<RunRecord>& rows, CampaignStats* s) {
+  for (std::size_t c = 0; c < kMetricColumns.size(); ++c) {
+    const bool censored = IsCensored(kMetricColumns[c]);
+    std::vector<double> v;
+    long never = 0;
+    for (const RunRecord& r : rows) {  // run-id order
+      if (censored && Unreached(r)) {
+        ++never;
+      } else if (r.status == "ok" && std::isfinite(r.metrics[c])) {
+        v.push_back(r.metrics[c]);
+      }
+    }
+    s->metrics.push_back(Describe(kMetricColumns[c], std::move(v), never));
+  }
+}
+
+/// The time to each shape ordered after the start, by the shape's name (ShapeTimeMetric), over
+/// the ok runs that ordered it: a run that did not reach it is never. A run that ordered a
+/// shape twice counts the slower.
+void ShapeTimes(const std::vector<RunRecord>& rows, CampaignStats* s) {
+  std::vector<std::string> names;  // in the order first seen
+  std::map<std::string, std::pair<std::vector<double>, long>> by;
+  for (const RunRecord& r : rows) {
+    if (r.status != "ok") continue;
+    std::map<std::string, double> slowest;
+    for (std::size_t i = 1; i < r.formations.size(); ++i) {
+      const FormationRow& f = r.formations[i];
+      const double t = std::isnan(f.reached_after_s) ? kNever : f.reached_after_s;
+      auto [it, fresh] = slowest.emplace(f.shape, t);
+      if (!fresh) it->second = std::max(it->second, t);
+    }
+    for (const auto& [shape, t] : slowest) {
+      if (!by.count(shape)) names.push_back(shape);
+      auto& [v, never] = by[shape];
+      if (std::isinf(t)) {
+        ++never;
+      } else {
+        v.push_back(t);
+      }
+    }
+  }
+  for (const std::string& shape : names) {
+    auto& [v, never] = by[shape];
+    s->metrics.push_back(Describe(ShapeTimeMetric(shape), std::move(v), never));
+  }
+}
+
+}  // namespace
+
+std::string ShapeTimeMetric(const std::string& shape) {
+  return "time_to_formation_s[" + shape + "]";
+}
+
 CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
                            const std::vector<Requirement>& requirements) {
   CampaignStats s;
   s.runs = static_cast<long>(rows.size());
   for (const RunRecord& r : rows) ++s.statuses[r.status];
-  const std::size_t commanded = Column("formations_commanded"),
-                    reached = Column("formations_reached");
-  // A run that flew to its end with a shape ordered after the start and did not reach every
-  // one: its time to formation is "never" (the mean of the shapes it reached says nothing of
-  // the one it did not).
-  auto unreached = [&](const RunRecord& r) {
-    return r.status == "ok" && r.metrics[commanded] > 0 &&
-           r.metrics[reached] < r.metrics[commanded];
+  MetricColumns(rows, &s);
+  ShapeTimes(rows, &s);
+  auto simulated = [&](const RunRecord& r) {
+    return std::isfinite(r.metrics[MetricIndex("steps")]);
   };
-  for (std::size_t c = 0; c < kMetricColumns.size(); ++c) {
-    MetricStat m;
-    m.name = kMetricColumns[c];
-    const bool censored = IsCensored(m.name);
-    std::vector<double> v;
-    for (const RunRecord& r : rows) {  // run-id order
-      if (censored && unreached(r)) {
-        ++m.never;
-      } else if (r.status == "ok" && std::isfinite(r.metrics[c])) {
-        v.push_back(r.metrics[c]);
-      }
-    }
-    const long finite = static_cast<long>(v.size());
-    m.n = finite + m.never;
-    if (finite > 0) {
-      double sum = 0;
-      for (double x : v) sum += x;
-      m.mean = sum / finite;
-      double ss = 0;
-      for (double x : v) ss += (x - m.mean) * (x - m.mean);
-      m.sd = finite > 1 ? std::sqrt(ss / (finite - 1)) : 0.0;
-      const double t =
-          finite > 1 ? boost::math::quantile(boost::math::students_t(finite - 1.0), 0.975) : 0.0;
-      m.mean_lower95 = m.mean - t * m.sd / std::sqrt(static_cast<double>(finite));
-      m.mean_upper95 = m.mean + t * m.sd / std::sqrt(static_cast<double>(finite));
-    }
-    if (m.n > 0) {
-      v.insert(v.end(), static_cast<std::size_t>(m.never), kNever);
-      std::sort(v.begin(), v.end());
-      m.min = v.front();
-      m.max = v.back();
-      for (double p : {0.01, 0.05, 0.50, 0.90, 0.95, 0.99})
-        m.quantiles.push_back(QuantileWithInterval(v, p));
-    }
-    s.metrics.push_back(m);
-  }
-  auto simulated = [&](const RunRecord& r) { return std::isfinite(r.metrics[Column("steps")]); };
   auto select = [&](const EventClass& ec, const EventSelector& sel) {
     EventStat e;
     e.name = ec.metric;
     e.selector = sel.Text();
     for (const RunRecord& r : rows) {
-      if (!simulated(r)) continue;
+      if (ec.of_ordering_runs ? !OrderedAShape(r) : !simulated(r)) continue;
       ++e.n;
       long here = 0;
       for (const EventRow& ev : r.events) here += Matches(ec, sel, ev);
@@ -196,7 +251,7 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
   for (const EventClass& ec : kEventClasses) {
     s.events.push_back(select(ec, Effective(ec, {})));
     if (!ec.pair && std::string(ec.default_who) == "followers" &&
-        ec.metric != std::string("stalled")) {
+        ec.metric != std::string("stalled") && !ec.of_ordering_runs) {
       EventSelector leader;
       leader.who = "leader";
       s.events.push_back(select(ec, leader));  // the leader's own, apart
@@ -219,11 +274,6 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
   share(
       kRunShares[0], [](const RunRecord&) { return true; },
       [](const RunRecord& r) { return r.status != "ok"; });
-  // The runs that flew to their end with a shape ordered after the start and did not reach
-  // every one: the `never` of the times to formation, as a probability with its interval.
-  share(
-      kRunShares[1],
-      [&](const RunRecord& r) { return r.status == "ok" && r.metrics[commanded] > 0; }, unreached);
   // Breakdowns: every value seen of every dimension, each a selection of its own.
   for (const EventClass& ec : kEventClasses) {
     std::set<std::string> who, pair_names, phases;

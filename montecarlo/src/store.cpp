@@ -17,6 +17,9 @@
 #include <ctime>
 #include <filesystem>
 #include <limits>
+#include <memory>
+#include <type_traits>
+#include <variant>
 
 namespace wingman::mc {
 namespace {
@@ -149,15 +152,8 @@ void RefuseDamagedRuns(const std::string& path, const std::vector<long>& bad) {
                    "IN (...)\") and resume the campaign");
 }
 
-// The child tables: one row per event, per pair and per (aircraft, object) of a run.
-constexpr const char* kEventColumns =
-    "run_id, seq, kind, who, a, b, object, start_s, duration_s, worst, worst_time_s, north_m, "
-    "east_m, down_m, forward_m, right_m, below_m, phase, phase_object, leader_inside, "
-    "slot_inside, link_stale, link_dropped, saturated, link_age_s, leader_turning";
-constexpr const char* kPairColumns = "run_id, seq, a, b, who, min_m, time_s";
-constexpr const char* kClearanceColumns =
-    "run_id, seq, aircraft, who, object_kind, object, min_m, time_s, inside_s";
-
+// The child tables (the record schema's ForEachTable): one row per event, per pair, per
+// (aircraft, object) and per commanded shape of a run, keyed by (run_id, seq).
 void BindReal(sqlite3_stmt* st, int col, double v) {
   if (std::isnan(v)) {
     sqlite3_bind_null(st, col);
@@ -177,44 +173,139 @@ std::string Placeholders(const char* columns) {
   return q;
 }
 
-EventRow EventFromRow(sqlite3_stmt* st) {
-  // Columns as kEventColumns, from `kind` (index 2) on.
-  EventRow e;
-  e.kind = Text(st, 2);
-  e.a = sqlite3_column_int(st, 4);
-  e.b = sqlite3_column_type(st, 5) == SQLITE_NULL ? -1 : sqlite3_column_int(st, 5);
-  e.object = Text(st, 6);
-  e.start_s = Real(st, 7);
-  e.duration_s = Real(st, 8);
-  e.worst = Real(st, 9);
-  e.worst_time_s = Real(st, 10);
-  for (int k = 0; k < 3; ++k) {
-    e.where_ned_m[k] = Real(st, 11 + k);
-    e.where_leader_m[k] = Real(st, 14 + k);
+template <typename Row>
+std::string ColumnNames(const Table<Row>& t) {
+  std::string names = "run_id, seq";
+  for (const Column<Row>& c : t.columns) names += std::string(", ") + c.name;
+  return names;
+}
+
+template <typename Row>
+std::string CreateTableSql(const Table<Row>& t) {
+  std::string sql =
+      std::string("CREATE TABLE ") + t.name + "(run_id INTEGER NOT NULL, seq INTEGER NOT NULL";
+  for (const Column<Row>& c : t.columns) {
+    const char* type = std::visit(
+        [](auto member) {
+          using T = std::remove_cvref_t<decltype(std::declval<Row&>().*member)>;
+          return std::is_same_v<T, double>        ? "REAL"
+                 : std::is_same_v<T, std::string> ? "TEXT"
+                                                  : "INTEGER";
+        },
+        c.member);
+    sql += std::string(", ") + c.name + " " + type;
   }
-  e.phase = Text(st, 17);
-  e.phase_object = Text(st, 18);
-  e.leader_inside = sqlite3_column_int(st, 19) != 0;
-  e.slot_inside = sqlite3_column_int(st, 20) != 0;
-  e.link_stale = sqlite3_column_int(st, 21) != 0;
-  e.link_dropped = sqlite3_column_int(st, 22) != 0;
-  e.saturated = sqlite3_column_int(st, 23) != 0;
-  e.link_age_s = Real(st, 24);
-  e.leader_turning = sqlite3_column_int(st, 25) != 0;
-  return e;
+  return sql + ", PRIMARY KEY(run_id, seq))";
 }
 
-PairRow PairFromRow(sqlite3_stmt* st) {
-  return {sqlite3_column_int(st, 2), sqlite3_column_int(st, 3), Real(st, 5), Real(st, 6)};
+void BindField(sqlite3_stmt* q, int col, const std::string& v, bool nullable) {
+  if (nullable && v.empty()) {
+    sqlite3_bind_null(q, col);
+  } else {
+    BindText(q, col, v);
+  }
 }
+void BindField(sqlite3_stmt* q, int col, int v, bool nullable) {
+  if (nullable && v < 0) {
+    sqlite3_bind_null(q, col);
+  } else {
+    sqlite3_bind_int(q, col, v);
+  }
+}
+void BindField(sqlite3_stmt* q, int col, double v, bool) { BindReal(q, col, v); }
+void BindField(sqlite3_stmt* q, int col, bool v, bool) { sqlite3_bind_int(q, col, v); }
+void LoadField(sqlite3_stmt* st, int col, std::string* v) { *v = Text(st, col); }
+void LoadField(sqlite3_stmt* st, int col, int* v) {
+  *v = sqlite3_column_type(st, col) == SQLITE_NULL ? -1 : sqlite3_column_int(st, col);
+}
+void LoadField(sqlite3_stmt* st, int col, double* v) { *v = Real(st, col); }
+void LoadField(sqlite3_stmt* st, int col, bool* v) { *v = sqlite3_column_int(st, col) != 0; }
 
-ClearanceRow ClearanceFromRow(sqlite3_stmt* st) {
-  return {sqlite3_column_int(st, 2),
-          Text(st, 4) == "zone",
-          Text(st, 5),
-          Real(st, 6),
-          Real(st, 7),
-          Real(st, 8)};
+/// One child table's statements for a batch of writes: its rows of a run deleted, then
+/// inserted.
+class TableWriter {
+ public:
+  virtual ~TableWriter() = default;
+  virtual void Write(const RunRecord& r) = 0;
+};
+
+template <typename Row>
+class TableWriterOf final : public TableWriter {
+ public:
+  TableWriterOf(sqlite3* db, const Table<Row>& t)
+      : t_(t),
+        clear_(db, std::string("DELETE FROM ") + t.name + " WHERE run_id = ?"),
+        insert_(db, std::string("INSERT INTO ") + t.name + "(" + ColumnNames(t) + ") VALUES(" +
+                        Placeholders(ColumnNames(t).c_str()) + ")") {}
+  void Write(const RunRecord& r) override {
+    sqlite3_reset(clear_.get());
+    sqlite3_bind_int64(clear_.get(), 1, r.run_id);
+    clear_.Step();
+    const std::vector<Row>& rows = r.*t_.rows;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      sqlite3_stmt* q = insert_.get();
+      sqlite3_reset(q);
+      sqlite3_bind_int64(q, 1, r.run_id);
+      sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
+      int col = 3;
+      for (const Column<Row>& c : t_.columns) {
+        std::visit([&](auto member) { BindField(q, col, rows[i].*member, c.nullable); }, c.member);
+        ++col;
+      }
+      insert_.Step();
+    }
+  }
+
+ private:
+  Table<Row> t_;
+  Statement clear_, insert_;
+};
+
+/// One child table read in (run_id, seq) order, the rows of one run at a time (`where` empty),
+/// or those of one run (`where` "WHERE run_id = ?", bound by the caller through get()).
+class TableScan {
+ public:
+  virtual ~TableScan() = default;
+  /// Appends the scan's rows of run r (skipping rows of earlier runs, which have no run).
+  virtual void Fill(RunRecord* r) = 0;
+  virtual sqlite3_stmt* get() = 0;
+};
+
+template <typename Row>
+class TableScanOf final : public TableScan {
+ public:
+  TableScanOf(sqlite3* db, const Table<Row>& t, const std::string& where)
+      : t_(t),
+        st_(db, "SELECT " + ColumnNames(t) + " FROM " + t.name + " " + where +
+                    " ORDER BY run_id, seq") {}
+  void Fill(RunRecord* r) override {
+    if (!started_) row_ = st_.Step(), started_ = true;
+    auto id = [&] { return static_cast<long>(sqlite3_column_int64(st_.get(), 0)); };
+    while (row_ && id() < r->run_id) row_ = st_.Step();
+    for (; row_ && id() == r->run_id; row_ = st_.Step()) {
+      Row& row = (r->*t_.rows).emplace_back();
+      int col = 2;
+      for (const Column<Row>& c : t_.columns) {
+        std::visit([&](auto member) { LoadField(st_.get(), col, &(row.*member)); }, c.member);
+        ++col;
+      }
+    }
+  }
+  sqlite3_stmt* get() override { return st_.get(); }
+
+ private:
+  Table<Row> t_;
+  Statement st_;
+  bool started_{false}, row_{false};
+};
+
+std::vector<std::unique_ptr<TableScan>> Scans(sqlite3* db, const std::string& where) {
+  std::vector<std::unique_ptr<TableScan>> out;
+  ForEachTable([&](const auto& t) {
+    using Row = typename std::remove_cvref_t<decltype(t)>::Row;
+    out.push_back(std::make_unique<TableScanOf<Row>>(db, t, where));
+  });
+  return out;
 }
 
 /// True when `path` is on a file system mounted read-only: no process can write the store
@@ -464,20 +555,7 @@ void Store::CreateSchema(Store& s, const std::map<std::string, std::string>& met
   s.Exec("BEGIN");
   s.Exec("CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL)");
   s.Exec(runs);
-  s.Exec(
-      "CREATE TABLE events(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, "
-      "who TEXT NOT NULL, a INTEGER NOT NULL, b INTEGER, object TEXT, start_s REAL, duration_s "
-      "REAL, worst REAL, worst_time_s REAL, north_m REAL, east_m REAL, down_m REAL, forward_m "
-      "REAL, right_m REAL, below_m REAL, phase TEXT NOT NULL, phase_object TEXT, leader_inside "
-      "INTEGER, slot_inside INTEGER, link_stale INTEGER, link_dropped INTEGER, saturated "
-      "INTEGER, link_age_s REAL, leader_turning INTEGER, PRIMARY KEY(run_id, seq))");
-  s.Exec(
-      "CREATE TABLE pairs(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, a INTEGER NOT NULL, b "
-      "INTEGER NOT NULL, who TEXT NOT NULL, min_m REAL, time_s REAL, PRIMARY KEY(run_id, seq))");
-  s.Exec(
-      "CREATE TABLE clearances(run_id INTEGER NOT NULL, seq INTEGER NOT NULL, aircraft INTEGER "
-      "NOT NULL, who TEXT NOT NULL, object_kind TEXT NOT NULL, object TEXT NOT NULL, min_m REAL, "
-      "time_s REAL, inside_s REAL, PRIMARY KEY(run_id, seq))");
+  ForEachTable([&](const auto& t) { s.Exec(CreateTableSql(t)); });
   for (const auto& [k, v] : meta) s.SetMeta(k, v);
   s.SetMeta("schema_version", kStoreSchemaVersion);
   s.SetMeta("meta_checksum", MetaChecksum(s.Meta()));
@@ -615,91 +693,13 @@ void Store::Write(const std::vector<RunRecord>& rows) {
   Exec("BEGIN IMMEDIATE");
   try {
     Statement st(db_, sql);
-    Statement clear_events(db_, "DELETE FROM events WHERE run_id = ?");
-    Statement clear_pairs(db_, "DELETE FROM pairs WHERE run_id = ?");
-    Statement clear_clearances(db_, "DELETE FROM clearances WHERE run_id = ?");
-    Statement ev(db_, std::string("INSERT INTO events(") + kEventColumns + ") VALUES(" +
-                          Placeholders(kEventColumns) + ")");
-    Statement pr(db_, std::string("INSERT INTO pairs(") + kPairColumns + ") VALUES(" +
-                          Placeholders(kPairColumns) + ")");
-    Statement cl(db_, std::string("INSERT INTO clearances(") + kClearanceColumns + ") VALUES(" +
-                          Placeholders(kClearanceColumns) + ")");
+    std::vector<std::unique_ptr<TableWriter>> tables;
+    ForEachTable([&](const auto& t) {
+      using Row = typename std::remove_cvref_t<decltype(t)>::Row;
+      tables.push_back(std::make_unique<TableWriterOf<Row>>(db_, t));
+    });
     for (const RunRecord& r : rows) {
-      for (Statement* clear : {&clear_events, &clear_pairs, &clear_clearances}) {
-        sqlite3_reset(clear->get());
-        sqlite3_bind_int64(clear->get(), 1, r.run_id);
-        clear->Step();
-      }
-      for (std::size_t i = 0; i < r.events.size(); ++i) {
-        const EventRow& e = r.events[i];
-        sqlite3_stmt* q = ev.get();
-        sqlite3_reset(q);
-        sqlite3_bind_int64(q, 1, r.run_id);
-        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
-        BindText(q, 3, e.kind);
-        BindText(q, 4, WhoLabel(e.a, e.b));
-        sqlite3_bind_int(q, 5, e.a);
-        if (e.b < 0) {
-          sqlite3_bind_null(q, 6);
-        } else {
-          sqlite3_bind_int(q, 6, e.b);
-        }
-        if (e.object.empty()) {
-          sqlite3_bind_null(q, 7);
-        } else {
-          BindText(q, 7, e.object);
-        }
-        BindReal(q, 8, e.start_s);
-        BindReal(q, 9, e.duration_s);
-        BindReal(q, 10, e.worst);
-        BindReal(q, 11, e.worst_time_s);
-        for (int k = 0; k < 3; ++k) {
-          BindReal(q, 12 + k, e.where_ned_m[k]);
-          BindReal(q, 15 + k, e.where_leader_m[k]);
-        }
-        BindText(q, 18, e.phase);
-        if (e.phase_object.empty()) {
-          sqlite3_bind_null(q, 19);
-        } else {
-          BindText(q, 19, e.phase_object);
-        }
-        sqlite3_bind_int(q, 20, e.leader_inside);
-        sqlite3_bind_int(q, 21, e.slot_inside);
-        sqlite3_bind_int(q, 22, e.link_stale);
-        sqlite3_bind_int(q, 23, e.link_dropped);
-        sqlite3_bind_int(q, 24, e.saturated);
-        BindReal(q, 25, e.link_age_s);
-        sqlite3_bind_int(q, 26, e.leader_turning);
-        ev.Step();
-      }
-      for (std::size_t i = 0; i < r.pairs.size(); ++i) {
-        const PairRow& p = r.pairs[i];
-        sqlite3_stmt* q = pr.get();
-        sqlite3_reset(q);
-        sqlite3_bind_int64(q, 1, r.run_id);
-        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
-        sqlite3_bind_int(q, 3, p.a);
-        sqlite3_bind_int(q, 4, p.b);
-        BindText(q, 5, WhoLabel(p.a, p.b));
-        BindReal(q, 6, p.min_m);
-        BindReal(q, 7, p.time_s);
-        pr.Step();
-      }
-      for (std::size_t i = 0; i < r.clearances.size(); ++i) {
-        const ClearanceRow& c = r.clearances[i];
-        sqlite3_stmt* q = cl.get();
-        sqlite3_reset(q);
-        sqlite3_bind_int64(q, 1, r.run_id);
-        sqlite3_bind_int64(q, 2, static_cast<sqlite3_int64>(i));
-        sqlite3_bind_int(q, 3, c.aircraft);
-        BindText(q, 4, AircraftLabel(c.aircraft));
-        BindText(q, 5, c.zone ? "zone" : "obstacle");
-        BindText(q, 6, c.object);
-        BindReal(q, 7, c.min_m);
-        BindReal(q, 8, c.time_s);
-        BindReal(q, 9, c.inside_s);
-        cl.Step();
-      }
+      for (const std::unique_ptr<TableWriter>& t : tables) t->Write(r);
       sqlite3_reset(st.get());
       sqlite3_bind_int64(st.get(), 1, r.run_id);
       sqlite3_bind_text(st.get(), 2, r.status.c_str(), -1, SQLITE_TRANSIENT);
@@ -735,26 +735,12 @@ void Store::ForEach(const std::function<void(const RunRecord&)>& f) const {
   // A merge of four scans in run-id order: one run's rows in memory at a time.
   const ReadTransaction snapshot(db_);
   Statement st(db_, SelectRuns() + " ORDER BY run_id");
-  Statement ev(db_, std::string("SELECT ") + kEventColumns + " FROM events ORDER BY run_id, seq");
-  Statement pr(db_, std::string("SELECT ") + kPairColumns + " FROM pairs ORDER BY run_id, seq");
-  Statement cl(
-      db_, std::string("SELECT ") + kClearanceColumns + " FROM clearances ORDER BY run_id, seq");
-  bool ev_row = ev.Step(), pr_row = pr.Step(), cl_row = cl.Step();
-  auto id = [](Statement& s) { return static_cast<long>(sqlite3_column_int64(s.get(), 0)); };
+  std::vector<std::unique_ptr<TableScan>> tables = Scans(db_, "");
   std::vector<long> bad;
   while (st.Step()) {
     RunRecord r = FromRow(st.get());
     const std::string stored = Text(st.get(), 5);
-    while (ev_row && id(ev) < r.run_id) ev_row = ev.Step();  // rows of no run: skipped
-    for (; ev_row && id(ev) == r.run_id; ev_row = ev.Step())
-      r.events.push_back(EventFromRow(ev.get()));
-    while (pr_row && id(pr) < r.run_id) pr_row = pr.Step();
-    for (; pr_row && id(pr) == r.run_id; pr_row = pr.Step())
-      r.pairs.push_back(PairFromRow(pr.get()));
-    while (cl_row && id(cl) < r.run_id) cl_row = cl.Step();
-    for (; cl_row && id(cl) == r.run_id; cl_row = cl.Step()) {
-      r.clearances.push_back(ClearanceFromRow(cl.get()));
-    }
+    for (const std::unique_ptr<TableScan>& t : tables) t->Fill(&r);
     if (Checksum(r) != stored) {
       bad.push_back(r.run_id);
       continue;
@@ -776,18 +762,10 @@ bool Store::Read(long run_id, RunRecord* out) const {
   sqlite3_bind_int64(st.get(), 1, run_id);
   if (!st.Step()) return false;
   *out = FromRow(st.get());
-  Statement ev(
-      db_, std::string("SELECT ") + kEventColumns + " FROM events WHERE run_id = ? ORDER BY seq");
-  sqlite3_bind_int64(ev.get(), 1, run_id);
-  while (ev.Step()) out->events.push_back(EventFromRow(ev.get()));
-  Statement pr(db_,
-               std::string("SELECT ") + kPairColumns + " FROM pairs WHERE run_id = ? ORDER BY seq");
-  sqlite3_bind_int64(pr.get(), 1, run_id);
-  while (pr.Step()) out->pairs.push_back(PairFromRow(pr.get()));
-  Statement cl(db_, std::string("SELECT ") + kClearanceColumns +
-                        " FROM clearances WHERE run_id = ? ORDER BY seq");
-  sqlite3_bind_int64(cl.get(), 1, run_id);
-  while (cl.Step()) out->clearances.push_back(ClearanceFromRow(cl.get()));
+  for (const std::unique_ptr<TableScan>& t : Scans(db_, "WHERE run_id = ?")) {
+    sqlite3_bind_int64(t->get(), 1, run_id);
+    t->Fill(out);
+  }
   RefuseDamagedRuns(
       path_, Checksum(*out) == Text(st.get(), 5) ? std::vector<long>{} : std::vector<long>{run_id});
   return true;

@@ -115,6 +115,57 @@ schedule:
   EXPECT_EQ(r.metrics.collisions, 1);
 }
 
+// A shape ordered at 10 s and replaced at 20 s: F1's slot does not move and it holds it; F2's
+// moves 400 m, too far for 10 s. F2 alone missed the shape, and says why: far off at the end.
+TEST(Events, AFollowerThatMissedItsShapeIsAFormationUnreachedEventOfItsOwn) {
+  const RunResult r = Fly(R"(duration_s: 60
+followers: 2
+initial_shape: {name: custom, slots: [[-60, 30, 0], [-60, -30, 0]]}
+schedule:
+  - {time_s: 10, shape: {name: custom, label: wide, slots: [[-60, 30, 0], [-60, -430, 0]]}}
+  - {time_s: 20, shape: {name: custom, label: back, slots: [[-60, 30, 0], [-60, -30, 0]]}}
+)");
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.message;
+  ASSERT_EQ(r.metrics.formations.size(), 3u);
+  EXPECT_FALSE(r.metrics.formations[1].reached_after_s);
+  ASSERT_TRUE(r.metrics.formations[2].reached_after_s);  // back in 40 s: no event for it
+  int unreached = 0;
+  for (const Event& e : r.metrics.events) unreached += e.kind == EventKind::kFormationUnreached;
+  ASSERT_EQ(unreached, 1);
+  const Event* e = Find(r, EventKind::kFormationUnreached);
+  EXPECT_EQ(e->a, 2);
+  EXPECT_EQ(e->b, -1);
+  EXPECT_EQ(e->object, 1);  // formations[1], "wide"
+  EXPECT_DOUBLE_EQ(e->start_s, 10.0);
+  EXPECT_NEAR(e->duration_s, 10.0, 0.011);  // to the window's last recorded step
+  EXPECT_GT(e->final, 100.0);               // still far from its slot
+  EXPECT_GE(e->worst, e->final);
+  EXPECT_GE(e->worst, 390.0);  // its slot moved 400 m at the order
+  EXPECT_NEAR(e->worst_time_s, 10.0, 0.5);
+  EXPECT_EQ(e->phase, Phase::kShapeChange);
+  // The place is F2's at the window's end, in the leader frame: well left of the leader.
+  EXPECT_LT(e->where_leader_m.y(), -60.0);
+}
+
+// A window shorter than the hold: every follower is in its slot and none has held it.
+TEST(Events, AShapeOrderedTooLateToBeHeldIsUnreachedByEveryFollower) {
+  const RunResult r = Fly(R"(duration_s: 60
+followers: 2
+initial_shape: {name: custom, slots: [[-60, 30, 0], [-60, -30, 0]]}
+schedule:
+  - {time_s: 57, shape: {name: custom, label: same, slots: [[-60, 30, 0], [-60, -30, 0]]}}
+)");
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.message;
+  std::vector<int> who;
+  for (const Event& e : r.metrics.events) {
+    if (e.kind != EventKind::kFormationUnreached) continue;
+    who.push_back(e.a);
+    EXPECT_LT(e.final, 10.0);               // in its slot ...
+    EXPECT_NEAR(e.duration_s, 3.0, 0.011);  // ... for 3 s of the 5 s hold
+  }
+  EXPECT_EQ(who, (std::vector<int>{1, 2}));
+}
+
 // Two followers starting 8 m apart: a separation event from the first instant.
 const char* kFollowersStartingClose = R"(followers: 2
 initial_shape: wall

@@ -804,6 +804,13 @@ TEST(Stats, RunsThatNeverReachTheirShapesAreCountedBesideTheTimeToFormation) {
     r.metrics.formations.push_back({"wall", 0.0, 0.0, {}});
     if (i % 10 != 9) r.metrics.formations.push_back({"vic", 5.0, std::nullopt, {}});
     if (i % 10 < 7) r.metrics.formations.back().reached_after_s = 10.0 + i;
+    if (i % 10 == 7 || i % 10 == 8) {  // the follower that missed it, as Simulate records it
+      Event e;
+      e.kind = EventKind::kFormationUnreached;
+      e.a = 2;
+      e.object = 1;
+      r.metrics.events.push_back(e);
+    }
     if (i == 0) r.status = RunStatus::kEnvelope;
     rows.push_back(MakeRecord(i, ScenarioSpec{}, r, 0.0, "{}"));
   }
@@ -817,7 +824,7 @@ TEST(Stats, RunsThatNeverReachTheirShapesAreCountedBesideTheTimeToFormation) {
   EXPECT_EQ(unreached->events, 20);  // i % 10 in {7, 8}
   for (const MetricStat& m : s.metrics) {
     for (const char* name : {"time_to_formation_max_s", "time_to_formation_mean_s"}) {
-      if (m.name != std::string(name)) continue;
+      if (m.name != std::string(name) && m.name != ShapeTimeMetric("vic")) continue;
       EXPECT_EQ(m.n, 89) << name;  // the 69 that reached every shape and the 20 that did not
       EXPECT_EQ(m.never, 20) << name;
       EXPECT_TRUE(std::isinf(m.max)) << name;

@@ -37,11 +37,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // Metric column index by name (kMetricColumns is the storage order).
-std::size_t Column(const char* name) {
-  for (std::size_t i = 0; i < mc::kMetricColumns.size(); ++i) {
-    if (std::string(mc::kMetricColumns[i]) == name) return i;
-  }
-  throw std::logic_error(std::string("no metric column ") + name);
+constexpr std::size_t Column(std::string_view name) {
+  const std::size_t i = mc::MetricIndex(name);
+  return i < mc::kMetricColumns.size() ? i : throw std::logic_error("no such metric column");
 }
 
 double Shortfall(double below, double value) {

@@ -100,9 +100,13 @@ enum class EventKind {
   kStall,            ///< a follower stalled in a local minimum (ends the run)
   kEnvelopeExit,     ///< an aircraft left the envelope (ends the run)
   kNonFinite,        ///< an aircraft's state became non-finite (ends the run)
+  /// A follower that had not held its slot for the hold time when a shape's window closed (the
+  /// next shape ordered, or the run's end): one per such follower and shape ordered after t = 0.
+  kFormationUnreached,
 };
-inline constexpr int kEventKindCount = 7;
-/// collision, separation, nfz_entry, obstacle_contact, stall, envelope_exit, non_finite.
+inline constexpr int kEventKindCount = 8;
+/// collision, separation, nfz_entry, obstacle_contact, stall, envelope_exit, non_finite,
+/// formation_unreached.
 [[nodiscard]] const char* EventKindName(EventKind k);
 
 /// The phase of the flight an event started in, first match in this order (docs/MONTECARLO.md).
@@ -128,15 +132,25 @@ struct EventCircumstances {
   double link_age_s{0};        ///< the age of that data (the largest of the event's followers)
 };
 
+/// An event's place, phase and circumstances are those of its start; a formation_unreached
+/// event's (which starts at its shape's order) are those of the window's last recorded step.
 struct Event {
   EventKind kind{EventKind::kCollision};
-  int a{0};        ///< the aircraft (0 leader, k follower Fk); a pair's first
-  int b{-1};       ///< a pair's second, else -1
-  int object{-1};  ///< the obstacle or no-fly zone index, else -1
+  int a{0};   ///< the aircraft (0 leader, k follower Fk); a pair's first
+  int b{-1};  ///< a pair's second, else -1
+  /// The obstacle or no-fly zone index; formation_unreached: the shape's index in
+  /// Metrics::formations; else -1.
+  int object{-1};
   double start_s{0}, duration_s{0};
-  double worst{0};  ///< least distance (pairs, m), deepest penetration (m), or the slot distance
+  /// Least distance (pairs, m), deepest penetration (m), the slot distance (stall), or the
+  /// largest slot error over the shape's window (formation_unreached, m).
+  double worst{0};
   double worst_time_s{0};
-  Vec3 where_ned_m{Vec3::Zero()};     ///< at the worst instant: the aircraft (a pair's midpoint)
+  /// formation_unreached: the slot error at the window's last step (NaN: not in formation);
+  /// NaN for the other kinds.
+  double final{std::numeric_limits<double>::quiet_NaN()};
+  Vec3 where_ned_m{Vec3::Zero()};     ///< at the worst instant (formation_unreached: the last): the
+                                      ///< aircraft (a pair's midpoint)
   Vec3 where_leader_m{Vec3::Zero()};  ///< the same in the leader frame (forward, right, down)
   Phase phase{Phase::kSteady};
   bool phase_zone{false};  ///< avoidance: of a no-fly zone, else of an obstacle

@@ -75,12 +75,16 @@ struct EventSelector {
 
 /// The event classes of the statistics (metric names of requirements) and the simulator's
 /// event kind each counts: collision, separation_below_threshold, nfz_incursion,
-/// obstacle_contact, stalled, envelope_exit, non_finite.
+/// obstacle_contact, stalled, envelope_exit, non_finite, formation_unreached (a run with a
+/// shape ordered after the start that some follower had not held when its window closed).
 struct EventClass {
   const char* metric;
   const char* kind;
   bool pair;  ///< a pair's event (else one aircraft's)
   const char* default_who;
+  /// Counted over the runs that flew to their end with a shape ordered after the start (the
+  /// others cannot miss one), else over every run that was simulated.
+  bool of_ordering_runs{false};
 };
 inline constexpr EventClass kEventClasses[] = {
     {"collision", "collision", true, ""},
@@ -90,13 +94,13 @@ inline constexpr EventClass kEventClasses[] = {
     {"stalled", "stall", false, "followers"},
     {"envelope_exit", "envelope_exit", false, ""},
     {"non_finite", "non_finite", false, ""},
+    {"formation_unreached", "formation_unreached", false, "followers", true},
 };
 /// The class of a metric name, or nullptr.
 [[nodiscard]] const EventClass* FindEventClass(const std::string& metric);
 /// The shares of runs that are not event classes (ComputeStats): `failed`, any status but ok,
-/// over all runs; `formation_unreached`, a shape ordered after the start and not every one
-/// reached, over the ok runs that ordered one.
-inline constexpr const char* kRunShares[] = {"failed", "formation_unreached"};
+/// over all runs.
+inline constexpr const char* kRunShares[] = {"failed"};
 /// Whether a metric name is a probability: an event class or a share of runs.
 [[nodiscard]] bool IsProbability(const std::string& metric);
 

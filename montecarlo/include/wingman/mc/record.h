@@ -3,7 +3,11 @@
 /// fixed set of columns a campaign file holds.
 
 #include <array>
+#include <limits>
+#include <span>
 #include <string>
+#include <string_view>
+#include <variant>
 #include <vector>
 
 #include "wingman/sim.h"
@@ -32,32 +36,114 @@ inline constexpr std::array<const char*, 20> kMetricColumns = {"end_time_s",
                                                                "envelope_exits",
                                                                "non_finite"};
 
-/// One stored event (the `events` table; fields as `Event`, names as text).
+/// The index of a metric column in kMetricColumns; kMetricColumns.size() for none.
+[[nodiscard]] constexpr std::size_t MetricIndex(std::string_view name) {
+  for (std::size_t i = 0; i < kMetricColumns.size(); ++i) {
+    if (name == kMetricColumns[i]) return i;
+  }
+  return kMetricColumns.size();
+}
+
+/// One stored event (the `events` table; fields as `Event`, names as text; kEventColumns).
 struct EventRow {
   std::string kind;    ///< EventKindName
+  std::string who;     ///< WhoLabel(a, b)
   int a{0}, b{-1};     ///< aircraft (0 leader); b the pair's second, else -1
-  std::string object;  ///< the obstacle's or zone's name, else empty
+  std::string object;  ///< the obstacle's or zone's name, a missed formation's shape, else empty
   double start_s{0}, duration_s{0}, worst{0}, worst_time_s{0};
-  std::array<double, 3> where_ned_m{}, where_leader_m{};
-  std::string phase;         ///< PhaseName
+  double final{std::numeric_limits<double>::quiet_NaN()};  ///< Event::final
+  double north_m{0}, east_m{0}, down_m{0};                 ///< Event::where_ned_m
+  double forward_m{0}, right_m{0}, below_m{0};             ///< Event::where_leader_m
+  std::string phase;                                       ///< PhaseName
   std::string phase_object;  ///< avoidance: the obstacle's or zone's name
   bool leader_inside{false}, slot_inside{false}, link_stale{false}, link_dropped{false},
-      saturated{false}, leader_turning{false};
+      saturated{false};
   double link_age_s{0};
+  bool leader_turning{false};
 };
 
 /// The least separation of one pair over the run (the `pairs` table).
 struct PairRow {
   int a{0}, b{0};
+  std::string who;  ///< WhoLabel(a, b)
   double min_m{0}, time_s{0};
 };
 
 /// One aircraft's clearance to one obstacle or zone (the `clearances` table).
 struct ClearanceRow {
   int aircraft{0};
-  bool zone{false};
+  std::string who;          ///< AircraftLabel(aircraft)
+  std::string object_kind;  ///< zone or obstacle
   std::string object;
   double min_m{0}, time_s{0}, inside_s{0};
+};
+
+/// One commanded shape of the run, the initial one first (the `formations` table).
+struct FormationRow {
+  std::string shape;
+  double commanded_s{0};
+  /// From the order until every follower held its slot (FormationReach); NaN: never.
+  double reached_after_s{std::numeric_limits<double>::quiet_NaN()};
+  std::string assignment;  ///< slot assignment: follower k's slot (1-based), "2 1 3"; else empty
+};
+
+/// The record schema: one line per stored column of a run's child rows. The store's tables,
+/// the record's byte form and checksum, `wingman export` (CSV and JSON, and its --schema) and
+/// `wingman sim --json` all iterate over these; a column is added here and where its value is
+/// computed. A text that is empty, and an aircraft index that is negative, is stored as NULL
+/// (`nullable`); a NaN always is.
+template <typename Row>
+struct Column {
+  const char* name;
+  std::variant<std::string Row::*, int Row::*, double Row::*, bool Row::*> member;
+  bool nullable{false};
+};
+
+inline const Column<EventRow> kEventColumns[] = {
+    {"kind", &EventRow::kind},
+    {"who", &EventRow::who},
+    {"a", &EventRow::a},
+    {"b", &EventRow::b, true},
+    {"object", &EventRow::object, true},
+    {"start_s", &EventRow::start_s},
+    {"duration_s", &EventRow::duration_s},
+    {"worst", &EventRow::worst},
+    {"worst_time_s", &EventRow::worst_time_s},
+    {"final", &EventRow::final},
+    {"north_m", &EventRow::north_m},
+    {"east_m", &EventRow::east_m},
+    {"down_m", &EventRow::down_m},
+    {"forward_m", &EventRow::forward_m},
+    {"right_m", &EventRow::right_m},
+    {"below_m", &EventRow::below_m},
+    {"phase", &EventRow::phase},
+    {"phase_object", &EventRow::phase_object, true},
+    {"leader_inside", &EventRow::leader_inside},
+    {"slot_inside", &EventRow::slot_inside},
+    {"link_stale", &EventRow::link_stale},
+    {"link_dropped", &EventRow::link_dropped},
+    {"saturated", &EventRow::saturated},
+    {"link_age_s", &EventRow::link_age_s},
+    {"leader_turning", &EventRow::leader_turning},
+};
+inline const Column<PairRow> kPairColumns[] = {
+    {"a", &PairRow::a},         {"b", &PairRow::b},           {"who", &PairRow::who},
+    {"min_m", &PairRow::min_m}, {"time_s", &PairRow::time_s},
+};
+inline const Column<ClearanceRow> kClearanceColumns[] = {
+    {"aircraft", &ClearanceRow::aircraft},
+    {"who", &ClearanceRow::who},
+    {"object_kind", &ClearanceRow::object_kind},
+    {"object", &ClearanceRow::object},
+    {"min_m", &ClearanceRow::min_m},
+    {"time_s", &ClearanceRow::time_s},
+    {"inside_s", &ClearanceRow::inside_s},
+};
+inline const Column<FormationRow> kFormationColumns[] = {
+    {"shape", &FormationRow::shape},
+    {"commanded_s", &FormationRow::commanded_s},
+    {"reached_after_s", &FormationRow::reached_after_s},
+    {"assignment", &FormationRow::assignment, true},
 };
 
 struct RunRecord {
@@ -70,7 +156,26 @@ struct RunRecord {
   std::vector<EventRow> events;  ///< in the order the simulator closed them
   std::vector<PairRow> pairs;
   std::vector<ClearanceRow> clearances;
+  std::vector<FormationRow> formations;
 };
+
+/// One child table of a run: its name in the store and the JSON, its columns, its rows.
+template <typename R>
+struct Table {
+  using Row = R;
+  const char* name;
+  std::span<const Column<R>> columns;
+  std::vector<R> RunRecord::*rows;
+};
+/// Calls `f(table)` for each child table, in storage order: events, pairs, clearances,
+/// formations.
+template <typename F>
+void ForEachTable(F&& f) {
+  f(Table<EventRow>{"events", kEventColumns, &RunRecord::events});
+  f(Table<PairRow>{"pairs", kPairColumns, &RunRecord::pairs});
+  f(Table<ClearanceRow>{"clearances", kClearanceColumns, &RunRecord::clearances});
+  f(Table<FormationRow>{"formations", kFormationColumns, &RunRecord::formations});
+}
 
 /// "leader", "F2", or a pair "leader-F2", "F1-F3".
 [[nodiscard]] std::string WhoLabel(int a, int b);

@@ -20,9 +20,12 @@ struct QuantileStat {
 /// The metrics whose value is "never" for a run that did not do the thing they time (a time
 /// to formation of a run that did not reach every shape it was ordered): such a run counts
 /// as beyond every bound (+inf), never as left out (IsCensored).
-inline constexpr const char* kCensoredMetrics[] = {"time_to_formation_max_s",
-                                                   "time_to_formation_mean_s"};
+inline constexpr const char* kCensoredMetrics[] = {
+    "time_to_formation_max_s", "time_to_formation_mean_s"};  // and ShapeTimeMetric's
 [[nodiscard]] bool IsCensored(const std::string& metric);
+/// The statistic of the time to one shape: "time_to_formation_s[vic]" (censored: a run ordered
+/// the shape and did not reach it is never), one per shape name a campaign ordered after t = 0.
+[[nodiscard]] std::string ShapeTimeMetric(const std::string& shape);
 
 struct MetricStat {
   std::string name;
