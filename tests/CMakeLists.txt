@@ -17,7 +17,11 @@ add_executable(wingman_tests
   integration/cli_test.cpp
   integration/events_test.cpp
   integration/live_test.cpp
-  integration/montecarlo_test.cpp
+  integration/campaign_test.cpp
+  integration/runner_test.cpp
+  integration/runner_recovery_test.cpp
+  integration/stats_test.cpp
+  integration/store_test.cpp
   integration/store_faults_test.cpp
   integration/pid_formation_test.cpp
   integration/programs_test.cpp

@@ -1,6 +1,7 @@
 #pragma once
-// Test support for the campaign runner's tests: temporary stores, the wingman program run as
-// a child, a longer copy of the test campaign, and row-by-row comparison of stores.
+// Test support for the campaign runner's tests: temporary stores, runner options, the wingman
+// program run as a child, a longer copy of the test campaign, and row-by-row comparison of
+// stores.
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -14,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "wingman/mc/runner.h"
 #include "wingman/mc/store.h"
 
 namespace wingman::mc {
@@ -39,6 +41,15 @@ inline std::string Temp(const std::string& name) {
     std::filesystem::remove(p + suffix);
   }
   return p;
+}
+
+/// Runner options for a campaign into `out` at `threads` threads, without progress output.
+inline RunnerOptions Options(const std::string& out, int threads) {
+  RunnerOptions o;
+  o.out_path = out;
+  o.threads = threads;
+  o.progress = false;
+  return o;
 }
 
 inline void ExpectSameRows(const std::vector<RunRecord>& a, const std::vector<RunRecord>& b) {
