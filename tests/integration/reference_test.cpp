@@ -1,7 +1,7 @@
 // Bit-for-bit regression guard for optimisations: the metrics of the paper scenarios and of a
 // small campaign must stay exactly those recorded in tests/data/reference-metrics.txt.
 // After an intended change of behaviour, regenerate it with
-//   WINGMAN_UPDATE_REFERENCE=1 ./build/tests/wingman_tests --gtest_filter='Reference.*'
+//   WINGMAN_UPDATE_REFERENCE=1 ./build/tests/wingman_integration_tests --gtest_filter='Reference.*'
 // and say why in the commit.
 
 #include <gtest/gtest.h>
