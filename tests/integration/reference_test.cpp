@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -25,10 +26,14 @@ std::string Hex(double v) {
   return buf;
 }
 
-std::string Line(const std::string& name, const RunRecord& r) {
-  std::string s = name + " " + r.status;
-  for (double v : r.metrics) s += " " + Hex(v);
-  return s + "\n";
+// One line a value, `CASE COLUMN=VALUE` (the store's column names, the values in C's exact %a
+// hexadecimal): a diff of the reference names the case and the metric that moved.
+std::string Lines(const std::string& name, const RunRecord& r) {
+  std::string s = name + " status=" + r.status + "\n";
+  for (std::size_t k = 0; k < r.metrics.size(); ++k) {
+    s += name + " " + kMetricColumns[k] + "=" + Hex(r.metrics[k]) + "\n";
+  }
+  return s;
 }
 
 std::string Current() {
@@ -36,13 +41,13 @@ std::string Current() {
   std::string out;
   for (const char* f : {"pid-formation.yaml", "apf-2d-nofly.yaml", "apf-3d-moving-obstacle.yaml"}) {
     const ScenarioSpec s = LoadScenarioFile(src + "/configs/paper/" + f);
-    out += Line(f, MakeRecord(0, s, Simulate(s, Prepare(s)), 0.0, "{}"));
+    out += Lines(f, MakeRecord(0, s, Simulate(s, Prepare(s)), 0.0, "{}"));
   }
   const CampaignSpec c = LoadCampaign(src + "/tests/data/mc-campaign.yaml");
   const RunContext ctx = MakeRunContext(c);
   for (long run = 0; run < c.runs; ++run) {
     const RunRecord r = ExecuteRun(c, ctx, run);
-    out += Line("mc-campaign/" + std::to_string(run), r);
+    out += Lines("mc-campaign/" + std::to_string(run), r);
   }
   return out;
 }
