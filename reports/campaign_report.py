@@ -50,6 +50,7 @@ CLASSES = [
     ("stalled", "stall", "followers"),
     ("envelope_exit", "envelope_exit", "all"),
     ("non_finite", "non_finite", "all"),
+    ("formation_unreached", "formation_unreached", "followers"),
 ]
 PHASES = {  # phase: colour (one campaign), marker (two campaigns, coloured by campaign)
     "avoidance": ("tab:red", "o"),
@@ -353,6 +354,8 @@ def severity(kind, counts, e):
     """Larger is worse: a pair's least distance, an incursion's depth, else the duration."""
     if counts == "pairs":
         col, sign = "worst", -1
+    elif kind == "formation_unreached":
+        col, sign = "final", 1  # the farthest from its slot when the window closed
     else:
         col, sign = ("worst" if kind in DEEP else "duration_s"), 1
     return -math.inf if e[col] is None else sign * e[col]
@@ -364,6 +367,10 @@ def describe(kind, counts, e):
         what = "least distance %s m" % fmt(e["worst"])
     elif kind in DEEP:
         what = "%s m deep in %s" % (fmt(e["worst"]), e["object"])
+    elif kind == "formation_unreached":
+        return "%s, %s m from its %s slot when the window closed at %s s (%s)" % (
+            e["who"], fmt(e["final"]), e["object"], fmt(e["start_s"] + e["duration_s"]),
+            e["phase"])
     else:
         what = "for %s s" % fmt(e["duration_s"])
     return "%s, %s at %s s (%s)" % (e["who"], what, fmt(e["worst_time_s"]), e["phase"])
