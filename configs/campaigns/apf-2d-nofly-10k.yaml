@@ -47,6 +47,14 @@ requirements:
      max: 0.01}
   - {metric: nfz_incursion, who: leader, stat: probability_upper95, max: 0.01}
   - {metric: min_separation_m, stat: p1, min: 5}
-  - {metric: time_to_formation_max_s, stat: p95, max: 120}
+  # Every shape reached before the next order (or the run's end), and 95 % of runs in every
+  # ordered formation within 90 s of its order: the longest time these runs can show (vic's
+  # window is at least 95 s, box's at least 95 s in 230 s runs, less the 5 s hold; a bound the
+  # runs cannot show is refused at load).
+  - {metric: formation_unreached, stat: probability_upper95, max: 0.01}
+  - {metric: time_to_formation_max_s, stat: p95, max: 90}
   - {metric: failed, stat: probability_upper95, max: 0.01}
+# The paper's 200 s run leaves a shape ordered at up to 135 s 60 s to form up: the runs are
+# flown for 230 s so that every window is at least 95 s.
+overrides: {duration_s: 230}
 budget: {wall_s_per_run: 60}

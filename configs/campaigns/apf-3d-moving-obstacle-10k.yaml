@@ -45,6 +45,10 @@ requirements:
   - {metric: collision, stat: probability_upper95, max: 0.001}
   - {metric: obstacle_contact, stat: probability_upper95, max: 0.001}
   - {metric: min_separation_m, stat: p1, min: 5}
-  - {metric: time_to_formation_max_s, stat: p95, max: 60}
+  # Every shape reached before the next order (the arrow's window is the paper's 45 s, as short
+  # as 25 s over the draws: its own time cannot be bounded at 60 s, only its being reached),
+  # and the stepped line astern within 60 s of its order.
+  - {metric: formation_unreached, stat: probability_upper95, max: 0.01}
+  - {metric: "time_to_formation_s[line_astern_stepped]", stat: p95, max: 60}
   - {metric: failed, stat: probability_upper95, max: 0.01}
 budget: {wall_s_per_run: 60}

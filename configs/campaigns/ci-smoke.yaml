@@ -24,9 +24,13 @@ requirements:
   - {metric: nfz_incursion, stat: probability_upper95, max: 0.10}
   - {metric: min_separation_m, stat: p1, min: 5}
   # The default gains leave 15 of these 240 runs without every ordered shape (6.25 %): they
-  # count as "never" in the time to formation, so its p95 is never and the gate bounds p90
-  # and the share itself.
-  - {metric: time_to_formation_max_s, stat: p90, max: 120}
+  # count as "never" in the times to formation, and 10 % of the runs take 105 s or more to
+  # hold the vic, so this regression gate bounds the share itself, vic's median and box's p90,
+  # each within the longest time these runs can show (vic ordered at up to 8 s and box at
+  # 110 s or later: 97 s; box at up to 130 s of a 200 s run: 65 s, less the 5 s hold; a bound
+  # the runs cannot show is refused at load).
+  - {metric: "time_to_formation_s[vic]", stat: p50, max: 60}
+  - {metric: "time_to_formation_s[box]", stat: p90, max: 65}
   - {metric: formation_unreached, stat: probability, max: 0.10}
   - {metric: failed, stat: probability, max: 0.05}
 budget: {wall_s_per_run: 30}

@@ -22,6 +22,9 @@ disturbances:
 requirements:
   - {metric: collision, stat: probability_upper95, max: 0.01}
   - {metric: min_separation_m, stat: p1, min: 10}
-  - {metric: time_to_formation_max_s, stat: p95, max: 70}
+  # Every shape reached before the next order, and in 60 s: line astern's window is at least
+  # 65 s (ordered at up to 25 s, echelon at 90 s or later), less the 5 s hold.
+  - {metric: formation_unreached, stat: probability_upper95, max: 0.01}
+  - {metric: time_to_formation_max_s, stat: p95, max: 60}
   - {metric: failed, stat: probability_upper95, max: 0.01}
 budget: {wall_s_per_run: 60}

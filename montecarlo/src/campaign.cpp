@@ -1,13 +1,18 @@
 #include "wingman/mc/campaign.h"
 
+#include "wingman/mc/record.h"
+
 #include <algorithm>
 #include <boost/math/special_functions/erf.hpp>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "wingman/config.h"
@@ -289,6 +294,150 @@ std::string NumberText(double v) {
   const std::to_chars_result r =
       std::to_chars(text, text + sizeof text, v, std::chars_format::general, 17);
   return {text, r.ptr};
+}
+
+/// The least and greatest value a number at `path` takes over the campaign's runs: an
+/// override's (which follows the draws), a dispersion's support (a normal's central 99.99 %,
+/// mean +- 3.89 sd: about one run in 10,000 draws beyond it), else the value of run 0.
+std::pair<double, double> Bounds(const CampaignSpec& c, const std::string& path, double run0) {
+  for (const Override& o : c.overrides) {
+    if (o.path == path) return {run0, run0};
+  }
+  for (const Dispersion& d : c.dispersions) {
+    if (d.path != path || d.components != 1) continue;
+    switch (d.dist) {
+      case Distribution::kUniform:
+      case Distribution::kLogUniform:
+      case Distribution::kUniformInt:
+        return {d.p1[0], d.p2[0]};
+      case Distribution::kTruncatedNormal:
+        return {d.lo[0], d.hi[0]};
+      case Distribution::kNormal:
+        return {d.p1[0] - 3.89 * d.p2[0], d.p1[0] + 3.89 * d.p2[0]};
+      case Distribution::kChoice:
+        return {run0, run0};
+    }
+  }
+  return {run0, run0};
+}
+
+/// The metrics a requirement on a time to formation bounds, and the shapes it times: every
+/// shape ordered after the start (time_to_formation_max_s, _mean_s), or one by its name
+/// (ShapeTimeMetric). Empty for other metrics.
+std::optional<std::string> TimedShape(const std::string& metric) {
+  if (metric == "time_to_formation_max_s" || metric == "time_to_formation_mean_s") return "";
+  const std::string prefix = "time_to_formation_s[";
+  if (metric.rfind(prefix, 0) == 0 && metric.size() > prefix.size() + 1 && metric.back() == ']') {
+    return metric.substr(prefix.size(), metric.size() - prefix.size() - 1);
+  }
+  return std::nullopt;
+}
+
+/// A requirement's bound on a time to formation must be one a run can show: a shape ordered
+/// at T whose window closes at E (the next order, or the run's end) is reached after at most
+/// E - T - hold, so a larger time is never seen and a bound beyond it judges nothing but the
+/// run's length. Checked over the campaign's draws: each order as late as its dispersion goes,
+/// its window's end as early.
+void CheckShowable(const Requirement& q, const CampaignSpec& c, const ScenarioSpec& run0,
+                   const std::string& file, int line, const std::string& key) {
+  const std::optional<std::string> shape = TimedShape(q.metric);
+  const bool on_the_time_scale =
+      q.stat == "max" || q.stat.rfind("mean", 0) == 0 || q.stat.rfind("p", 0) == 0;
+  if (!shape || !q.max || !on_the_time_scale) {
+    return;
+  }
+  struct Order {
+    double nominal, latest, earliest;
+    std::string name, place;
+    bool may_be_any;  ///< its shape is drawn (or generated)
+  };
+  // The base scenario's orders (dispersion paths index its list), then the generated ones.
+  std::vector<Order> orders;
+  const YAML::Node scenario = LoadYaml(c.scenario_text, c.scenario_file);
+  if (const YAML::Node sc = scenario["schedule"]; sc && sc.IsSequence()) {
+    for (std::size_t i = 0; i < sc.size(); ++i) {
+      const YAML::Node e = sc[i];
+      if (!e.IsMap() || !e["shape"] || !e["time_s"] || !e["time_s"].IsScalar()) continue;
+      const std::string path = "schedule[" + std::to_string(i) + "]";
+      double nominal = e["time_s"].as<double>();
+      for (const Override& o : c.overrides) {
+        if (o.path == path + ".time_s") nominal = o.value;
+      }
+      const auto [lo, hi] = Bounds(c, path + ".time_s", nominal);
+      const YAML::Node shape_node = e["shape"];
+      std::string name = shape_node.IsScalar() ? shape_node.Scalar() : "";
+      for (const char* k : {"name", "label"}) {  // a label is the name the metrics report
+        if (shape_node.IsMap() && shape_node[k] && shape_node[k].IsScalar()) {
+          name = shape_node[k].Scalar();
+        }
+      }
+      bool drawn = false;
+      for (const Dispersion& d : c.dispersions) drawn |= d.path == path + ".shape";
+      orders.push_back({nominal, hi, lo, name, path, drawn});
+    }
+  }
+  std::stable_sort(orders.begin(), orders.end(),
+                   [](const Order& a, const Order& b) { return a.nominal < b.nominal; });
+  if (c.shapes) {
+    orders.push_back({c.shapes->time_s.max, c.shapes->time_s.max, c.shapes->time_s.min, "",
+                      "generators.shapes", true});
+  }
+  const double end = Bounds(c, "duration_s", run0.duration_s).first;
+  const double hold = run0.metrics.formation_hold_s;
+  for (std::size_t k = 0; k < orders.size(); ++k) {
+    const Order& o = orders[k];
+    if (!shape->empty() && !o.may_be_any && o.name != *shape) continue;
+    double closes = end;
+    for (std::size_t j = k + 1; j < orders.size(); ++j)
+      closes = std::min(closes, orders[j].earliest);
+    const double longest = closes - o.latest - hold;
+    if (*q.max <= longest) continue;
+    std::ostringstream why;
+    why << q.metric << " " << q.stat << " <= " << Num(*q.max)
+        << " s cannot be shown by these runs: the shape of " << o.place
+        << (o.name.empty() ? "" : " ('" + o.name + "')") << " may be ordered as late as "
+        << Num(o.latest) << " s and its window may close at " << Num(closes) << " s ("
+        << (closes == end ? "the run's end" : "the next order") << "), so a time to formation over "
+        << Num(std::max(longest, 0.0)) << " s (the window less the " << Num(hold)
+        << " s hold) is never seen, only 'never'; "
+        << (closes == end ? "lengthen the run (duration_s >= " : "order the next shape later (>= ")
+        << Num(closes + *q.max - longest)
+        << " s) or bound the time at <= " << Num(std::max(longest, 0.0)) << " s";
+    throw ConfigError(file, line, key + ".max", why.str());
+  }
+}
+
+/// A requirement names a statistic that exists: a metric column, an event class or a share
+/// of runs, or a shape's time (ShapeTimeMetric); a statistic of its kind.
+void CheckRequirementNames(const Requirement& q, const std::string& file, int line,
+                           const std::string& key) {
+  const bool probability = IsProbability(q.metric);
+  const bool metric = MetricIndex(q.metric) < kMetricColumns.size() || TimedShape(q.metric);
+  if (!probability && !metric) {
+    std::string names;
+    for (const char* m : kMetricColumns) names += std::string(names.empty() ? "" : ", ") + m;
+    for (const EventClass& ec : kEventClasses) names += std::string(", ") + ec.metric;
+    for (const char* r : kRunShares) names += std::string(", ") + r;
+    throw ConfigError(file, line, key + ".metric",
+                      "expected a metric, an event class or a share of runs (" + names +
+                          ", or time_to_formation_s[SHAPE]), got '" + q.metric + "'");
+  }
+  std::vector<std::string> stats;
+  if (probability) {
+    stats = {"probability", "probability_lower95", "probability_upper95"};
+  } else {
+    stats = {"mean", "mean_lower95", "mean_upper95", "sd", "min", "max"};
+    for (const char* p : {"p1", "p5", "p50", "p90", "p95", "p99"}) {
+      for (const char* s : {"", "_lower95", "_upper95"}) stats.push_back(std::string(p) + s);
+    }
+  }
+  if (std::find(stats.begin(), stats.end(), q.stat) != stats.end()) return;
+  std::string list;
+  for (const std::string& s : stats) list += (list.empty() ? "" : ", ") + s;
+  throw ConfigError(file, line, key + ".stat",
+                    "expected a statistic of " +
+                        std::string(probability ? "a probability" : "a metric") + " (" + list +
+                        "), got '" + q.stat + "'");
 }
 
 /// A selector must be able to match something in this campaign: what it names exists in the
@@ -648,10 +797,12 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   }
   for (std::size_t i = 0; i < c.requirements.size(); ++i) {
     const Requirement& q = c.requirements[i];
+    const std::string key = "requirements[" + std::to_string(i) + "]";
+    CheckRequirementNames(q, file, selector_lines[i], key);
     if (const EventClass* ec = FindEventClass(q.metric)) {
-      CheckSelector(*ec, q.select, c, run0, file, selector_lines[i],
-                    "requirements[" + std::to_string(i) + "]");
+      CheckSelector(*ec, q.select, c, run0, file, selector_lines[i], key);
     }
+    CheckShowable(q, c, run0, file, selector_lines[i], key);
   }
   return c;
 }
