@@ -5,8 +5,11 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
 
 #include "json_out.h"
 #include "json_stats.h"
@@ -89,16 +92,50 @@ int Tune(const TuneArgs& a) {
   opt.threads = a.threads;
   opt.journal_path = (dir / "journal.tsv").string();
   if (!a.quiet) {
-    opt.progress = [](const tune::HistoryEntry& h, double best) {
-      std::cerr << std::setprecision(6) << "eval " << std::setw(5) << h.evaluation << "  J "
-                << std::setw(11) << h.objective << "  best " << std::setw(11) << best << "  ";
+    // One line an evaluation: its objective and requirements, the runs flown in all, the best
+    // candidate that met every requirement so far, and the time left to the job's budgets
+    // (evaluations, runs) at the pace so far.
+    struct Tally {
+      long runs{0};
+      double best_feasible{std::numeric_limits<double>::infinity()};
+      int best_feasible_eval{0};
+    };
+    auto tally = std::make_shared<Tally>();
+    const int max_evals = job.optimizer.max_evaluations;
+    const long max_runs = job.optimizer.max_runs;
+    opt.progress = [tally, max_evals, max_runs](const tune::HistoryEntry& h, double best) {
+      Tally& t = *tally;
+      t.runs += h.runs;
+      if (h.feasible && h.objective < t.best_feasible) {
+        t.best_feasible = h.objective;
+        t.best_feasible_eval = h.evaluation;
+      }
+      std::ostringstream line;
+      line << std::setprecision(4) << "eval " << std::setw(4) << h.evaluation << "/" << max_evals
+           << "  J " << std::setw(9) << h.objective << "  best " << std::setw(9) << best;
       if (!h.constraints.empty()) {
         int met = 0;
         for (const tune::ConstraintState& c : h.constraints) met += c.verdict > 0;
-        std::cerr << met << "/" << h.constraints.size() << " met on " << h.runs << " runs  ";
+        line << "  " << met << "/" << h.constraints.size() << " met on " << h.runs << " runs";
+        line << "  best feasible ";
+        if (t.best_feasible_eval > 0) {
+          line << t.best_feasible << " (eval " << t.best_feasible_eval << ")";
+        } else {
+          line << "none yet";
+        }
       }
-      std::cerr << std::fixed << std::setprecision(1) << h.wall_s << " s"
-                << (h.resumed ? " (journal)" : "") << std::defaultfloat << "\n";
+      line << "  " << t.runs << (max_runs > 0 ? "/" + std::to_string(max_runs) : "") << " runs  "
+           << std::fixed << std::setprecision(0) << h.wall_s << " s";
+      // The time to the nearer budget at this pace (an upper bound: the optimiser may stop on
+      // its tolerances first). Journal lines have no pace of this process.
+      if (!h.resumed && h.evaluation > 0 && h.wall_s > 0) {
+        double left = (max_evals - h.evaluation) * h.wall_s / h.evaluation;
+        if (max_runs > 0 && t.runs > 0) {
+          left = std::min(left, (max_runs - t.runs) * h.wall_s / static_cast<double>(t.runs));
+        }
+        line << ", at most " << std::max(0.0, left / 60.0) << " min left";
+      }
+      std::cerr << line.str() << (h.resumed ? " (journal)" : "") << "\n";
     };
   }
   std::cerr << "tuning " << job.name << ": " << job.parameters.size() << " parameters, "
