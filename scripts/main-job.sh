@@ -2,15 +2,16 @@
 # The main job: installs dependencies, builds, checks the airframe's Level 1 handling
 # qualities, runs a 10,000-run Monte-Carlo campaign on the paper's Sect. VII.C scenario
 # (resuming it if the store exists) and prints its statistics and requirement verdicts, tunes
-# the APF's twelve gains and radii against the campaign's requirements (the objective on 64
-# of its runs, the requirements raced on up to 4096, validated on 1024 others), certifies the
-# tuned gains on 10,000 fresh scenarios, and writes a report comparing the default campaign
-# with the certification (out/report/report.html). Then it flies the paper's three scenarios once each (Sect. V PID;
-# Sect. VII.C 2D APF with a no-fly zone, also on the campaign's planned route; Sect. VIII.B
-# 3D APF with a moving obstacle), writes
-# their traces and plots them, and plots the 2D field at one instant. Output goes to out/ (or
-# the directory in $1). WINGMAN_TUNE_MAX_EVALS and WINGMAN_TUNE_MAX_RUNS cap the tuner's
-# evaluations and simulated runs (CI uses them).
+# the APF's twelve gains and radii against the campaign's requirements for a capped budget
+# (40,000 simulated runs: the objective on 64 of the campaign's runs, the requirements raced
+# on up to 4096, validated on 1024 others, one progress line an evaluation), certifies the
+# best candidate on 10,000 fresh scenarios, and writes a report comparing the default
+# campaign with the certification (out/report/report.html). Then it flies the paper's three
+# scenarios once each (Sect. V PID; Sect. VII.C 2D APF with a no-fly zone, also on the
+# campaign's planned route; Sect. VIII.B 3D APF with a moving obstacle), writes their traces
+# and plots them, and plots the 2D field at one instant. Output goes to out/ (or the
+# directory in $1). WINGMAN_TUNE_MAX_EVALS and WINGMAN_TUNE_MAX_RUNS change the tuner's caps
+# (CI lowers them); the uncapped tuning jobs are scripts/overnight.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out}
@@ -35,12 +36,12 @@ echo
 $wm stats "$store"
 $wm stats "$store" --json > "$out/apf-2d-nofly-10k-stats.json"
 echo
-tune_args=()
+tune_args=(--max-runs "${WINGMAN_TUNE_MAX_RUNS:-40000}")
 [ -n "${WINGMAN_TUNE_MAX_EVALS:-}" ] && tune_args+=(--max-evaluations "$WINGMAN_TUNE_MAX_EVALS")
-[ -n "${WINGMAN_TUNE_MAX_RUNS:-}" ] && tune_args+=(--max-runs "$WINGMAN_TUNE_MAX_RUNS")
 # The tuner resumes from its journal (out/tune-apf-2d/journal.tsv) and certifies the tuned
-# gains on 10,000 fresh scenarios (certification.db); --fresh would start it over.
-$wm tune configs/tuning/apf-2d-gains.yaml --out "$out/tune-apf-2d" --quiet "${tune_args[@]}"
+# gains on 10,000 fresh scenarios (certification.db); --fresh would start it over. Capped:
+# the whole job (COBYLA's 112 candidates, about 15 minutes) is scripts/overnight.sh's.
+$wm tune configs/tuning/apf-2d-gains.yaml --out "$out/tune-apf-2d" "${tune_args[@]}"
 /usr/bin/python3 reports/plot_tuning.py "$out/tune-apf-2d/tuning.json" "$out/tune-apf-2d/tuning.png"
 echo
 tuned="$out/tune-apf-2d/certification.db"
