@@ -211,7 +211,28 @@ TEST(Cli, CampaignStoreExportAndStats) {
   EXPECT_EQ(r.out.rfind("run_id,status,wall_s,end_time_s", 0), 0u);
   r = Wingman("export " + db + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_EQ(nlohmann::json::parse(r.out)["runs"].size(), 24u);
+  const nlohmann::json runs = nlohmann::json::parse(r.out)["runs"];
+  ASSERT_EQ(runs.size(), 24u);
+  // Every child table, each row keyed by the record schema's column names.
+  ASSERT_EQ(runs[0]["formations"].size(), 2u);  // wall at 0 s, vic at 5 s
+  EXPECT_EQ(runs[0]["formations"][1]["shape"], "vic");
+  EXPECT_GT(runs[0]["formations"][1]["commanded_s"].get<double>(), 0.0);  // its drawn time
+  EXPECT_TRUE(runs[0]["formations"][1]["assignment"].is_null());
+  EXPECT_TRUE(runs[0]["pairs"][0].contains("who"));
+  EXPECT_TRUE(runs[0]["clearances"].is_array());
+  r = Wingman("export " + db + " --csv --table formations");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out.rfind("run_id,seq,shape,commanded_s,reached_after_s,assignment\n0,0,wall,0,", 0),
+            0u)
+      << r.out.substr(0, 200);
+  lines = 0;
+  for (char c : r.out) lines += c == '\n';
+  EXPECT_EQ(lines, 1 + 48);  // header + two shapes a run
+  r = Wingman("export " + db + " --csv --table events");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(
+      r.out.rfind("run_id,seq,kind,who,a,b,object,start_s,duration_s,worst,worst_time_s,final,", 0),
+      0u);
   EXPECT_EQ(Wingman("export " + db).status, 2);  // neither --csv nor --json
   // A different campaign on the same store is refused and the store is untouched.
   const std::string other = ::testing::TempDir() + "/wm_cli_other.yaml";
