@@ -2,6 +2,7 @@ add_library(wingman_core STATIC
   src/aircraft_step.cpp
   src/airframe.cpp
   src/apf.cpp
+  src/avoidance.cpp
   src/config.cpp
   src/control.cpp
   src/formation.cpp

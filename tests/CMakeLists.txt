@@ -8,6 +8,7 @@ add_executable(wingman_unit_tests
   unit/aircraft_step_test.cpp
   unit/airframe_test.cpp
   unit/apf_test.cpp
+  unit/avoidance_test.cpp
   unit/command_source_test.cpp
   unit/config_test.cpp
   unit/control_test.cpp

@@ -498,21 +498,29 @@ ApfSpec ReadApf(std::optional<Map> m) {
   // Law variants, off by default (docs/MODEL.md, "Law variants").
   a.latency_compensation = m->Number("latency_compensation", a.latency_compensation, {0, 1});
   // Switches a campaign override (a number) can set: true/false or 0/1.
-  auto flag = [&](const std::string& key, bool def) {
-    const YAML::Node v = m->Raw(key);
+  auto flag = [](Map& in, const std::string& key, bool def) {
+    const YAML::Node v = in.Raw(key);
     if (!v) return def;
     if (v.IsScalar() && (v.Scalar() == "true" || v.Scalar() == "false")) {
       return v.Scalar() == "true";
     }
-    const double x = m->ToNumber(v, m->Key(key), {0, 1});
+    const double x = in.ToNumber(v, in.Key(key), {0, 1});
     if (x != 0.0 && x != 1.0) {
-      m->Fail(v, m->Key(key), "expected true, false, 0 or 1, got " + Describe(v));
+      in.Fail(v, in.Key(key), "expected true, false, 0 or 1, got " + Describe(v));
     }
     return x == 1.0;
   };
-  a.latency_compensation_turn = flag("latency_compensation_turn", a.latency_compensation_turn);
-  a.slot_assignment = flag("slot_assignment", a.slot_assignment);
+  a.latency_compensation_turn = flag(*m, "latency_compensation_turn", a.latency_compensation_turn);
+  a.slot_assignment = flag(*m, "slot_assignment", a.slot_assignment);
   a.time_to_contact_s = m->Number("time_to_contact_s", a.time_to_contact_s, {0, 600});
+  if (auto p = m->Sub("predictive_avoidance")) {
+    PredictiveAvoidanceSpec& q = a.predictive;
+    q.horizon_s = p->Number("horizon_s", q.horizon_s, {0, 600});
+    q.buffer_m = p->Number("buffer_m", q.buffer_m, {0, 1000});
+    q.aircraft = flag(*p, "aircraft", q.aircraft);
+    q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
+    p->Finish();
+  }
   m->Finish();
   return a;
 }

@@ -359,6 +359,9 @@ class Flight {
   void Sense(std::vector<PilotLane>* pilots);
   bool Probe();     ///< the field probe: true when it ends the run
   bool LinkTick();  ///< false when a stall ends the run
+  /// Predictive avoidance (apf.predictive_avoidance) on follower i's APF command, from the
+  /// link tick's shared data `seen` and the world at t.
+  void Avoid(const std::vector<Kinematics>& seen, int i);
   void Gusts();
   bool OverBudget();  ///< true when the step or wall-clock budget ends the run
   void WorldMetrics();
@@ -476,6 +479,8 @@ class Flight {
   std::deque<std::vector<Kinematics>> link;
   Field tick_field;  // a link tick's follower field (FieldInto), its storage kept tick to tick
   std::vector<Kinematics> reckoned;  // latency compensation: the shared data dead-reckoned
+  std::vector<Threat> threats;       // predictive avoidance: a follower's threats at a link tick
+  VelocityScratch avoid_scratch;     // ... and its solver's storage, both kept tick to tick
   // The gusts' Gauss-Markov step: the decay over a draw's period and the innovation's sd.
   const double gust_decay = math::Exp(-gust_every * dt / dist.turbulence_time_s);
   const double gust_sd = dist.turbulence_sd_mps * std::sqrt(1.0 - gust_decay * gust_decay);
@@ -914,6 +919,7 @@ bool Flight::LinkTick() {
       FieldInto(s, seen, i, t, shape, *frame, &tick_field);
       c.apf = SolveApf(tick_field, s.apf.grid, s.apf.solver, s.apf.velocity, seen[i].pos_ned_m,
                        seen[i].psi_rad);
+      if (s.apf.predictive.On()) Avoid(seen, i);
       // Local-minimum watch: far from the slot with the attraction cancelled.
       const double e =
           (SlotAt(lk(), leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m).norm();
@@ -943,6 +949,30 @@ bool Flight::LinkTick() {
     if (result.status != RunStatus::kOk) return false;
   }
   return true;
+}
+
+void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
+  // What follower i knows: every obstacle at t (the world's, as its field's), and with
+  // `aircraft` the leader and the other followers as the shared data has them; within the
+  // sensing range, or the grid's half extent when the scenario sets none.
+  threats.clear();
+  for (const Obstacle& o : s.world.obstacles) {
+    threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, 1.0});
+  }
+  if (s.apf.predictive.aircraft) {
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      // Half the avoidance against a follower that flies the law too, all of it otherwise.
+      const bool avoids = j > 0 && crafts[j].mode == FollowerMode::kFormation;
+      threats.push_back({seen[j].pos_ned_m, seen[j].vel_ned_mps, s.metrics.collision_distance_m,
+                         avoids ? 0.5 : 1.0});
+    }
+  }
+  const double range = std::isfinite(s.world.sensing_range_m) ? s.world.sensing_range_m
+                                                              : s.apf.grid.half_extent_xy_m;
+  (void)AvoidPredicted(s.apf.predictive, s.apf.velocity, s.apf.planar, apf_every * dt, range,
+                       {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad},
+                       seen[0].vel_ned_mps, threats, &crafts[i].apf, &avoid_scratch);
 }
 
 void Flight::Gusts() {

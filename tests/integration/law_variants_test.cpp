@@ -1,8 +1,10 @@
 // The documented variants of the APF law (docs/MODEL.md, "Law variants") in flight: latency
 // compensation, slot assignment at a shape change, a time-to-contact radius for moving
-// obstacles and the avoidance cap scale. Each does what it says, and each is off by default.
-// Their pure functions are tested beside the rest (tests/unit/formation_test.cpp for
-// AssignSlots, tests/unit/apf_test.cpp for ClosingSpeedRadius and the cap scale).
+// obstacles, the avoidance cap scale and predictive avoidance. Each does what it says, and each
+// is off by default. Their pure functions are tested beside the rest
+// (tests/unit/formation_test.cpp for AssignSlots, tests/unit/apf_test.cpp for
+// ClosingSpeedRadius and the cap scale, tests/unit/avoidance_test.cpp for the closest point of
+// approach, ORCA's half-spaces and the velocity-space solver).
 
 #include <gtest/gtest.h>
 
@@ -12,8 +14,11 @@
 #include <sstream>
 #include <string>
 
+#include "campaign_runs.h"
 #include "wingman/config.h"
+#include "wingman/mc/runner.h"
 #include "wingman/sim.h"
+#include "wingman/simd.h"
 
 namespace wingman {
 namespace {
@@ -191,6 +196,117 @@ TEST(ClosingSpeedRadius, SetsTheObstaclesRadiusInTheField) {
   EXPECT_GT(obstacle_r0(s), o.repulsive_radius_m);
 }
 
+// ---- predictive avoidance ------------------------------------------------------------------
+
+/// Straight and level in a wall, and an intruder of radius 40 m overtaking from 300 m behind
+/// at 14 m/s on F1's track: a centred pass the paper's law cannot sidestep inside the
+/// obstacle's 60 m repulsive radius at eq 23's caps (../shared/design/ANCHORS-avoidance-and-
+/// rare-events.md, its last row).
+ScenarioSpec CollisionCourse(double horizon_s) {
+  return ParseScenario(R"(duration_s: 60
+followers: 4
+spacing_m: 50
+initial_shape: wall
+leader: {north_m: 0, east_m: 0, altitude_m: 3048, heading_deg: 0}
+formation_law: apf
+apf:
+  dimensions: 3
+  grid: {half_extent_m: 160, half_height_m: 100, spacing_m: 4}
+  predictive_avoidance: {horizon_s: )" +
+                           std::to_string(horizon_s) +
+                           R"(}
+world:
+  obstacles:
+    - {north_m: -300, east_m: 50, altitude_m: 3048, radius_m: 40, repulsive_radius_m: 60,
+       velocity_ned_mps: [96.3111, 0, 0]}
+)",
+                       "collision-course.yaml");
+}
+
+TEST(PredictiveAvoidance, AvoidsTheConstantVelocityIntruderThePapersLawHits) {
+  const ScenarioSpec paper = CollisionCourse(0), predictive = CollisionCourse(8);
+  EXPECT_FALSE(paper.apf.predictive.On());
+  EXPECT_TRUE(predictive.apf.predictive.On());
+  const RunResult a = Simulate(paper, Prepare(paper));
+  const RunResult b = Simulate(predictive, Prepare(predictive));
+  ASSERT_EQ(a.status, RunStatus::kOk) << a.message;
+  ASSERT_EQ(b.status, RunStatus::kOk) << b.message;
+  // The paper's law: F1 is overrun (tens of metres inside the sphere).
+  EXPECT_GE(a.metrics.obstacle_collisions, 1);
+  EXPECT_LT(a.metrics.obstacle_clearance.at(0).min_m, -20.0);
+  // Predicted 8 s ahead, the follower leaves the intruder's track in time, with margin, and
+  // nobody collides on the way.
+  EXPECT_EQ(b.metrics.obstacle_collisions, 0);
+  EXPECT_GT(b.metrics.obstacle_clearance.at(0).min_m, 5.0);
+  EXPECT_EQ(b.metrics.collisions, 0);
+  EXPECT_GT(b.metrics.min_separation.min_m, 20.0);
+}
+
+TEST(PredictiveAvoidance, SensesNothingBeyondTheSensingRange) {
+  // Sensed only from 45 m off its surface (about 3 s before contact), the intruder cannot be
+  // escaped at the caps: the variant needs to know of it in time.
+  ScenarioSpec late = CollisionCourse(8);
+  late.world.sensing_range_m = 45;
+  const RunResult r = Simulate(late, Prepare(late));
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.message;
+  EXPECT_GE(r.metrics.obstacle_collisions, 1);
+}
+
+/// The shipped 3D campaign cut to `runs` runs, with the variant on (the followers heeding one
+/// another too), written where the test's files go.
+std::string PredictiveCampaign(int runs) {
+  std::string text = mc::Slurp(std::string(WINGMAN_SOURCE_DIR) +
+                               "/configs/campaigns/apf-3d-moving-obstacle-10k.yaml");
+  auto replace = [&](const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+  };
+  replace("runs: 10000", "runs: " + std::to_string(runs));
+  replace("scenario: ../paper/",
+          "scenario: " + std::string(WINGMAN_SOURCE_DIR) + "/configs/paper/");
+  replace("overrides: {apf.velocity.avoidance_cap_aircraft: 0}",
+          "overrides: {apf.velocity.avoidance_cap_aircraft: 0, "
+          "apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.buffer_m: 20, "
+          "apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.cap_scale: 2}");
+  const std::string path = mc::TestPath("predictive.yaml");
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(PredictiveAvoidance, EveryPathAndThreadCountFliesTheSameBits) {
+  const mc::CampaignSpec c = mc::LoadCampaign(PredictiveCampaign(16));
+  ASSERT_TRUE(c.overrides.size() >= 4);
+  auto options = [](const std::string& out, int threads) {
+    mc::RunnerOptions o;
+    o.out_path = out;
+    o.threads = threads;
+    o.progress = false;
+    return o;
+  };
+  const SimdPath active = ActiveSimdPath();
+  SetSimdPath(SimdPath::kScalar);
+  const std::string scalar = mc::Temp("scalar.db");
+  ASSERT_EQ(mc::RunCampaign(c, options(scalar, 1)).executed, c.runs);
+  const std::vector<mc::RunRecord> want = mc::Rows(scalar);
+  for (SimdPath p : SupportedSimdPaths()) {
+    SCOPED_TRACE(SimdPathName(p));
+    SetSimdPath(p);
+    const std::string db = mc::Temp(std::string("path-") + SimdPathName(p) + ".db");
+    ASSERT_EQ(mc::RunCampaign(c, options(db, 2)).executed, c.runs);
+    mc::ExpectSameRows(want, mc::Rows(db));
+    // Side by side (one SimulateBatch) and alone: the same records.
+    const mc::RunContext ctx = mc::MakeRunContext(c);
+    std::vector<long> ids(c.runs);
+    for (long i = 0; i < c.runs; ++i) ids[i] = i;
+    std::vector<mc::RunRecord> alone;
+    for (long id : ids) alone.push_back(mc::ExecuteRun(c, ctx, id));
+    mc::ExpectSameRows(alone, mc::ExecuteRuns(c, ctx, ids));
+    mc::ExpectSameRows(want, alone);
+  }
+  SetSimdPath(active);
+}
+
 // ---- off by default ------------------------------------------------------------------------
 
 void ExpectSameBits(const RunResult& a, const RunResult& b) {
@@ -231,7 +347,9 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
                    block +
                        "  latency_compensation: 0\n  latency_compensation_turn: 0\n"
                        "  slot_assignment: false\n"
-                       "  time_to_contact_s: 0\n");
+                       "  time_to_contact_s: 0\n"
+                       "  predictive_avoidance: {horizon_s: 0, buffer_m: 10, aircraft: 0, "
+                       "cap_scale: 1}\n");
   const std::string caps = "caps_mps: [5, 6, 3]}";  // the eq 23 line the scenario writes out
   ASSERT_NE(off_text.find(caps), std::string::npos);
   off_text.replace(off_text.find(caps), caps.size(),
@@ -242,6 +360,7 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
   EXPECT_FALSE(shipped.apf.slot_assignment);
   EXPECT_EQ(shipped.apf.time_to_contact_s, 0.0);
   EXPECT_EQ(shipped.apf.velocity.avoidance_cap_scale, 1.0);
+  EXPECT_FALSE(shipped.apf.predictive.On());
   for (ScenarioSpec* x : {&shipped, &off}) {
     x->duration_s = 60;  // the intruder's pass, the turn and the arrow (t = 25 s)
     x->disturbances.latency_s = 1.0;
@@ -262,6 +381,9 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
   on = shipped;
   on.apf.velocity.avoidance_cap_scale = 3;
   EXPECT_TRUE(differs(on)) << "avoidance_cap_scale";
+  on = shipped;
+  on.apf.predictive.horizon_s = 8;
+  EXPECT_TRUE(differs(on)) << "predictive_avoidance";
   on = shipped;
   on.apf.slot_assignment = true;
   ASSERT_TRUE(on.schedule[1].shape);  // the arrow, listed the other way round
@@ -297,6 +419,25 @@ TEST(LawVariants, BadValuesAreRefusedWithTheirKey) {
             std::string::npos);
   EXPECT_NE(error("{latency_compensation_turn: 2}").find("apf.latency_compensation_turn"),
             std::string::npos);
+  EXPECT_EQ(error("{predictive_avoidance: {horizon_s: 8, buffer_m: 20, aircraft: true, "
+                  "cap_scale: 2}}"),
+            "accepted");
+  const std::string horizon = error("{predictive_avoidance: {horizon_s: -1}}");
+  EXPECT_NE(horizon.find("bad.yaml:3:"), std::string::npos) << horizon;
+  EXPECT_NE(horizon.find("apf.predictive_avoidance.horizon_s"), std::string::npos) << horizon;
+  EXPECT_NE(horizon.find("expected"), std::string::npos) << horizon;
+  EXPECT_NE(error("{predictive_avoidance: {aircraft: 0.5}}")
+                .find("apf.predictive_avoidance.aircraft: expected true, false, 0 or 1"),
+            std::string::npos);
+  EXPECT_NE(
+      error("{predictive_avoidance: {cap_scale: 0.5}}").find("apf.predictive_avoidance.cap_scale"),
+      std::string::npos);
+  EXPECT_NE(
+      error("{predictive_avoidance: {buffer_m: -3}}").find("apf.predictive_avoidance.buffer_m"),
+      std::string::npos);
+  EXPECT_NE(error("{predictive_avoidance: {horizon: 8}}").find("apf.predictive_avoidance.horizon"),
+            std::string::npos);
+  EXPECT_NE(error("{predictive_avoidance: 8}").find("apf.predictive_avoidance"), std::string::npos);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include "wingman/airframe.h"
 #include "wingman/apf.h"
+#include "wingman/avoidance.h"
 #include "wingman/control.h"
 #include "wingman/formation.h"
 #include "wingman/world.h"
@@ -46,6 +47,8 @@ struct ApfSpec {
   bool slot_assignment{false};
   /// Moving obstacles' repulsive radius from time to contact (ClosingSpeedRadius): 0 off.
   double time_to_contact_s{0};
+  /// Predictive avoidance (AvoidPredicted, `apf.predictive_avoidance`): off at horizon_s 0.
+  PredictiveAvoidanceSpec predictive;
 };
 
 /// Initial state of one aircraft: NED position, heading, and speed (absolute).
