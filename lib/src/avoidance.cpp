@@ -288,7 +288,7 @@ AvoidanceOutcome AvoidPredicted(const PredictiveAvoidanceSpec& p, const Velocity
   planes.clear();
   for (const Threat& t : threats) {
     const Vec3 r = to_frame(t.pos_ned_m - self.pos_ned_m);
-    const double radius = t.radius_m + p.buffer_m;
+    const double radius = t.radius_m + t.buffer_m;
     if (Norm(r) - t.radius_m > sensing_range_m) continue;
     ++out.sensed;
     const Vec3 vel = to_frame(t.vel_ned_mps);

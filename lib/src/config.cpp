@@ -518,6 +518,7 @@ ApfSpec ReadApf(std::optional<Map> m) {
     q.horizon_s = p->Number("horizon_s", q.horizon_s, {0, 600});
     q.buffer_m = p->Number("buffer_m", q.buffer_m, {0, 1000});
     q.aircraft = flag(*p, "aircraft", q.aircraft);
+    q.aircraft_buffer_m = p->Number("aircraft_buffer_m", q.aircraft_buffer_m, {0, 1000});
     q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
     p->Finish();
   }

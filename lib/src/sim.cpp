@@ -955,22 +955,23 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   // What follower i knows: every obstacle at t (the world's, as its field's), and with
   // `aircraft` the leader and the other followers as the shared data has them; within the
   // sensing range, or the grid's half extent when the scenario sets none.
+  const PredictiveAvoidanceSpec& pa = s.apf.predictive;
   threats.clear();
   for (const Obstacle& o : s.world.obstacles) {
-    threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, 1.0});
+    threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, pa.buffer_m, 1.0});
   }
-  if (s.apf.predictive.aircraft) {
+  if (pa.aircraft) {
     for (int j = 0; j < n; ++j) {
       if (j == i) continue;
       // Half the avoidance against a follower that flies the law too, all of it otherwise.
       const bool avoids = j > 0 && crafts[j].mode == FollowerMode::kFormation;
       threats.push_back({seen[j].pos_ned_m, seen[j].vel_ned_mps, s.metrics.collision_distance_m,
-                         avoids ? 0.5 : 1.0});
+                         pa.aircraft_buffer_m, avoids ? 0.5 : 1.0});
     }
   }
   const double range = std::isfinite(s.world.sensing_range_m) ? s.world.sensing_range_m
                                                               : s.apf.grid.half_extent_xy_m;
-  (void)AvoidPredicted(s.apf.predictive, s.apf.velocity, s.apf.planar, apf_every * dt, range,
+  (void)AvoidPredicted(pa, s.apf.velocity, s.apf.planar, apf_every * dt, range,
                        {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad},
                        seen[0].vel_ned_mps, threats, &crafts[i].apf, &avoid_scratch);
 }

@@ -349,7 +349,7 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
                        "  slot_assignment: false\n"
                        "  time_to_contact_s: 0\n"
                        "  predictive_avoidance: {horizon_s: 0, buffer_m: 10, aircraft: 0, "
-                       "cap_scale: 1}\n");
+                       "aircraft_buffer_m: 10, cap_scale: 1}\n");
   const std::string caps = "caps_mps: [5, 6, 3]}";  // the eq 23 line the scenario writes out
   ASSERT_NE(off_text.find(caps), std::string::npos);
   off_text.replace(off_text.find(caps), caps.size(),
@@ -420,7 +420,7 @@ TEST(LawVariants, BadValuesAreRefusedWithTheirKey) {
   EXPECT_NE(error("{latency_compensation_turn: 2}").find("apf.latency_compensation_turn"),
             std::string::npos);
   EXPECT_EQ(error("{predictive_avoidance: {horizon_s: 8, buffer_m: 20, aircraft: true, "
-                  "cap_scale: 2}}"),
+                  "aircraft_buffer_m: 5, cap_scale: 2}}"),
             "accepted");
   const std::string horizon = error("{predictive_avoidance: {horizon_s: -1}}");
   EXPECT_NE(horizon.find("bad.yaml:3:"), std::string::npos) << horizon;
@@ -435,6 +435,9 @@ TEST(LawVariants, BadValuesAreRefusedWithTheirKey) {
   EXPECT_NE(
       error("{predictive_avoidance: {buffer_m: -3}}").find("apf.predictive_avoidance.buffer_m"),
       std::string::npos);
+  EXPECT_NE(error("{predictive_avoidance: {aircraft_buffer_m: -3}}")
+                .find("apf.predictive_avoidance.aircraft_buffer_m"),
+            std::string::npos);
   EXPECT_NE(error("{predictive_avoidance: {horizon: 8}}").find("apf.predictive_avoidance.horizon"),
             std::string::npos);
   EXPECT_NE(error("{predictive_avoidance: 8}").find("apf.predictive_avoidance"), std::string::npos);

@@ -326,7 +326,6 @@ TEST(NearestVelocity, InfeasibleTakesTheLeastViolation) {
 TEST(AvoidPredicted, ActsOnlyOnAConflictAndThenClearsIt) {
   PredictiveAvoidanceSpec p;
   p.horizon_s = 8;
-  p.buffer_m = 5;
   const VelocityCommandGains v;
   const FollowerState self{{0, 0, -3000}, {80, 0, 0}, 0.0};
   const Vec3 leader_vel(80, 0, 0);
@@ -336,7 +335,7 @@ TEST(AvoidPredicted, ActsOnlyOnAConflictAndThenClearsIt) {
   apf.up_mps = 0.25;
   VelocityScratch scratch;
   // An intruder 60 m behind, overtaking at 10 m/s on the follower's track, radius 30.
-  std::vector<Threat> threats = {{{-60, 0, -3000}, {90, 0, 0}, 30, 1.0}};
+  std::vector<Threat> threats = {{{-60, 0, -3000}, {90, 0, 0}, 30, 5, 1.0}};
   ApfCommand cmd = apf;
   // Off: nothing.
   PredictiveAvoidanceSpec off = p;

@@ -16,10 +16,11 @@ namespace wingman {
 
 /// The variant's parameters (`apf.predictive_avoidance`). Off when horizon_s is 0.
 struct PredictiveAvoidanceSpec {
-  double horizon_s{0};   ///< look-ahead T of the conflict test and ORCA's time horizon, s
-  double buffer_m{10};   ///< added to each threat's radius (an obstacle's, the collision distance)
-  bool aircraft{false};  ///< the leader and the other followers are threats too
-  double cap_scale{1};   ///< the velocity box is eq 23's caps times this
+  double horizon_s{0};           ///< look-ahead T of the conflict test and ORCA's time horizon, s
+  double buffer_m{10};           ///< added to an obstacle's radius
+  bool aircraft{false};          ///< the leader and the other followers are threats too
+  double aircraft_buffer_m{10};  ///< ... added to the collision distance for them
+  double cap_scale{1};           ///< the velocity box is eq 23's caps times this
   [[nodiscard]] bool On() const { return horizon_s > 0; }
 };
 
@@ -86,6 +87,7 @@ struct Threat {
   Vec3 pos_ned_m{Vec3::Zero()};
   Vec3 vel_ned_mps{Vec3::Zero()};
   double radius_m{0};          ///< an obstacle's radius, an aircraft's collision distance
+  double buffer_m{0};          ///< the margin kept beyond it
   double responsibility{1.0};  ///< 1: it does not avoid (an obstacle, the leader); 1/2: a follower
 };
 
@@ -107,7 +109,7 @@ struct FollowerState {
 
 /// The variant on one follower's APF command (its forward, lateral and up velocities relative
 /// to the leader, eq 23): the threats whose surface lies within `sensing_range_m` are sensed;
-/// when one of them is in conflict (InConflict with radius + buffer over the horizon) on the
+/// when one of them is in conflict (InConflict with its radius + buffer over the horizon) on the
 /// follower's velocity now or on the velocity the command asks for, the command becomes
 /// NearestVelocity of it under every sensed threat's OrcaHalfSpace, in the box of `v`'s caps
 /// times `p.cap_scale`, in the follower's heading frame (horizontal only when `planar`).
