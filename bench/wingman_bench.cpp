@@ -5,6 +5,7 @@
 
 #include "aircraft_stage.h"  // lib/src: the aircraft stage is private
 #include "wingman/apf.h"
+#include "wingman/avoidance.h"
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
 #include "wingman/sim.h"
@@ -249,6 +250,93 @@ BENCHMARK_CAPTURE(BM_ApfFollowerUpdate, analytic, kAnalytic)
     ->RangeMultiplier(2)
     ->Range(4, 64)
     ->Complexity(benchmark::oN);
+
+// The same update with predictive avoidance on (apf.predictive_avoidance, horizon 8 s, the
+// leader and the other followers as threats too): the scenario's intruder ahead and
+// receding, the formation flying together, so that the variant tests every threat and acts
+// only where a follower's command closes on a neighbour (a campaign's usual tick). The difference
+// from BM_ApfFollowerUpdate/stencil is its cost per follower update (one an APF period, 100 steps).
+void BM_ApfFollowerUpdatePredictive(benchmark::State& state) {
+  const int followers = static_cast<int>(state.range(0));
+  ScenarioSpec s = LoadScenarioFile(Config("apf-3d-moving-obstacle.yaml"));
+  s.followers = followers;
+  s.apf.predictive.horizon_s = 8;
+  s.apf.predictive.aircraft = true;
+  FormationShape shape;
+  MakeShape("line_astern", followers, 30, &shape);
+  std::vector<Kinematics> k(followers + 1);
+  for (int i = 0; i <= followers; ++i) {
+    k[i].pos_ned_m = Vec3(-30.0 * i, 3.0 * (i % 3), -3048);
+    k[i].vel_ned_mps = Vec3(82.3, 0, 0);
+    k[i].speed_mps = 82.3;
+  }
+  const double t = 10.0;
+  std::vector<Threat> threats;
+  VelocityScratch scratch;
+  int i = 1;
+  long acted = 0;
+  for (auto _ : state) {
+    const Field f = BuildFollowerField(s, k, i, t, shape);
+    ApfCommand c = SolveApf(f, s.apf.grid, s.apf.solver, s.apf.velocity,
+                            k[i].pos_ned_m + Vec3(1.3, -0.7, 0.4), 0.0);
+    // What the simulator's link tick gives it (Flight::Avoid).
+    threats.clear();
+    for (const Obstacle& o : s.world.obstacles) {
+      threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, 10.0, 1.0});
+    }
+    for (int j = 0; j <= followers; ++j) {
+      if (j != i) {
+        threats.push_back({k[j].pos_ned_m, k[j].vel_ned_mps, 5.0, 10.0, j > 0 ? 0.5 : 1.0});
+      }
+    }
+    acted +=
+        AvoidPredicted(s.apf.predictive, s.apf.velocity, false, 1.0, s.apf.grid.half_extent_xy_m,
+                       {k[i].pos_ned_m, k[i].vel_ned_mps, k[i].psi_rad}, k[0].vel_ned_mps, threats,
+                       &c, &scratch)
+            .acted;
+    benchmark::DoNotOptimize(c);
+    i = i % followers + 1;
+  }
+  state.counters["acted"] = static_cast<double>(acted);
+  state.SetComplexityN(followers);
+}
+BENCHMARK(BM_ApfFollowerUpdatePredictive)
+    ->RangeMultiplier(2)
+    ->Range(4, 64)
+    ->Complexity(benchmark::oN);
+
+// AvoidPredicted alone, one follower of the paper's wall against the leader, three followers
+// and an intruder of radius 30 m 100 m behind it: closing at 10 m/s on its track (`conflict`:
+// ORCA's half-spaces and the velocity-space solver run) or passing 200 m abeam (the conflict
+// test only).
+void BM_PredictiveAvoidance(benchmark::State& state, bool conflict) {
+  PredictiveAvoidanceSpec p;
+  p.horizon_s = 8;
+  p.aircraft = true;
+  const VelocityCommandGains v;
+  const Vec3 vel(82.3, 0, 0);
+  const FollowerState self{{0, 50, -3048}, vel, 0.0};
+  std::vector<Threat> threats = {
+      {{-100, conflict ? 50.0 : 250.0, -3048}, {92.3, 0, 0}, 30, 20, 1.0},
+      {{0, 0, -3048}, vel, 5, 10, 1.0},
+      {{0, 100, -3048}, vel, 5, 10, 0.5},
+      {{0, -50, -3048}, vel, 5, 10, 0.5},
+      {{0, -100, -3048}, vel, 5, 10, 0.5}};
+  ApfCommand apf;
+  apf.forward_mps = 1.0;
+  apf.lateral_mps = -0.5;
+  apf.up_mps = 0.2;
+  VelocityScratch scratch;
+  bool acted = false;
+  for (auto _ : state) {
+    ApfCommand c = apf;
+    acted = AvoidPredicted(p, v, false, 1.0, 160, self, vel, threats, &c, &scratch).acted;
+    benchmark::DoNotOptimize(c);
+  }
+  state.counters["acted"] = acted ? 1 : 0;
+}
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, conflict, true);
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, clear, false);
 
 // The full-grid evaluation of one follower's field against spacing (a +-100 m cube), with
 // the parts (what `wingman field` writes) or the totals only (what the full-grid solver uses).
