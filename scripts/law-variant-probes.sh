@@ -24,6 +24,10 @@ variants=(
   "cap_x3_obstacles|apf.velocity.avoidance_cap_scale: 3, apf.velocity.avoidance_cap_aircraft: 0"
   "ttc+cap_x3_obstacles|apf.time_to_contact_s: 10, apf.velocity.avoidance_cap_scale: 3, apf.velocity.avoidance_cap_aircraft: 0"
   "all|apf.latency_compensation: 1, apf.latency_compensation_turn: 1, apf.slot_assignment: 1, apf.time_to_contact_s: 10, apf.velocity.avoidance_cap_scale: 3"
+  "predictive|apf.predictive_avoidance.horizon_s: 8"
+  "predictive+aircraft|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1"
+  "predictive+aircraft_b20_x2|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.buffer_m: 20, apf.predictive_avoidance.cap_scale: 2"
+  "predictive+aircraft_b30_x3|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.buffer_m: 30, apf.predictive_avoidance.cap_scale: 3"
 )
 for c in ${CAMPAIGNS:-apf-2d-nofly-10k apf-3d-moving-obstacle-10k}; do
   for v in "${variants[@]}"; do
@@ -41,7 +45,14 @@ for c in ${CAMPAIGNS:-apf-2d-nofly-10k apf-3d-moving-obstacle-10k}; do
     fi
     sed -e "s|^runs: .*|runs: $runs|" -e "s|^scenario: \.\./|scenario: $root/configs/|" \
       "${latency[@]}" "configs/campaigns/$c.yaml" >"$f"
-    if [ -n "$ov" ]; then echo "overrides: {$ov}" >>"$f"; fi
+    # A campaign with overrides of its own (the 3D one's) keeps them, the probe's after.
+    if [ -n "$ov" ]; then
+      if grep -q '^overrides: {' "$f"; then
+        sed -i "s|^overrides: {\(.*\)}|overrides: {\1, $ov}|" "$f"
+      else
+        echo "overrides: {$ov}" >>"$f"
+      fi
+    fi
     rm -f "$out/$c--$name.db"
     start=$(date +%s)
     nice -n 5 "$wm" mc "$f" --out "$out/$c--$name.db" --threads "$threads" --quiet
