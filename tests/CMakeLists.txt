@@ -36,6 +36,7 @@ add_executable(wingman_integration_tests
   integration/runner_recovery_test.cpp
   integration/runner_test.cpp
   integration/stats_test.cpp
+  integration/tuned_test.cpp
   integration/store_faults_test.cpp
   integration/store_test.cpp
   integration/tuner_test.cpp)
