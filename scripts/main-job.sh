@@ -2,11 +2,11 @@
 # The main job: installs dependencies, builds, checks the airframe's Level 1 handling
 # qualities, runs a 10,000-run Monte-Carlo campaign on the paper's Sect. VII.C scenario
 # (resuming it if the store exists) and prints its statistics and requirement verdicts, tunes
-# the APF's twelve gains and radii against the campaign's requirements for a capped budget
+# flies the shipped certified gains (configs/tuned/apf-2d.yaml) with their verdicts, tunes the
+# APF's twelve gains and radii against the campaign's requirements for a capped budget
 # (40,000 simulated runs: the objective on 64 of the campaign's runs, the requirements raced
-# on up to 4096, validated on 1024 others, one progress line an evaluation), certifies the
-# best candidate on 10,000 fresh scenarios, and writes a report comparing the default
-# campaign with the certification (out/report/report.html). Then it flies the paper's three
+# on up to 4096, validated on 1024 others, one progress line an evaluation), and writes a
+# report comparing the default gains with the certified ones (out/report/report.html). Then it flies the paper's three
 # scenarios once each (Sect. V PID; Sect. VII.C 2D APF with a no-fly zone, also on the
 # campaign's planned route; Sect. VIII.B 3D APF with a moving obstacle), writes their traces
 # and plots them, and plots the 2D field at one instant. Output goes to out/ (or the
@@ -36,15 +36,27 @@ echo
 $wm stats "$store"
 $wm stats "$store" --json > "$out/apf-2d-nofly-10k-stats.json"
 echo
+# The shipped certified gains (configs/tuned/apf-2d.yaml: the certification campaign itself,
+# docs/TUNING.md "Certified configs"), flown and gated like any campaign.
+tuned="$out/apf-2d-tuned.db"
+rc=0
+$wm mc configs/tuned/apf-2d.yaml --out "$tuned" --gate --junit "$out/apf-2d-tuned-gate.xml" || rc=$?
+case $rc in
+  0) ;;
+  1) echo "(the shipped certified gains no longer meet every requirement: see the gate above)" ;;
+  *) exit "$rc" ;;
+esac
+echo
 tune_args=(--max-runs "${WINGMAN_TUNE_MAX_RUNS:-40000}")
 [ -n "${WINGMAN_TUNE_MAX_EVALS:-}" ] && tune_args+=(--max-evaluations "$WINGMAN_TUNE_MAX_EVALS")
-# The tuner resumes from its journal (out/tune-apf-2d/journal.tsv) and certifies the tuned
-# gains on 10,000 fresh scenarios (certification.db); --fresh would start it over. Capped:
-# the whole job (COBYLA's 112 candidates, about 15 minutes) is scripts/overnight.sh's.
-$wm tune configs/tuning/apf-2d-gains.yaml --out "$out/tune-apf-2d" "${tune_args[@]}"
+# The tuner at work, capped (the whole job, COBYLA's candidates to its tolerance, is
+# scripts/overnight.sh's): it resumes from its journal (out/tune-apf-2d/journal.tsv; --fresh
+# starts over) and validates its best on 1024 runs it never saw. At the default cap its best
+# is the shipped certified config's (the same job and cap, the same bits), whose
+# certification is the campaign flown above, so it is not certified again here.
+$wm tune configs/tuning/apf-2d-gains.yaml --out "$out/tune-apf-2d" --no-certify "${tune_args[@]}"
 /usr/bin/python3 reports/plot_tuning.py "$out/tune-apf-2d/tuning.json" "$out/tune-apf-2d/tuning.png"
 echo
-tuned="$out/tune-apf-2d/certification.db"
 /usr/bin/python3 reports/campaign_report.py "$store" "$out/report" --compare "$tuned"
 echo
 $wm sim configs/paper/pid-formation.yaml --trace "$out/pid-formation.csv"
