@@ -195,6 +195,25 @@ bool InConflict(const Vec3& r, const Vec3& v, double radius_m, double horizon_s)
   return entry_s < horizon_s;
 }
 
+bool AvoidableByTheBox(const Vec3& follower_ned_m, double psi_rad, const Vec3& leader_vel_ned_mps,
+                       const Vec3& obstacle_ned_m, const Vec3& obstacle_vel_ned_mps,
+                       double radius_m, const Vec3& cap_mps, double horizon_s, bool planar) {
+  const Vec3 r = obstacle_ned_m - follower_ned_m;
+  if (Dot(r, r) <= radius_m * radius_m) return false;
+  double s, c;
+  math::SinCos(psi_rad, &s, &c);
+  const int corners = planar ? 4 : 8;
+  for (int k = 0; k < corners; ++k) {
+    // The corner (+-cap_x, +-cap_y, +-cap_z) of the heading frame, in NED.
+    const double fwd = (k & 1 ? 1 : -1) * cap_mps.x(), right = (k & 2 ? 1 : -1) * cap_mps.y();
+    const double down = planar ? 0.0 : (k & 4 ? 1 : -1) * cap_mps.z();
+    const Vec3 u(c * fwd - s * right, s * fwd + c * right, down);
+    const Vec3 own = leader_vel_ned_mps + u;
+    if (!InConflict(r, obstacle_vel_ned_mps - own, radius_m, horizon_s)) return true;
+  }
+  return false;
+}
+
 HalfSpace OrcaHalfSpace(const Vec3& p, const Vec3& v, double radius, double horizon_s,
                         double step_s, const Vec3& velocity, double responsibility) {
   const double dist2 = Dot(p, p), r2 = radius * radius;

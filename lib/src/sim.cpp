@@ -362,6 +362,7 @@ class Flight {
   /// Predictive avoidance (apf.predictive_avoidance) on follower i's APF command, from the
   /// link tick's shared data `seen` and the world at t.
   void Avoid(const std::vector<Kinematics>& seen, int i);
+  void Detect(int i);
   void Gusts();
   bool OverBudget();  ///< true when the step or wall-clock budget ends the run
   void WorldMetrics();
@@ -479,8 +480,12 @@ class Flight {
   std::deque<std::vector<Kinematics>> link;
   Field tick_field;  // a link tick's follower field (FieldInto), its storage kept tick to tick
   std::vector<Kinematics> reckoned;  // latency compensation: the shared data dead-reckoned
-  std::vector<Threat> threats;       // predictive avoidance: a follower's threats at a link tick
-  VelocityScratch avoid_scratch;     // ... and its solver's storage, both kept tick to tick
+  // Each APF follower's first detection of each obstacle (follower-major, obstacles as
+  // indexed): when (NaN: not yet) and whether the box could then have avoided it.
+  std::vector<double> first_sensed_s;
+  std::vector<char> avoidable_when_sensed;
+  std::vector<Threat> threats;    // predictive avoidance: a follower's threats at a link tick
+  VelocityScratch avoid_scratch;  // ... and its solver's storage, both kept tick to tick
   // The gusts' Gauss-Markov step: the decay over a draw's period and the innovation's sd.
   const double gust_decay = math::Exp(-gust_every * dt / dist.turbulence_time_s);
   const double gust_sd = dist.turbulence_sd_mps * std::sqrt(1.0 - gust_decay * gust_decay);
@@ -798,6 +803,14 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
   for (int x : {a, b}) {
     if (x >= 0 && t - crafts[x].last_saturated_s <= 1.0 + 1e-9) at.saturated = true;
   }
+  if (k == EventKind::kObstacleContact && a > 0 && s.law == FormationLaw::kApf) {
+    const std::size_t obstacles = s.world.obstacles.size();
+    const std::size_t at_k = static_cast<std::size_t>(a) * obstacles + object;
+    const bool sensed = at_k < first_sensed_s.size() && !std::isnan(first_sensed_s[at_k]);
+    at.sensed_s = sensed ? first_sensed_s[at_k] : std::numeric_limits<double>::quiet_NaN();
+    at.avoidable = sensed && avoidable_when_sensed[at_k];
+    at.sensed_too_late = !at.avoidable;
+  }
   return ev;
 }
 
@@ -906,6 +919,7 @@ bool Flight::LinkTick() {
     for (int i = 1; !pid_link && i < n; ++i) {
       Craft& c = crafts[i];
       if (c.mode != FollowerMode::kFormation) continue;
+      if (!s.world.obstacles.empty()) Detect(i);  // on board: whatever the link does
       if (dist.dropout_probability > 0 && dropout.Uniform() < dist.dropout_probability) {
         c.dropped = true;
         continue;  // this tick's message is lost: the last command stays
@@ -974,6 +988,45 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   (void)AvoidPredicted(pa, s.apf.velocity, s.apf.planar, apf_every * dt, range,
                        {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad},
                        seen[0].vel_ned_mps, threats, &crafts[i].apf, &avoid_scratch);
+}
+
+// Follower i's first detection of each obstacle, at a link tick, from the state at t: the
+// obstacle's surface within the sensing range (the grid's half extent when the scenario sets
+// none, as the predictive variant's); then whether one velocity in its box would avoid it.
+void Flight::Detect(int i) {
+  const std::size_t obstacles = s.world.obstacles.size();
+  if (first_sensed_s.size() < static_cast<std::size_t>(n) * obstacles) {
+    // Obstacles join the world as the run goes: re-laid out follower-major for the new count.
+    const std::size_t before = n > 0 ? first_sensed_s.size() / static_cast<std::size_t>(n) : 0;
+    std::vector<double> when(static_cast<std::size_t>(n) * obstacles,
+                             std::numeric_limits<double>::quiet_NaN());
+    std::vector<char> could(when.size(), 0);
+    for (int f = 0; f < n; ++f) {
+      for (std::size_t o = 0; o < before; ++o) {
+        when[f * obstacles + o] = first_sensed_s[f * before + o];
+        could[f * obstacles + o] = avoidable_when_sensed[f * before + o];
+      }
+    }
+    first_sensed_s = std::move(when);
+    avoidable_when_sensed = std::move(could);
+  }
+  const double range = std::isfinite(s.world.sensing_range_m) ? s.world.sensing_range_m
+                                                              : s.apf.grid.half_extent_xy_m;
+  const PredictiveAvoidanceSpec& pa = s.apf.predictive;
+  const double horizon = pa.On() ? pa.horizon_s : std::numeric_limits<double>::infinity();
+  const double scale = pa.On() ? pa.cap_scale : s.apf.velocity.avoidance_cap_scale;
+  const Kinematics& me = kinematics[i];
+  for (std::size_t o = 0; o < obstacles; ++o) {
+    const std::size_t k = static_cast<std::size_t>(i) * obstacles + o;
+    if (!std::isnan(first_sensed_s[k])) continue;
+    const Obstacle& ob = s.world.obstacles[o];
+    const Vec3 centre = CentreAt(ob, t);
+    if ((centre - me.pos_ned_m).norm() - ob.radius_m > range) continue;
+    first_sensed_s[k] = t;
+    avoidable_when_sensed[k] =
+        AvoidableByTheBox(me.pos_ned_m, me.psi_rad, lk().vel_ned_mps, centre, ob.velocity_ned_mps,
+                          ob.radius_m, s.apf.velocity.cap_mps * scale, horizon, s.apf.planar);
+  }
 }
 
 void Flight::Gusts() {

@@ -541,15 +541,19 @@ void CheckSelector(const EventClass& ec, const EventSelector& sel, const Campaig
   }
   for (const std::string& w : sel.while_) {
     static const std::set<std::string> known = {
-        "leader_inside", "leader_outside", "slot_inside",    "slot_outside",
-        "link_stale",    "link_fresh",     "link_dropped",   "link_received",
-        "saturated",     "unsaturated",    "leader_turning", "leader_straight"};
+        "leader_inside",  "leader_outside",  "slot_inside",   "slot_outside",   "link_stale",
+        "link_fresh",     "link_dropped",    "link_received", "saturated",      "unsaturated",
+        "leader_turning", "leader_straight", "avoidable",     "sensed_too_late"};
     if (!known.count(w)) {
       fail("while",
            "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
            "link_stale, link_fresh, link_dropped, link_received, saturated, "
-           "unsaturated, leader_turning, leader_straight, got '" +
+           "unsaturated, leader_turning, leader_straight, avoidable, sensed_too_late, got '" +
                w + "'");
+    }
+    if ((w == "avoidable" || w == "sensed_too_late") &&
+        (std::string(ec.kind) != "obstacle_contact" || s.law != FormationLaw::kApf)) {
+      fail("while", "'" + w + "' splits the APF followers' obstacle contacts only");
     }
     const bool zonal = w == "leader_inside" || w == "leader_outside" || w.rfind("slot_", 0) == 0;
     if (zonal && zones.empty()) {

@@ -97,6 +97,9 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
     row.saturated = e.at_start.saturated;
     row.leader_turning = e.at_start.leader_turning;
     row.link_age_s = e.at_start.link_age_s;
+    row.sensed_s = e.at_start.sensed_s;
+    row.avoidable = e.at_start.avoidable;
+    row.sensed_too_late = e.at_start.sensed_too_late;
     rec.events.push_back(row);
   }
   for (const PairSeparation& p : m.pairs) {

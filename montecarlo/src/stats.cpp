@@ -115,6 +115,8 @@ bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e) {
                     : w == "unsaturated"     ? !e.saturated
                     : w == "leader_turning"  ? e.leader_turning
                     : w == "leader_straight" ? !e.leader_turning
+                    : w == "avoidable"       ? e.avoidable
+                    : w == "sensed_too_late" ? e.sensed_too_late
                                              : false;
     if (!ok) return false;
   }
@@ -320,9 +322,13 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
     for (const std::string& p : phases) add(&EventSelector::phase, p);
     dimension("phase", sels);
     sels.clear();
-    for (const char* w : {"leader_inside", "leader_outside", "slot_inside", "slot_outside",
-                          "link_stale", "link_fresh", "link_dropped", "link_received", "saturated",
-                          "unsaturated", "leader_turning", "leader_straight"}) {
+    for (const char* w :
+         {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
+          "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated",
+          "leader_turning", "leader_straight", "avoidable", "sensed_too_late"}) {
+      const bool contact_split =
+          std::string(w) == "avoidable" || std::string(w) == "sensed_too_late";
+      if (contact_split && std::string(ec.kind) != "obstacle_contact") continue;
       EventSelector sel;
       sel.while_ = {w};
       sels.push_back(sel);

@@ -234,6 +234,16 @@ TEST(PredictiveAvoidance, AvoidsTheConstantVelocityIntruderThePapersLawHits) {
   // The paper's law: F1 is overrun (tens of metres inside the sphere).
   EXPECT_GE(a.metrics.obstacle_collisions, 1);
   EXPECT_LT(a.metrics.obstacle_clearance.at(0).min_m, -20.0);
+  // ... though it sensed the intruder (within the grid's 160 m) early enough for a velocity in
+  // its caps to keep it out: the law failed, not the sensing.
+  const Event* contact = nullptr;
+  for (const Event& e : a.metrics.events) {
+    if (e.kind == EventKind::kObstacleContact && e.a == 1 && !contact) contact = &e;
+  }
+  ASSERT_NE(contact, nullptr);
+  EXPECT_TRUE(contact->at_start.avoidable);
+  EXPECT_FALSE(contact->at_start.sensed_too_late);
+  EXPECT_LT(contact->at_start.sensed_s, contact->start_s - 5.0);
   // Predicted 8 s ahead, the follower leaves the intruder's track in time, with margin, and
   // nobody collides on the way.
   EXPECT_EQ(b.metrics.obstacle_collisions, 0);
@@ -250,6 +260,33 @@ TEST(PredictiveAvoidance, SensesNothingBeyondTheSensingRange) {
   const RunResult r = Simulate(late, Prepare(late));
   ASSERT_EQ(r.status, RunStatus::kOk) << r.message;
   EXPECT_GE(r.metrics.obstacle_collisions, 1);
+  // Sensed about 4 s before the contact, a constant velocity at the caps' corner (5 m/s
+  // forward, 6 m/s aside) would still have passed it: the contact is the law's (the airframe's
+  // lag keeps the follower from reaching that velocity in time), not the sensing's.
+  int contacts = 0;
+  for (const Event& e : r.metrics.events) {
+    if (e.kind != EventKind::kObstacleContact || e.a == 0) continue;
+    ++contacts;
+    EXPECT_TRUE(e.at_start.avoidable) << AircraftLabel(e.a);
+    EXPECT_GT(e.at_start.sensed_s, e.start_s - 5.0) << AircraftLabel(e.a);
+  }
+  EXPECT_GE(contacts, 1);
+}
+
+TEST(PredictiveAvoidance, AContactSensedTooLateToEscapeAtTheCapsSaysSo) {
+  // Sensed 15 m off its surface (about 1 s before contact): no velocity in the caps escapes.
+  ScenarioSpec late = CollisionCourse(8);
+  late.world.sensing_range_m = 15;
+  const RunResult r = Simulate(late, Prepare(late));
+  ASSERT_EQ(r.status, RunStatus::kOk) << r.message;
+  int contacts = 0;
+  for (const Event& e : r.metrics.events) {
+    if (e.kind != EventKind::kObstacleContact || e.a == 0) continue;
+    ++contacts;
+    EXPECT_TRUE(e.at_start.sensed_too_late) << AircraftLabel(e.a);
+    EXPECT_FALSE(e.at_start.avoidable) << AircraftLabel(e.a);
+  }
+  EXPECT_GE(contacts, 1);
 }
 
 /// The shipped 3D campaign cut to `runs` runs, with the variant on (the followers heeding one

@@ -40,6 +40,18 @@ struct ClosestApproach {
 [[nodiscard]] bool InConflict(const Vec3& r_m, const Vec3& v_mps, double radius_m,
                               double horizon_s);
 
+/// Whether a follower at `follower_ned_m` heading `psi_rad` could keep out of an obstacle's
+/// sphere (`radius_m`, centre `obstacle_ned_m`, constant velocity `obstacle_vel_ned_mps`) over
+/// `horizon_s` (infinity: ever) by flying one constant velocity: the leader's plus a command in
+/// the box |u_k| <= cap_k of its heading frame (forward, right, down; down 0 when `planar`), as
+/// eq 23 commands. The velocities that enter the sphere form a convex set (the velocity
+/// obstacle), so one exists if and only if a corner of the box is outside it (InConflict false).
+/// Already inside: false. What "avoidable at first detection" means for an obstacle contact.
+[[nodiscard]] bool AvoidableByTheBox(const Vec3& follower_ned_m, double psi_rad,
+                                     const Vec3& leader_vel_ned_mps, const Vec3& obstacle_ned_m,
+                                     const Vec3& obstacle_vel_ned_mps, double radius_m,
+                                     const Vec3& cap_mps, double horizon_s, bool planar);
+
 /// The velocities v with (v - point) . normal >= 0 (|normal| = 1).
 struct HalfSpace {
   Vec3 point{Vec3::Zero()};

@@ -130,6 +130,14 @@ struct EventCircumstances {
   bool saturated{false};       ///< an aircraft of the event had an actuator clipped in the last 1 s
   bool leader_turning{false};  ///< the leader turning (the leader_turn test), whatever the phase
   double link_age_s{0};        ///< the age of that data (the largest of the event's followers)
+  /// An APF follower's obstacle contact: when it first sensed the obstacle (its surface within
+  /// the sensing range, the grid's half extent when the scenario sets none; NaN: not before
+  /// the contact), and whether one constant velocity within its eq 23 caps would then have
+  /// kept it out (AvoidableByTheBox, over the predictive variant's horizon, else ever): the
+  /// law failed when it would have, the obstacle was sensed too late when it would not.
+  double sensed_s{std::numeric_limits<double>::quiet_NaN()};
+  bool avoidable{false};
+  bool sensed_too_late{false};
 };
 
 /// An event's place, phase and circumstances are those of its start; a formation_unreached

@@ -60,6 +60,8 @@ struct EventRow {
       saturated{false};
   double link_age_s{0};
   bool leader_turning{false};
+  double sensed_s{std::numeric_limits<double>::quiet_NaN()};  ///< EventCircumstances'
+  bool avoidable{false}, sensed_too_late{false};              ///< ... (obstacle contacts)
 };
 
 /// The least separation of one pair over the run (the `pairs` table).
@@ -125,6 +127,9 @@ inline const Column<EventRow> kEventColumns[] = {
     {"saturated", &EventRow::saturated},
     {"link_age_s", &EventRow::link_age_s},
     {"leader_turning", &EventRow::leader_turning},
+    {"sensed_s", &EventRow::sensed_s},
+    {"avoidable", &EventRow::avoidable},
+    {"sensed_too_late", &EventRow::sensed_too_late},
 };
 inline const Column<PairRow> kPairColumns[] = {
     {"a", &PairRow::a},         {"b", &PairRow::b},           {"who", &PairRow::who},
