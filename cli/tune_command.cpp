@@ -68,6 +68,20 @@ void WriteFile(const std::filesystem::path& p, const std::string& text) {
   if (!out) throw mc::OutputFault(p.string(), errno);
 }
 
+nlohmann::json SelectionJson(const tune::TuneResult& r) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const tune::SelectionEntry& e : r.selection) {
+    out.push_back({{"evaluation", e.evaluation},
+                   {"objective", JsonNumber(e.objective)},
+                   {"values", e.values},
+                   {"store", std::filesystem::path(e.store).filename().string()},
+                   {"pass", e.pass},
+                   {"chosen", e.evaluation == r.best_evaluation},
+                   {"requirements", GateJson(e.gate)}});
+  }
+  return out;
+}
+
 int Tune(const TuneArgs& a) {
   tune::TuningJob job = tune::LoadTuningJob(a.job);
   if (a.max_evaluations > 0) job.optimizer.max_evaluations = a.max_evaluations;
@@ -86,11 +100,17 @@ int Tune(const TuneArgs& a) {
                           "certification.db-shm", "certification.db-journal"}) {
       std::filesystem::remove(dir / f);
     }
+    // The selection's campaigns and stores (selection-<evaluation>.yaml, .db and its files).
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+      if (e.path().filename().string().rfind("selection-", 0) == 0) std::filesystem::remove(e);
+    }
   }
 
   tune::TuneOptions opt;
   opt.threads = a.threads;
   opt.journal_path = (dir / "journal.tsv").string();
+  opt.selection_dir = dir.string();
+  if (!a.quiet) opt.note = [](const std::string& line) { std::cerr << line << "\n"; };
   if (!a.quiet) {
     // One line an evaluation: its objective and requirements, the runs flown in all, the best
     // candidate that met every requirement so far, and the time left to the job's budgets
@@ -206,6 +226,15 @@ int Tune(const TuneArgs& a) {
                         {"flown", x.name != "certification" || cert.has_value()}});
   }
   nlohmann::json certification = nullptr;
+  for (const tune::SelectionEntry& e : r.selection) {
+    std::cout << "  selection: evaluation " << e.evaluation << " (training objective "
+              << e.objective << ") on " << job.selection.runs << " fresh runs (seed "
+              << job.selection.seed << "): " << (e.pass ? "PASS" : "FAIL")
+              << (e.evaluation == r.best_evaluation ? ", chosen" : "") << "\n";
+    for (const mc::GateResult& g : e.gate) {
+      if (!g.pass) std::cout << "    selection: " << g.text << "\n";
+    }
+  }
   if (cert) {
     certification = {{"campaign", "certification-campaign.yaml"},
                      {"store", "certification.db"},
@@ -249,6 +278,7 @@ int Tune(const TuneArgs& a) {
        {{"training", AssessmentJson(r.best_training)},
         {"validation", AssessmentJson(r.best_validation)}}},
       {"choice", r.choice},
+      {"selection", SelectionJson(r)},
       {"front", front},
       {"certification", certification},
       {"history", history}};

@@ -5,7 +5,8 @@
 # flies the shipped certified gains (configs/tuned/apf-2d.yaml) with their verdicts, tunes the
 # APF's twelve gains and radii against the campaign's requirements for a capped budget
 # (40,000 simulated runs: the objective on 64 of the campaign's runs, the requirements raced
-# on up to 4096, validated on 1024 others, one progress line an evaluation), and writes a
+# on up to 4096, one progress line an evaluation; the choice among its two leading feasible
+# candidates made on 10,000 fresh runs each; validated on 1024 others), and writes a
 # report comparing the default gains with the certified ones (out/report/report.html). Then it flies the paper's three
 # scenarios once each (Sect. V PID; Sect. VII.C 2D APF with a no-fly zone, also on the
 # campaign's planned route; Sect. VIII.B 3D APF with a moving obstacle), writes their traces

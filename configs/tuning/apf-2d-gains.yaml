@@ -11,6 +11,11 @@ constraints:
   requirements: campaign
   stages: [64, 512, 4096]   # racing: run ids 0-4095 at most
 validation_runs: 1024   # run ids 4096-5119
+# The choice among the candidates that met every requirement on the training runs is made on
+# fresh runs (the campaign's seed + 2): the two lowest objectives are each flown on 10,000
+# (as many as the certification: a bound of 0.001 needs them) and the lowest that still meets
+# every requirement there is the result (docs/TUNING.md).
+selection: {candidates: 2, runs: 10000}
 certification: {runs: 10000}   # seed 4001 (the campaign's + 1): none of the runs above
 parameters:
   - {path: apf.k_a, min: 0.3, max: 3, initial: 1, scale: log}                   # eq 13

@@ -10,6 +10,11 @@ constraints:
   requirements: campaign
   stages: [64, 512]    # racing: run ids 0-511 at most
 validation_runs: 256   # run ids 512-767
+# The choice among the candidates that met every requirement on the training runs is made on
+# fresh runs (the campaign's seed + 2): the three lowest objectives are each flown on 10,000
+# (as many as the certification: a bound of 0.001 needs them) and the lowest that still meets
+# every requirement there is the result (docs/TUNING.md).
+selection: {candidates: 3, runs: 10000}
 certification: {runs: 10000}
 parameters:
   - {path: formation_pid.lateral.kp, min: 0.1, max: 2, initial: 0.4, scale: log}

@@ -293,6 +293,70 @@ TEST(Tune, ConstrainedJobsRaceCandidatesAndPreferTheFeasible) {
                    "optimizer: {method: bobyqa}\n");
 }
 
+// The choice among the feasible candidates is made on fresh runs: the leading ones by
+// objective are flown on the selection's runs (another seed) and the first of them, in rank,
+// that meets every requirement there is the result; the same at any thread count.
+TEST(Tune, TheSelectionChoosesAmongTheLeadingFeasibleCandidatesOnFreshRuns) {
+  const std::string body = "training_runs: 4\nvalidation_runs: 4\n" + kTwoGains +
+                           "constraints: {requirements: campaign, stages: [4, 8, 16]}\n"
+                           "selection: {candidates: 3, runs: 12}\n"
+                           "optimizer: {method: cobyla, max_evaluations: 12}\n";
+  const TuningJob j = LoadTuningJob(WriteJobOn("selection", "", body));
+  EXPECT_EQ(j.selection.candidates, 3);
+  EXPECT_EQ(j.selection.seed, j.campaign.seed + 2);
+  EXPECT_TRUE(Disjoint(RunSets(j)));
+  std::vector<TuneResult> results;
+  for (int threads : {1, 2}) {
+    TuneOptions o;
+    o.threads = threads;
+    o.selection_dir =
+        (std::filesystem::path(::testing::TempDir()) / ("selection-" + std::to_string(threads)))
+            .string();
+    std::filesystem::remove_all(o.selection_dir);
+    std::filesystem::create_directories(o.selection_dir);
+    results.push_back(Tune(j, o));
+    ASSERT_TRUE(results.back().feasible_found);
+  }
+  const TuneResult& a = results[0];
+  ASSERT_FALSE(a.selection.empty());
+  ASSERT_LE(a.selection.size(), 3u);
+  // The leading feasible candidates, in rank (objective), each once.
+  for (std::size_t k = 0; k < a.selection.size(); ++k) {
+    const HistoryEntry& h = a.history[static_cast<std::size_t>(a.selection[k].evaluation - 1)];
+    EXPECT_TRUE(h.feasible);
+    EXPECT_EQ(h.objective, a.selection[k].objective);
+    if (k > 0) EXPECT_LE(a.selection[k - 1].objective, a.selection[k].objective);
+    EXPECT_TRUE(std::filesystem::exists(a.selection[k].store));
+    EXPECT_EQ(a.selection[k].stats.runs, 12);
+  }
+  const SelectionEntry* first_pass = nullptr;
+  for (const SelectionEntry& e : a.selection) {
+    if (e.pass && !first_pass) first_pass = &e;
+  }
+  if (first_pass) {
+    EXPECT_EQ(a.best_evaluation, first_pass->evaluation);
+    EXPECT_NE(a.choice.find("the lowest objective that met every requirement there"),
+              std::string::npos)
+        << a.choice;
+  } else {
+    EXPECT_NE(a.choice.find("none of the"), std::string::npos) << a.choice;
+  }
+  // Deterministic: the same choice and the same selection verdicts at 2 threads.
+  EXPECT_EQ(results[1].best_evaluation, a.best_evaluation);
+  ASSERT_EQ(results[1].selection.size(), a.selection.size());
+  for (std::size_t k = 0; k < a.selection.size(); ++k) {
+    EXPECT_EQ(results[1].selection[k].pass, a.selection[k].pass);
+  }
+  // Its seed must differ from the certification's.
+  EXPECT_NE(LoadError("training_runs: 4\nvalidation_runs: 4\n" + kTwoGains +
+                      "constraints: {requirements: campaign, stages: [4, 8]}\n"
+                      "selection: {candidates: 2, runs: 8, seed: 9}\n"
+                      "certification: {runs: 10, seed: 9}\n"
+                      "optimizer: {method: cobyla}\n")
+                .find("selection.seed: expected a seed other than the certification's"),
+            std::string::npos);
+}
+
 TEST(Tune, Nsga2GivesADeterministicParetoFrontAndChoosesOnItWithTheRequirements) {
   const std::string body = "training_runs: 4\nvalidation_runs: 4\n" + kTwoGains +
                            "constraints: {requirements: campaign, stages: [4, 8]}\n"

@@ -25,6 +25,7 @@
 #include <pagmo/problem.hpp>
 #include <pagmo/utils/multi_objective.hpp>
 #include <random>
+#include <sstream>
 #include <stdexcept>
 
 #include "journal.h"
@@ -671,6 +672,92 @@ void RunCeres(const TuningJob& job, Run& run, TuneResult* res) {
 
 }  // namespace
 
+namespace {
+
+/// Flies a generated campaign (`yaml` written to `dir`/`yaml_name`) into `dir`/`db_name`,
+/// resuming it when the store exists, and judges it by its requirements.
+struct Flown {
+  mc::RunnerSummary summary;
+  mc::CampaignStats stats;
+  std::vector<mc::GateResult> gate;
+  bool pass{false};
+  std::string store;
+};
+Flown FlyFresh(const std::string& yaml, const std::string& dir, const std::string& yaml_name,
+               const std::string& db_name, int threads) {
+  const std::filesystem::path path = std::filesystem::path(dir) / yaml_name;
+  {
+    std::ofstream out(path, std::ios::trunc);
+    out << yaml;
+    out.close();
+    if (!out) throw mc::OutputFault(path.string(), errno);
+  }
+  const mc::CampaignSpec spec = mc::LoadCampaign(path.string());
+  mc::RunnerOptions ro;
+  ro.out_path = (std::filesystem::path(dir) / db_name).string();
+  ro.threads = threads;
+  ro.progress = false;
+  Flown f;
+  f.store = ro.out_path;
+  f.summary = mc::RunCampaign(spec, ro);
+  const mc::Store store = mc::Store::Open(ro.out_path, true);
+  f.stats = mc::ComputeStats(store.ReadAll(), spec.requirements);
+  f.gate = mc::EvaluateRequirements(f.stats, spec.requirements);
+  f.pass = !f.gate.empty();
+  for (const mc::GateResult& g : f.gate) f.pass = f.pass && g.pass;
+  return f;
+}
+
+/// The selection (SelectionSpec): the leading feasible candidates of `pool` by objective (the
+/// earliest of equal values), each flown on the selection's fresh runs; the lowest objective of
+/// those that meet every requirement there, else the optimiser's `best`. Fills res->selection
+/// and res->choice.
+const HistoryEntry* Select(const TuningJob& job, const std::vector<const HistoryEntry*>& pool,
+                           const TuneOptions& opt, const HistoryEntry* best, TuneResult* res) {
+  std::vector<const HistoryEntry*> leading;
+  for (const HistoryEntry* h : pool) {
+    if (h->feasible) leading.push_back(h);
+  }
+  std::stable_sort(
+      leading.begin(), leading.end(),
+      [](const HistoryEntry* a, const HistoryEntry* b) { return a->objective < b->objective; });
+  std::vector<const HistoryEntry*> distinct;  // a point the optimiser came back to, once
+  for (const HistoryEntry* h : leading) {
+    bool seen = false;
+    for (const HistoryEntry* d : distinct) seen = seen || d->values == h->values;
+    if (!seen && static_cast<int>(distinct.size()) < job.selection.candidates) {
+      distinct.push_back(h);
+    }
+  }
+  const HistoryEntry* chosen = nullptr;
+  for (const HistoryEntry* h : distinct) {
+    const std::string name = "selection-" + std::to_string(h->evaluation);
+    if (opt.note) {
+      std::ostringstream line;
+      line << "selection: evaluation " << h->evaluation << " (objective " << h->objective << ") on "
+           << job.selection.runs << " fresh runs (seed " << job.selection.seed << ") into "
+           << (std::filesystem::path(opt.selection_dir) / (name + ".db")).string();
+      opt.note(line.str());
+    }
+    const Flown f = FlyFresh(SelectionCampaignYaml(job, h->values, h->evaluation),
+                             opt.selection_dir, name + ".yaml", name + ".db", opt.threads);
+    res->selection.push_back(
+        {h->evaluation, h->objective, h->values, f.store, f.stats, f.gate, f.pass});
+    if (f.pass && !chosen) chosen = h;  // in rank order: the first that passes is the lowest
+  }
+  const std::string flown = std::to_string(distinct.size()) + " leading candidates flown on " +
+                            std::to_string(job.selection.runs) + " fresh runs (seed " +
+                            std::to_string(job.selection.seed) + ")";
+  if (chosen) {
+    res->choice += "; of the " + flown + ", the lowest objective that met every requirement there";
+    return chosen;
+  }
+  res->choice += "; none of the " + flown + " met every requirement there: the optimiser's best";
+  return best;
+}
+
+}  // namespace
+
 TuneResult Tune(const TuningJob& job, const TuneOptions& opt) {
   const Evaluator ev(job, opt.threads);
   TuneResult res;
@@ -742,6 +829,9 @@ TuneResult Tune(const TuningJob& job, const TuneOptions& opt) {
       }
     }
   }
+  if (res.feasible_found && job.selection.candidates > 0) {
+    best = Select(job, pool, opt, best, &res);
+  }
   const std::vector<double> best_values = best ? best->values : init;
   res.best_evaluation = best ? best->evaluation : 0;
   res.initial_training = Assess(job, ev, init, 0, job.training_runs);
@@ -758,24 +848,12 @@ Certification Certify(const TuningJob& job, const std::vector<double>& values,
                       const std::string& dir, int threads) {
   Certification c;
   c.campaign_yaml = CertificationCampaignYaml(job, values);
-  const std::filesystem::path yaml = std::filesystem::path(dir) / "certification-campaign.yaml";
-  {
-    std::ofstream out(yaml, std::ios::trunc);
-    out << c.campaign_yaml;
-    out.close();
-    if (!out) throw mc::OutputFault(yaml.string(), errno);
-  }
-  const mc::CampaignSpec spec = mc::LoadCampaign(yaml.string());
-  mc::RunnerOptions ro;
-  ro.out_path = (std::filesystem::path(dir) / "certification.db").string();
-  ro.threads = threads;
-  ro.progress = false;
-  c.summary = mc::RunCampaign(spec, ro);
-  const mc::Store store = mc::Store::Open(ro.out_path, true);
-  c.stats = mc::ComputeStats(store.ReadAll(), spec.requirements);
-  c.gate = mc::EvaluateRequirements(c.stats, spec.requirements);
-  c.pass = !c.gate.empty();
-  for (const mc::GateResult& g : c.gate) c.pass = c.pass && g.pass;
+  Flown f =
+      FlyFresh(c.campaign_yaml, dir, "certification-campaign.yaml", "certification.db", threads);
+  c.summary = f.summary;
+  c.stats = std::move(f.stats);
+  c.gate = std::move(f.gate);
+  c.pass = f.pass;
   return c;
 }
 

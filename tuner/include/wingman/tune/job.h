@@ -52,6 +52,16 @@ struct CertificationSpec {
   std::uint64_t seed{0};
 };
 
+/// The choice among the feasible candidates, made on fresh runs (against the winner's curse):
+/// the `candidates` lowest objectives that met every requirement on the training runs are each
+/// flown on `runs` runs of the campaign drawn with `seed`, and the lowest objective of those
+/// that meet every requirement there is the result.
+struct SelectionSpec {
+  int candidates{0};  ///< 0: no selection (the lowest feasible objective on training)
+  long runs{0};
+  std::uint64_t seed{0};
+};
+
 /// NLopt local (BOBYQA, COBYLA, Nelder-Mead, Sbplx), NLopt global (MLSL over a Sobol sequence
 /// with BOBYQA searches from the promising points), Ceres least squares (LM, dogleg).
 /// With constraints: COBYLA, the augmented Lagrangian around BOBYQA and ISRES (global).
@@ -94,6 +104,7 @@ struct TuningJob {
   long validation_runs{0};  ///< run ids [ValidationFirst(), + validation_runs)
   ConstraintSpec constraints;
   CertificationSpec certification;
+  SelectionSpec selection;
   std::vector<Parameter> parameters;
   ObjectiveSpec objective;
   OptimizerSpec optimizer;
@@ -131,6 +142,9 @@ struct RunSet {
 /// and run count, the tuned values as overrides, renamed `<name>-certification`.
 [[nodiscard]] std::string CertificationCampaignYaml(const TuningJob& job,
                                                     const std::vector<double>& values);
+/// The same for the selection's runs of one candidate (`evaluation`), `<name>-selection-<k>`.
+[[nodiscard]] std::string SelectionCampaignYaml(const TuningJob& job,
+                                                const std::vector<double>& values, int evaluation);
 
 /// Normalised coordinate u in [0, 1] of a parameter value, and back.
 [[nodiscard]] double ToUnit(const Parameter& p, double value);

@@ -79,6 +79,17 @@ struct Assessment {
   std::vector<mc::GateResult> gate;
 };
 
+/// One candidate of the selection (SelectionSpec), flown on the selection's fresh runs.
+struct SelectionEntry {
+  int evaluation{0};
+  double objective{0};  ///< on the training runs
+  std::vector<double> values;
+  std::string store;  ///< DIR/selection-<evaluation>.db
+  mc::CampaignStats stats;
+  std::vector<mc::GateResult> gate;
+  bool pass{false};  ///< every requirement met on the selection's runs
+};
+
 struct TuneResult {
   std::string method;
   std::string stop_reason;  ///< the optimizer's own words
@@ -92,6 +103,7 @@ struct TuneResult {
   bool feasible_found{true};  ///< a constrained job: some candidate met every requirement
   std::vector<int> front;     ///< nsga2: the evaluations on the Pareto front (safety, performance)
   std::string choice;         ///< why the best candidate is the best
+  std::vector<SelectionEntry> selection;  ///< the leading candidates on fresh runs, in rank
   Assessment initial_training, best_training, initial_validation, best_validation;
 };
 
@@ -101,6 +113,10 @@ struct TuneOptions {
   /// Append-only record of every evaluation; when it exists the job resumes from it (the
   /// optimiser replays its path, answered from the journal, then goes on). Empty: none.
   std::string journal_path;
+  /// Where the selection's campaigns and stores go (SelectionSpec; resumed when they exist).
+  std::string selection_dir{"."};
+  /// A line on what the tuner does between evaluations (the selection's flights).
+  std::function<void(const std::string&)> note;
 };
 
 /// The error of a journal that belongs to another job or is damaged.
