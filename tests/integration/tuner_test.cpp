@@ -294,8 +294,8 @@ TEST(Tune, ConstrainedJobsRaceCandidatesAndPreferTheFeasible) {
 }
 
 // The choice among the feasible candidates is made on fresh runs: the leading ones by
-// objective are flown on the selection's runs (another seed) and the first of them, in rank,
-// that meets every requirement there is the result; the same at any thread count.
+// objective are flown, in rank, on the selection's runs (another seed) until one meets every
+// requirement there, which is the result; the same at any thread count.
 TEST(Tune, TheSelectionChoosesAmongTheLeadingFeasibleCandidatesOnFreshRuns) {
   const std::string body = "training_runs: 4\nvalidation_runs: 4\n" + kTwoGains +
                            "constraints: {requirements: campaign, stages: [4, 8, 16]}\n"
@@ -334,6 +334,7 @@ TEST(Tune, TheSelectionChoosesAmongTheLeadingFeasibleCandidatesOnFreshRuns) {
     if (e.pass && !first_pass) first_pass = &e;
   }
   if (first_pass) {
+    EXPECT_EQ(first_pass, &a.selection.back());  // none flown after the first that passes
     EXPECT_EQ(a.best_evaluation, first_pass->evaluation);
     EXPECT_NE(a.choice.find("the lowest objective that met every requirement there"),
               std::string::npos)

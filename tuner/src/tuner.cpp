@@ -709,9 +709,9 @@ Flown FlyFresh(const std::string& yaml, const std::string& dir, const std::strin
 }
 
 /// The selection (SelectionSpec): the leading feasible candidates of `pool` by objective (the
-/// earliest of equal values), each flown on the selection's fresh runs; the lowest objective of
-/// those that meet every requirement there, else the optimiser's `best`. Fills res->selection
-/// and res->choice.
+/// earliest of equal values), flown in that order on the selection's fresh runs until one meets
+/// every requirement there, which is the choice; when none does, the optimiser's `best`. Fills
+/// res->selection and res->choice.
 const HistoryEntry* Select(const TuningJob& job, const std::vector<const HistoryEntry*>& pool,
                            const TuneOptions& opt, const HistoryEntry* best, TuneResult* res) {
   std::vector<const HistoryEntry*> leading;
@@ -743,11 +743,14 @@ const HistoryEntry* Select(const TuningJob& job, const std::vector<const History
                              opt.selection_dir, name + ".yaml", name + ".db", opt.threads);
     res->selection.push_back(
         {h->evaluation, h->objective, h->values, f.store, f.stats, f.gate, f.pass});
-    if (f.pass && !chosen) chosen = h;  // in rank order: the first that passes is the lowest
+    if (f.pass) {  // in rank order: the first that passes is the lowest; the rest need not fly
+      chosen = h;
+      break;
+    }
   }
-  const std::string flown = std::to_string(distinct.size()) + " leading candidates flown on " +
-                            std::to_string(job.selection.runs) + " fresh runs (seed " +
-                            std::to_string(job.selection.seed) + ")";
+  const std::string flown = std::to_string(res->selection.size()) +
+                            " leading candidates flown on " + std::to_string(job.selection.runs) +
+                            " fresh runs (seed " + std::to_string(job.selection.seed) + ")";
   if (chosen) {
     res->choice += "; of the " + flown + ", the lowest objective that met every requirement there";
     return chosen;
