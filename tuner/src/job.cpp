@@ -292,6 +292,17 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
                " exceed the " + std::to_string(job.campaign.runs) + " runs of " +
                job.campaign.file + " (the batches are its run ids)");
   }
+  // A set of fresh runs: its seed (default the campaign's + `offset`), never the campaign's.
+  auto fresh_seed = [&](Map* c, std::uint64_t offset) {
+    const double seed =
+        c->Number("seed", static_cast<double>(job.campaign.seed + offset), {0, 9.0e15});
+    if (static_cast<std::uint64_t>(seed) == job.campaign.seed) {
+      c->Fail(c->node(), c->Key("seed"),
+              "expected a seed other than the campaign's (" + std::to_string(job.campaign.seed) +
+                  "): its runs would be the training and validation runs again");
+    }
+    return static_cast<std::uint64_t>(seed);
+  };
   if (auto c = m.Sub("selection")) {
     if (job.constraints.requirements.empty()) {
       c->Fail(c->node(), "selection",
@@ -300,24 +311,12 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
     }
     job.selection.candidates = c->Int("candidates", 3, 1, 100);
     job.selection.runs = c->Int("runs", 10'000, 1, 100'000'000);
-    const double seed = c->Number("seed", static_cast<double>(job.campaign.seed + 2), {0, 9.0e15});
-    job.selection.seed = static_cast<std::uint64_t>(seed);
-    if (job.selection.seed == job.campaign.seed) {
-      c->Fail(c->node(), c->Key("seed"),
-              "expected a seed other than the campaign's (" + std::to_string(job.campaign.seed) +
-                  "): its runs would be the training and validation runs again");
-    }
+    job.selection.seed = fresh_seed(&*c, 2);
     c->Finish();
   }
   if (auto c = m.Sub("certification")) {
     job.certification.runs = c->Int("runs", 10'000, 1, 100'000'000);
-    const double seed = c->Number("seed", static_cast<double>(job.campaign.seed + 1), {0, 9.0e15});
-    job.certification.seed = static_cast<std::uint64_t>(seed);
-    if (job.certification.seed == job.campaign.seed) {
-      c->Fail(c->node(), c->Key("seed"),
-              "expected a seed other than the campaign's (" + std::to_string(job.campaign.seed) +
-                  "): its runs would be the training and validation runs again");
-    }
+    job.certification.seed = fresh_seed(&*c, 1);
     c->Finish();
   }
 
