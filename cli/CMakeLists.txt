@@ -15,6 +15,9 @@ file(RELATIVE_PATH WINGMAN_LIBEXEC_REL /prefix/${CMAKE_INSTALL_BINDIR}
      /prefix/${CMAKE_INSTALL_LIBEXECDIR}/wingman)
 add_library(wingman_cli_common OBJECT commands.cpp json_out.cpp programs.cpp)
 target_include_directories(wingman_cli_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# The record schema's header (header-only use: `sim --json` writes its events through it; the
+# front links no Monte-Carlo library, which the Programs test checks).
+target_include_directories(wingman_cli_common PRIVATE ${PROJECT_SOURCE_DIR}/montecarlo/include)
 target_link_libraries(wingman_cli_common PUBLIC wingman::core CLI11::CLI11
                       nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_cli_common PRIVATE

@@ -1,5 +1,7 @@
 #include "json_out.h"
 
+#include "record_json.h"
+
 #include <cmath>
 #include <iomanip>
 
@@ -96,28 +98,7 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
   const bool inside = std::isfinite(m.no_fly_deepest.min_m);
   nlohmann::json events = nlohmann::json::array(), all_clearances = nlohmann::json::array();
   for (const Event& e : m.events) {
-    events.push_back(
-        {{"kind", EventKindName(e.kind)},
-         {"a", Label(e.a)},
-         {"b", e.b >= 0 ? nlohmann::json(Label(e.b)) : nlohmann::json(nullptr)},
-         {"object", e.object},
-         {"start_s", e.start_s},
-         {"duration_s", e.duration_s},
-         {"worst", Number(e.worst)},
-         {"worst_time_s", e.worst_time_s},
-         {"where_ned_m", {e.where_ned_m.x(), e.where_ned_m.y(), e.where_ned_m.z()}},
-         {"where_leader_m", {e.where_leader_m.x(), e.where_leader_m.y(), e.where_leader_m.z()}},
-         {"phase", PhaseName(e.phase)},
-         {"phase_object", e.phase_object < 0
-                              ? nlohmann::json(nullptr)
-                              : nlohmann::json(ObjectName(s.world, e.phase_zone, e.phase_object))},
-         {"leader_inside", e.at_start.leader_inside},
-         {"slot_inside", e.at_start.slot_inside},
-         {"link_stale", e.at_start.link_stale},
-         {"link_dropped", e.at_start.link_dropped},
-         {"saturated", e.at_start.saturated},
-         {"link_age_s", e.at_start.link_age_s},
-         {"leader_turning", e.at_start.leader_turning}});
+    events.push_back(RowJson<mc::EventRow>(mc::EventRowOf(s.world, m, e), mc::kEventColumns));
   }
   for (const AircraftClearance& c : m.clearances) {
     all_clearances.push_back({{"aircraft", Label(c.aircraft)},

@@ -2,6 +2,7 @@
 
 #include "json_out.h"
 #include "json_stats.h"
+#include "record_json.h"
 
 #include <sys/stat.h>
 #include <sys/statvfs.h>
@@ -259,14 +260,6 @@ void CsvField(std::ostream& o, double v, bool) {
   if (std::isfinite(v)) o << v;
 }
 void CsvField(std::ostream& o, bool v, bool) { o << (v ? 1 : 0); }
-nlohmann::json JsonField(const std::string& v, bool nullable) {
-  return nullable && v.empty() ? nlohmann::json(nullptr) : nlohmann::json(v);
-}
-nlohmann::json JsonField(int v, bool nullable) {
-  return nullable && v < 0 ? nlohmann::json(nullptr) : nlohmann::json(v);
-}
-nlohmann::json JsonField(double v, bool) { return JsonNumber(v); }
-nlohmann::json JsonField(bool v, bool) { return v; }
 
 /// `wingman export --csv --table NAME` of a child table: run_id, seq and the schema's columns.
 template <typename Row>
@@ -316,13 +309,7 @@ nlohmann::json RunJson(const mc::RunRecord& r) {
                         {"dispersed", nlohmann::json::parse(r.dispersed_json, nullptr, false)}};
   mc::ForEachTable([&](const auto& t) {
     nlohmann::json rows = nlohmann::json::array();
-    for (const auto& row : r.*t.rows) {
-      nlohmann::json o = nlohmann::json::object();
-      for (const auto& c : t.columns) {
-        std::visit([&](auto member) { o[c.name] = JsonField(row.*member, c.nullable); }, c.member);
-      }
-      rows.push_back(std::move(o));
-    }
+    for (const auto& row : r.*t.rows) rows.push_back(RowJson(row, t.columns));
     run[t.name] = std::move(rows);
   });
   return run;

@@ -15,10 +15,6 @@ namespace {
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 }
 
-std::string WhoLabel(int a, int b) {
-  return b < 0 ? AircraftLabel(a) : AircraftLabel(a) + "-" + AircraftLabel(b);
-}
-
 RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, double wall_s,
                      const std::string& dispersed_json) {
   RunRecord rec;
@@ -68,40 +64,7 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
                  r.status == RunStatus::kEnvelope ? 1.0 : 0.0,
                  r.status == RunStatus::kNonFinite ? 1.0 : 0.0};
   auto object_name = [&](bool zone, int i) { return ObjectName(s.world, zone, i); };
-  for (const Event& e : m.events) {
-    EventRow row;
-    row.kind = EventKindName(e.kind);
-    row.who = WhoLabel(e.a, e.b);
-    row.a = e.a;
-    row.b = e.b;
-    row.object = e.kind == EventKind::kFormationUnreached
-                     ? m.formations[static_cast<std::size_t>(e.object)].shape
-                     : object_name(e.kind == EventKind::kNoFlyEntry, e.object);
-    row.start_s = e.start_s;
-    row.duration_s = e.duration_s;
-    row.worst = e.worst;
-    row.worst_time_s = e.worst_time_s;
-    row.final = e.final;
-    row.north_m = e.where_ned_m.x();
-    row.east_m = e.where_ned_m.y();
-    row.down_m = e.where_ned_m.z();
-    row.forward_m = e.where_leader_m.x();
-    row.right_m = e.where_leader_m.y();
-    row.below_m = e.where_leader_m.z();
-    row.phase = PhaseName(e.phase);
-    row.phase_object = object_name(e.phase_zone, e.phase_object);
-    row.leader_inside = e.at_start.leader_inside;
-    row.slot_inside = e.at_start.slot_inside;
-    row.link_stale = e.at_start.link_stale;
-    row.link_dropped = e.at_start.link_dropped;
-    row.saturated = e.at_start.saturated;
-    row.leader_turning = e.at_start.leader_turning;
-    row.link_age_s = e.at_start.link_age_s;
-    row.sensed_s = e.at_start.sensed_s;
-    row.avoidable = e.at_start.avoidable;
-    row.sensed_too_late = e.at_start.sensed_too_late;
-    rec.events.push_back(row);
-  }
+  for (const Event& e : m.events) rec.events.push_back(EventRowOf(s.world, m, e));
   for (const PairSeparation& p : m.pairs) {
     rec.pairs.push_back({p.a, p.b, WhoLabel(p.a, p.b), p.min_m, p.time_s});
   }

@@ -9,6 +9,8 @@
 #include <set>
 #include <sstream>
 
+#include "wingman/mc/record.h"
+
 namespace {
 
 struct Outcome {
@@ -187,6 +189,29 @@ TEST(Cli, FieldWritesEveryGridPoint) {
   EXPECT_EQ(Wingman("field " + cfg + " --time 70 --follower 9").status, 2);
   EXPECT_EQ(Wingman("field " + cfg + " --time 900 --follower 1").status, 2);
   EXPECT_EQ(Wingman("field " + kPaper + " --time 5 --follower 1").status, 2);
+}
+
+// `sim --json` writes its events in the store's format (the record schema's columns), the
+// format `export --json` writes them in: two followers ordered to swap sides collide.
+TEST(Cli, SimJsonEventsAreTheRecordSchemasRows) {
+  const std::string f = ::testing::TempDir() + "/wm_cli_swap.yaml";
+  std::ofstream(f) << "duration_s: 60\nfollowers: 2\n"
+                      "initial_shape: {name: custom, slots: [[-60, 30, 0], [-60, -30, 0]]}\n"
+                      "schedule:\n  - {time_s: 10, shape: {name: custom, label: swapped, "
+                      "slots: [[-60, -30, 0], [-60, 30, 0]]}}\n";
+  const Outcome r = Wingman("sim " + f + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json ev = nlohmann::json::parse(r.out)["metrics"]["events"];
+  ASSERT_FALSE(ev.empty());
+  EXPECT_EQ(ev[0]["kind"], "collision");
+  EXPECT_EQ(ev[0]["who"], "F1-F2");
+  EXPECT_EQ(ev[0]["a"], 1);
+  EXPECT_EQ(ev[0]["b"], 2);
+  EXPECT_EQ(ev[0]["phase"], "shape_change");
+  for (const wingman::mc::Column<wingman::mc::EventRow>& c : wingman::mc::kEventColumns) {
+    EXPECT_TRUE(ev[0].contains(c.name)) << c.name;
+  }
+  EXPECT_EQ(ev[0].size(), std::size(wingman::mc::kEventColumns));
 }
 
 TEST(Cli, CampaignStoreExportAndStats) {
