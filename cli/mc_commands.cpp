@@ -375,7 +375,9 @@ int RunReplay() {
   }
   const mc::CampaignSpec c = mc::ParseCampaign(meta.at("campaign_text"), meta.at("campaign_file"),
                                                meta.at("scenario_file"), meta.at("scenario_text"));
-  const mc::RunRecord again = mc::ExecuteRun(c, mc::MakeRunContext(c), a.run, a.trace);
+  // A run of falsify, estimate or sensitivity was sampled at its point of the unit cube.
+  const std::vector<double> unit = mc::UnitOf(stored.dispersed_json);
+  const mc::RunRecord again = mc::ExecuteRun(c, mc::MakeRunContext(c), a.run, a.trace, {}, unit);
   std::string diff;
   const bool same = mc::SameBits(stored, again, &diff);
   std::cout << "run " << a.run << " of " << meta.at("campaign_name") << ": " << again.status
@@ -408,7 +410,8 @@ int RunVerify() {
     const long run = ids[static_cast<std::size_t>(k * rows / want)];
     mc::RunRecord stored;
     if (!store.Read(run, &stored)) continue;
-    const mc::RunRecord again = mc::ExecuteRun(c, ctx, run);
+    const mc::RunRecord again =
+        mc::ExecuteRun(c, ctx, run, "", {}, mc::UnitOf(stored.dispersed_json));
     std::string diff;
     if (!mc::SameBits(stored, again, &diff)) {
       ++differ;

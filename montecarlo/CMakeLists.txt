@@ -3,6 +3,7 @@ find_package(Boost 1.74 REQUIRED)
 
 add_library(wingman_montecarlo STATIC
   src/campaign.cpp
+  src/design.cpp
   src/record.cpp
   src/runner.cpp
   src/stats.cpp

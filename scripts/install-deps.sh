@@ -9,7 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libslicot-dev libnlopt-cxx-dev libceres-dev libpagmo-dev liblapack-dev libblas-dev gfortran
   libsqlite3-dev sqlite3 librandom123-dev libboost-math-dev libopenmpi-dev openmpi-bin
-  libcpp-httplib-dev libsleef-dev libxsimd-dev
+  libcpp-httplib-dev libsleef-dev libxsimd-dev libopenturns-dev
   clang-format python3 python3-matplotlib python3-yaml
   chromium
   clang libclang-rt-dev libomp-dev

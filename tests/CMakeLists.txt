@@ -27,6 +27,7 @@ add_executable(wingman_integration_tests
   integration/bad_inputs_test.cpp
   integration/campaign_test.cpp
   integration/cli_test.cpp
+  integration/design_test.cpp
   integration/events_test.cpp
   integration/law_variants_test.cpp
   integration/live_test.cpp

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 #include "wingman/config.h"
 #include "wingman/detail/yaml_reader.h"
@@ -1081,9 +1082,49 @@ bool SamplesInPlace(const CampaignSpec& c, const std::vector<Override>& override
   return KeptFor(Parsed(c), WritesOf(c, overrides)).kept;
 }
 
+UnitCube UnitCubeOf(const CampaignSpec& c) {
+  UnitCube cube;
+  auto add = [&](std::string name, int size) {
+    cube.groups.push_back({std::move(name), cube.dims, size});
+    cube.dims += size;
+  };
+  for (const Dispersion& d : c.dispersions) {
+    add(d.path, d.dist == Distribution::kChoice ? 1 : d.components);
+  }
+  if (c.obstacles) add("generators.obstacles", 1 + kObstacleCoordinates * c.obstacles->count_max);
+  if (c.shapes) add("generators.shapes", 1 + kShapeCoordinates * c.shapes->count_max);
+  if (c.manoeuvres) {
+    add("generators.manoeuvres", 1 + kManoeuvreCoordinates * c.manoeuvres->count_max);
+  }
+  return cube;
+}
+
+std::vector<double> UnitOf(const std::string& dispersed_json) {
+  std::vector<double> u;
+  const nlohmann::json j = nlohmann::json::parse(dispersed_json, nullptr, false);
+  if (j.is_object() && j.contains("unit") && j["unit"].is_array()) {
+    for (const auto& x : j["unit"]) u.push_back(x.is_number() ? x.get<double>() : -1.0);
+  }
+  return u;
+}
+
 SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
-                     const std::vector<Override>& overrides) {
+                     const std::vector<Override>& overrides, std::span<const double> unit) {
   CheckArithmetic();  // the draws' transforms call SLEEF
+  // At a point of the unit cube (UnitCubeOf), each draw reads its coordinate instead of its
+  // stream; `at` is the next coordinate.
+  const bool at_point = !unit.empty();
+  std::size_t at = 0;
+  if (at_point) {
+    const int dims = UnitCubeOf(c).dims;
+    if (static_cast<int>(unit.size()) != dims) {
+      throw std::invalid_argument("a point of " + std::to_string(unit.size()) +
+                                  " coordinates for a campaign of " + std::to_string(dims));
+    }
+    for (double u : unit) {
+      if (!(u > 0.0 && u < 1.0)) throw std::invalid_argument("a coordinate outside (0, 1)");
+    }
+  }
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
   const ParsedTexts& parsed = Parsed(c);
   KeptTree& kept = KeptFor(parsed, WritesOf(c, overrides));
@@ -1112,7 +1153,9 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   std::vector<std::string> texts;
   for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
     const Dispersion& d = c.dispersions[di];
-    RandomStream r(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
+    RandomStream stream(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
+    auto uniform = [&] { return at_point ? unit[at++] : stream.Uniform(); };
+    auto uniform_open = [&] { return at_point ? unit[at++] : stream.UniformOpen(); };
     nlohmann::json record;
     texts.clear();
     auto origin = [&] {
@@ -1120,7 +1163,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     };
     if (d.dist == Distribution::kChoice) {
       const std::size_t k =
-          std::min(d.choices.size() - 1, static_cast<std::size_t>(r.Uniform() * d.choices.size()));
+          std::min(d.choices.size() - 1, static_cast<std::size_t>(uniform() * d.choices.size()));
       record = d.choices[k];
       const YAML::Node& choice = parsed.choices[di][k];
       if (in_place) {
@@ -1135,10 +1178,10 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
         double x;
         if (d.dist == Distribution::kUniformInt) {
           const double span = d.p2[i] - d.p1[i] + 1;
-          x = d.p1[i] + std::min(span - 1, std::floor(r.Uniform() * span));
+          x = d.p1[i] + std::min(span - 1, std::floor(uniform() * span));
         } else {
-          double u = r.UniformOpen();
-          if (c.latin_hypercube) {
+          double u = uniform_open();
+          if (c.latin_hypercube && !at_point) {
             u = (lhs.strata[dim][static_cast<std::size_t>(run)] + u) / static_cast<double>(c.runs);
             ++dim;
           }
@@ -1178,9 +1221,20 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   // have written: their errors are attributed below.
   try {
     RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
-    auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * g.Uniform(); };
+    // From the stream, one draw after the other; at a point, from each generator's block of
+    // coordinates: its count, then a fixed number per entry (an entry's unused ones skipped).
+    auto next = [&] { return at_point ? unit[at++] : g.Uniform(); };
+    std::size_t block = at;
+    auto entry = [&](int k, int per) {
+      if (at_point) at = block + 1 + static_cast<std::size_t>(k * per);
+    };
+    auto end_block = [&](int max, int per) {
+      block += 1 + static_cast<std::size_t>(max * per);
+      at = block;
+    };
+    auto in = [&](const Range& rg) { return rg.min + (rg.max - rg.min) * next(); };
     auto count = [&](int lo, int hi) {
-      return lo + std::min(hi - lo, static_cast<int>(g.Uniform() * (hi - lo + 1)));
+      return lo + std::min(hi - lo, static_cast<int>(next() * (hi - lo + 1)));
     };
     if (c.obstacles) {
       const ObstacleGenerator& o = *c.obstacles;
@@ -1191,10 +1245,11 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       generated.push_back({"world.obstacles", list.size(), static_cast<std::size_t>(n), o.line,
                            "generators.obstacles"});
       for (int k = 0; k < n; ++k) {
+        entry(k, kObstacleCoordinates);
         YAML::Node ob;
         const double north = in(o.north_m), east = in(o.east_m), alt = in(o.altitude_m);
         const double radius = in(o.radius_m), tol = in(o.tolerance_m);
-        const bool moving = g.Uniform() < o.moving_probability;
+        const bool moving = next() < o.moving_probability;
         const double speed = moving ? in(o.speed_mps) : 0.0, course = Deg(in(o.course_deg));
         ob["north_m"] = north;
         ob["east_m"] = east;
@@ -1211,6 +1266,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
         list.push_back(ob);
         made.push_back({north, east, alt, radius, tol, speed, ToDeg(course)});
       }
+      end_block(o.count_max, kObstacleCoordinates);
       tree["world"]["obstacles"] = list;
       drawn["generated_obstacles"] = made;
     }
@@ -1222,16 +1278,19 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
         generated.push_back({"schedule", sched.size(), static_cast<std::size_t>(n), c.shapes->line,
                              "generators.shapes"});
         for (int k = 0; k < n; ++k) {
+          entry(k, kShapeCoordinates);
           YAML::Node e;
           const double t = in(c.shapes->time_s);
-          const std::string& name = c.shapes->shapes[std::min(
-              c.shapes->shapes.size() - 1,
-              static_cast<std::size_t>(g.Uniform() * c.shapes->shapes.size()))];
+          const std::string& name =
+              c.shapes
+                  ->shapes[std::min(c.shapes->shapes.size() - 1,
+                                    static_cast<std::size_t>(next() * c.shapes->shapes.size()))];
           e["time_s"] = t;
           e["shape"] = name;
           sched.push_back(e);
           made.push_back({{"time_s", t}, {"shape", name}});
         }
+        end_block(c.shapes->count_max, kShapeCoordinates);
       }
       if (c.manoeuvres) {
         const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
@@ -1247,6 +1306,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
           }
         }
         for (int k = 0; k < n; ++k) {
+          entry(k, kManoeuvreCoordinates);
           YAML::Node e;
           const double t = in(c.manoeuvres->time_s);
           heading += in(c.manoeuvres->heading_change_deg);
@@ -1259,6 +1319,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
           sched.push_back(e);
           made.push_back({{"time_s", t}, {"heading_deg", heading}, {"vertical_speed_mps", vs}});
         }
+        end_block(c.manoeuvres->count_max, kManoeuvreCoordinates);
       }
       tree["schedule"] = sched;
       drawn["generated_schedule"] = made;
@@ -1314,6 +1375,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   }
   out.scenario.random_seed = c.seed;
   out.scenario.random_run = static_cast<std::uint64_t>(run);
+  if (at_point) drawn["unit"] = std::vector<double>(unit.begin(), unit.end());
   out.dispersed_json = drawn.dump();
   return out;
 }

@@ -164,7 +164,8 @@ RunContext MakeRunContext(const CampaignSpec& c) {
 }
 
 RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
-                     const std::string& trace_path, const std::vector<Override>& overrides) {
+                     const std::string& trace_path, const std::vector<Override>& overrides,
+                     std::span<const double> unit) {
   const auto t0 = std::chrono::steady_clock::now();
   auto wall = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -172,7 +173,7 @@ RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
   std::string dispersed = "{}";
   try {
     if (c.faults.crash_runs.count(run)) std::abort();  // test hook: the process dies
-    SampledRun s = SampleRun(c, ctx.lhs, run, overrides);
+    SampledRun s = SampleRun(c, ctx.lhs, run, overrides, unit);
     dispersed = s.dispersed_json;
     if (c.faults.hang_runs.count(run)) s.scenario.duration_s = 1e6;  // test hook: far too long
     PreparedPlant plant = SamePlantInputs(s.scenario, ctx.base) ? ctx.plant : Prepare(s.scenario);
@@ -210,7 +211,11 @@ RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
 
 std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
                                    std::span<const long> runs,
-                                   const std::vector<Override>& overrides) {
+                                   const std::vector<Override>& overrides,
+                                   std::span<const std::vector<double>> units) {
+  auto unit = [&](std::size_t i) {
+    return units.empty() ? std::span<const double>() : std::span<const double>(units[i]);
+  };
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<RunRecord> out(runs.size());
   const TestFaults& f = c.faults;
@@ -226,7 +231,7 @@ std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
       continue;
     }
     try {
-      SampledRun s = SampleRun(c, ctx.lhs, run, overrides);
+      SampledRun s = SampleRun(c, ctx.lhs, run, overrides, unit(i));
       if (!SamePlantInputs(s.scenario, ctx.base) ||
           (!sampled.empty() && !FlyTogether(sampled.front().scenario, s.scenario, ctx.plant))) {
         alone.push_back(i);
@@ -265,7 +270,7 @@ std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
                                     : FailedRecord(run, "error", batch[k].error, share,
                                                    sampled[k].dispersed_json);
   }
-  for (std::size_t i : alone) out[i] = ExecuteRun(c, ctx, runs[i], "", overrides);
+  for (std::size_t i : alone) out[i] = ExecuteRun(c, ctx, runs[i], "", overrides, unit(i));
   return out;
 }
 

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <set>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -179,10 +180,34 @@ struct SampledRun {
   ScenarioSpec scenario;
   std::string dispersed_json;
 };
+/// The campaign as a function of a point of the unit cube (docs/MONTECARLO.md, "The unit
+/// cube"): what falsify, estimate and sensitivity search and sample. Each draw of a run is one
+/// coordinate: a dispersion's components (one for a choice) in the file's order, then each
+/// generator's block: its count, then a fixed number per entry up to its largest count. The
+/// run's disturbances are not coordinates: they are the streams of its run id.
+struct UnitGroup {
+  std::string name;  ///< the dispersion's path, or generators.obstacles (.shapes, .manoeuvres)
+  int offset{0}, size{0};
+};
+struct UnitCube {
+  std::vector<UnitGroup> groups;
+  int dims{0};
+};
+inline constexpr int kObstacleCoordinates = 8;   ///< north, east, altitude, radius, tolerance,
+                                                 ///< moving, speed, course
+inline constexpr int kShapeCoordinates = 2;      ///< time, shape
+inline constexpr int kManoeuvreCoordinates = 3;  ///< time, heading change, vertical speed
+[[nodiscard]] UnitCube UnitCubeOf(const CampaignSpec& c);
+/// The point a run was sampled at (its dispersed JSON's `unit`), empty for a campaign's run.
+[[nodiscard]] std::vector<double> UnitOf(const std::string& dispersed_json);
+
 /// Samples run `run`, then applies `overrides`. Throws ConfigError when the dispersed scenario
-/// is invalid.
+/// is invalid. With `unit` (UnitCubeOf's dims coordinates, each in (0, 1)), the draws are its
+/// coordinates instead of the run's streams (no Latin hypercube): the same distribution when
+/// the point is uniform. The run id still keys the disturbance streams.
 [[nodiscard]] SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
-                                   const std::vector<Override>& overrides = {});
+                                   const std::vector<Override>& overrides = {},
+                                   std::span<const double> unit = {});
 
 /// Whether this thread's next SampleRun of `c` with `overrides` writes its draws into the
 /// scenario tree it kept from the run before, in place, rather than into a clone of the parsed

@@ -87,10 +87,12 @@ void FinishStore(PendingRuns& p, const RunnerSummary& sum);
 
 /// One run, isolated: exceptions become status `error`; test faults are applied. The campaign's
 /// wall-clock budget cuts a run that takes too long (status timeout). `overrides` are applied
-/// to the sampled scenario (SampleRun).
+/// to the sampled scenario (SampleRun); with `unit`, the run is sampled at that point of the
+/// unit cube (SampleRun), its run id keying only its disturbances.
 [[nodiscard]] RunRecord ExecuteRun(const CampaignSpec& c, const RunContext& ctx, long run,
                                    const std::string& trace_path = "",
-                                   const std::vector<Override>& overrides = {});
+                                   const std::vector<Override>& overrides = {},
+                                   std::span<const double> unit = {});
 
 /// How many runs a thread flies side by side (ExecuteRuns): enough for the paper's five
 /// aircraft and four followers to fill AVX-512's eight lanes.
@@ -99,10 +101,12 @@ inline constexpr int kRunsPerBatch = 8;
 /// ExecuteRun for each of `runs`, the same records bit for bit, flown side by side
 /// (SimulateBatch) where they can fly together on the campaign's shared plant: runs with their
 /// own plant or a test fault fly alone. A batched run's `wall_s` is its share of the batch's
-/// wall time, and its wall-clock budget is the campaign's times the batch's size.
+/// wall time, and its wall-clock budget is the campaign's times the batch's size. With `units`
+/// (one per run), each run is sampled at its point of the unit cube.
 [[nodiscard]] std::vector<RunRecord> ExecuteRuns(const CampaignSpec& c, const RunContext& ctx,
                                                  std::span<const long> runs,
-                                                 const std::vector<Override>& overrides = {});
+                                                 const std::vector<Override>& overrides = {},
+                                                 std::span<const std::vector<double>> units = {});
 
 /// True when shard k of n (1-based) owns run id `run`.
 [[nodiscard]] inline bool InShard(long run, int k, int n) { return run % n == k - 1; }
