@@ -205,101 +205,69 @@ std::string CertificationCampaignYaml(const TuningJob& job, const std::vector<do
 
 namespace {
 
-/// Reads a job from its text; its campaign is `given` or, when null, the file it names.
-TuningJob ReadJob(const std::string& text, const std::string& path, const mc::CampaignSpec* given) {
-  const YAML::Node root = LoadYaml(text, path);
-  if (!root || !root.IsMap()) throw ConfigError(path, 0, "", "expected a mapping");
-  RefuseOtherKind(root, path, "a tuning job");
-  Map m(path, root, "");
-  TuningJob job;
-  job.file = path;
-  job.name = m.OptName("name").value_or(std::filesystem::path(path).stem().string());
-  (void)m.OptString("description");
-  const auto campaign = m.OptString("campaign");
-  if (!campaign) m.Fail(root, "campaign", "missing; expected the path of a campaign file");
-  // Cheap checks first: the parameter list's shape before the campaign is read.
-  const YAML::Node ps = m.Raw("parameters");
-  if (!ps || !ps.IsSequence() || ps.size() == 0) {
-    m.Fail(ps ? ps : root, "parameters",
-           "expected a non-empty list of {path, min, max}, got " + Describe(ps));
+/// The campaign file a job names (`name`, relative to the job's file `path`).
+mc::CampaignSpec LoadJobCampaign(Map& m, const YAML::Node& root, const std::string& path,
+                                 const std::string& name) {
+  std::filesystem::path cp(name);
+  if (cp.is_relative()) cp = std::filesystem::path(path).parent_path() / cp;
+  if (!std::filesystem::exists(cp)) {
+    m.Fail(root["campaign"], "campaign", "no such file: " + cp.string());
   }
-  if (ps.size() > kMaxParameters) {
-    m.Fail(ps, "parameters",
-           "expected at most " + std::to_string(kMaxParameters) + " parameters, got " +
-               std::to_string(ps.size()));
+  if (!std::filesystem::is_regular_file(cp)) {
+    m.Fail(root["campaign"], "campaign", "expected a regular file, got '" + cp.string() + "'");
   }
-  if (given) {
-    job.campaign = *given;
+  const std::string kind =
+      KindOfText(ReadConfigText(cp.string(), path, LineOf(root["campaign"]), "campaign"));
+  if (!kind.empty() && kind != "a campaign") {
+    m.Fail(root["campaign"], "campaign",
+           "'" + cp.string() + "' is " + kind + " file, not a campaign (" + KindHint(kind) + ")");
+  }
+  return mc::LoadCampaign(cp.lexically_normal().string());
+}
+
+/// `constraints:`: the campaign's requirements and the racing stages.
+void ReadConstraints(Map& c, TuningJob* out) {
+  TuningJob& job = *out;
+  const auto req = c.OptString("requirements");
+  if (!req || *req != "campaign") {
+    c.Fail(c.node(), c.Key("requirements"),
+           "expected 'campaign' (the campaign's requirements are the constraints; a job with "
+           "other requirements names a campaign file that has them)");
+  }
+  if (job.campaign.requirements.empty()) {
+    c.Fail(c.node(), c.Key("requirements"),
+           "the campaign " + job.campaign.file + " has no requirements to constrain");
+  }
+  job.constraints.requirements = job.campaign.requirements;
+  job.constraints.source = "campaign";
+  std::vector<long>& st = job.constraints.stages;
+  if (const YAML::Node s = c.Raw("stages")) {
+    if (!s.IsSequence() || s.size() == 0 || s.size() > 16) {
+      c.Fail(s, c.Key("stages"),
+             "expected a list of 1 to 16 increasing run counts, got " + Describe(s));
+    }
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      const double v = c.ToNumber(s[i], c.Key("stages"), {1, 1e8});
+      if (v != std::floor(v) || (!st.empty() && v <= static_cast<double>(st.back()))) {
+        c.Fail(s[i], c.Key("stages"),
+               "expected increasing whole run counts, got " + detail::Num(v));
+      }
+      st.push_back(static_cast<long>(v));
+    }
+    if (st.front() != job.training_runs) {
+      c.Fail(s, c.Key("stages"),
+             "expected the first stage to be training_runs (" + std::to_string(job.training_runs) +
+                 "), got " + std::to_string(st.front()));
+    }
   } else {
-    std::filesystem::path cp(*campaign);
-    if (cp.is_relative()) cp = std::filesystem::path(path).parent_path() / cp;
-    if (!std::filesystem::exists(cp)) {
-      m.Fail(root["campaign"], "campaign", "no such file: " + cp.string());
-    }
-    if (!std::filesystem::is_regular_file(cp)) {
-      m.Fail(root["campaign"], "campaign", "expected a regular file, got '" + cp.string() + "'");
-    }
-    const std::string kind =
-        KindOfText(ReadConfigText(cp.string(), path, LineOf(root["campaign"]), "campaign"));
-    if (!kind.empty() && kind != "a campaign") {
-      m.Fail(root["campaign"], "campaign",
-             "'" + cp.string() + "' is " + kind + " file, not a campaign (" + KindHint(kind) + ")");
-    }
-    job.campaign = mc::LoadCampaign(cp.lexically_normal().string());
+    for (long n = job.training_runs; st.size() < 3; n *= 8) st.push_back(n);
   }
-  job.training_runs = m.Int("training_runs", 0, 1, 1'000'000);
-  if (job.training_runs == 0) m.Fail(root, "training_runs", "missing; expected an integer >= 1");
-  // Validation on runs the optimiser never saw is the point of the tuner's result.
-  job.validation_runs = m.Int("validation_runs", 0, 1, 1'000'000);
-  if (job.validation_runs == 0) {
-    m.Fail(root, "validation_runs",
-           "missing; expected an integer >= 1 (runs the tuned gains are "
-           "checked on, never used for tuning)");
-  }
-  if (auto c = m.Sub("constraints")) {
-    const auto req = c->OptString("requirements");
-    if (!req || *req != "campaign") {
-      c->Fail(c->node(), c->Key("requirements"),
-              "expected 'campaign' (the campaign's requirements are the constraints; a job with "
-              "other requirements names a campaign file that has them)");
-    }
-    if (job.campaign.requirements.empty()) {
-      c->Fail(c->node(), c->Key("requirements"),
-              "the campaign " + job.campaign.file + " has no requirements to constrain");
-    }
-    job.constraints.requirements = job.campaign.requirements;
-    job.constraints.source = "campaign";
-    std::vector<long>& st = job.constraints.stages;
-    if (const YAML::Node s = c->Raw("stages")) {
-      if (!s.IsSequence() || s.size() == 0 || s.size() > 16) {
-        c->Fail(s, c->Key("stages"),
-                "expected a list of 1 to 16 increasing run counts, got " + Describe(s));
-      }
-      for (std::size_t i = 0; i < s.size(); ++i) {
-        const double v = c->ToNumber(s[i], c->Key("stages"), {1, 1e8});
-        if (v != std::floor(v) || (!st.empty() && v <= static_cast<double>(st.back()))) {
-          c->Fail(s[i], c->Key("stages"),
-                  "expected increasing whole run counts, got " + detail::Num(v));
-        }
-        st.push_back(static_cast<long>(v));
-      }
-      if (st.front() != job.training_runs) {
-        c->Fail(s, c->Key("stages"),
-                "expected the first stage to be training_runs (" +
-                    std::to_string(job.training_runs) + "), got " + std::to_string(st.front()));
-      }
-    } else {
-      for (long n = job.training_runs; st.size() < 3; n *= 8) st.push_back(n);
-    }
-    c->Finish();
-  }
-  if (TrainingEnd(job) + job.validation_runs > job.campaign.runs) {
-    m.Fail(root["training_runs"], "training_runs",
-           "the training runs (racing stages included: " + std::to_string(TrainingEnd(job)) +
-               ") + validation_runs = " + std::to_string(TrainingEnd(job) + job.validation_runs) +
-               " exceed the " + std::to_string(job.campaign.runs) + " runs of " +
-               job.campaign.file + " (the batches are its run ids)");
-  }
+  c.Finish();
+}
+
+/// `selection:` and `certification:`, each a set of fresh runs.
+void ReadFreshRunSets(Map& m, const YAML::Node& root, TuningJob* out) {
+  TuningJob& job = *out;
   // A set of fresh runs: its seed (default the campaign's + `offset`), never the campaign's.
   auto fresh_seed = [&](Map* c, std::uint64_t offset) {
     const double seed =
@@ -335,7 +303,11 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
                std::to_string(job.certification.seed) +
                "): the certification must fly runs the choice never saw");
   }
+}
 
+/// `parameters:`, each path tuned once.
+void ReadParameters(const YAML::Node& ps, const std::string& path, TuningJob* out) {
+  TuningJob& job = *out;
   std::map<std::string, std::size_t> tuned;  // canonical path -> parameter
   for (std::size_t i = 0; i < ps.size(); ++i) {
     job.parameters.push_back(
@@ -347,83 +319,79 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
                             std::to_string(at->second) + "]");
     }
   }
+}
 
-  if (auto o = m.Sub("objective")) {
-    if (o->node().size() == 0) {
-      o->Fail(o->node(), "objective",
-              "expected at least one term (separation, no_fly, obstacle, formation_error, "
-              "time_to_formation); leave objective out for the defaults");
-    }
-    ObjectiveSpec& x = job.objective;
-    auto threshold = [&](const char* key, double* below, double* weight) {
-      if (auto t = o->Sub(key)) {
-        *below = t->Number("below_m", *below, kAny);
-        *weight = t->Number("weight", *weight, kNonNegative);
-        t->Finish();
-      }
-    };
-    threshold("separation", &x.separation_below_m, &x.separation_weight);
-    threshold("no_fly", &x.no_fly_below_m, &x.no_fly_weight);
-    threshold("obstacle", &x.obstacle_below_m, &x.obstacle_weight);
-    if (auto t = o->Sub("formation_error")) {
-      x.formation_error_weight = t->Number("weight", x.formation_error_weight, kNonNegative);
+/// `objective:`: the terms' thresholds and weights.
+void ReadObjective(Map& o, ObjectiveSpec* out) {
+  ObjectiveSpec& x = *out;
+  if (o.node().size() == 0) {
+    o.Fail(o.node(), "objective",
+           "expected at least one term (separation, no_fly, obstacle, formation_error, "
+           "time_to_formation); leave objective out for the defaults");
+  }
+  auto threshold = [&](const char* key, double* below, double* weight) {
+    if (auto t = o.Sub(key)) {
+      *below = t->Number("below_m", *below, kAny);
+      *weight = t->Number("weight", *weight, kNonNegative);
       t->Finish();
     }
-    if (auto t = o->Sub("time_to_formation")) {
-      x.time_weight = t->Number("weight", x.time_weight, kNonNegative);
-      x.not_reached_s = t->Number("not_reached_s", x.not_reached_s, kNonNegative);
-      t->Finish();
-    }
-    if (o->Raw("failure")) {
-      o->Fail(o->node()["failure"], "objective.failure",
-              "no longer a term: a run whose status is not ok scores as the worst run of its "
-              "batch in every term; bound failures with the campaign's `failed` requirement "
-              "(constraints: {requirements: campaign})");
-    }
-    o->Finish();
-    if (x.separation_weight == 0 && x.no_fly_weight == 0 && x.obstacle_weight == 0 &&
-        x.formation_error_weight == 0 && x.time_weight == 0) {
-      o->Fail(o->node(), "objective",
-              "every weight is 0: the objective would be 0 for every candidate");
-    }
+  };
+  threshold("separation", &x.separation_below_m, &x.separation_weight);
+  threshold("no_fly", &x.no_fly_below_m, &x.no_fly_weight);
+  threshold("obstacle", &x.obstacle_below_m, &x.obstacle_weight);
+  if (auto t = o.Sub("formation_error")) {
+    x.formation_error_weight = t->Number("weight", x.formation_error_weight, kNonNegative);
+    t->Finish();
   }
+  if (auto t = o.Sub("time_to_formation")) {
+    x.time_weight = t->Number("weight", x.time_weight, kNonNegative);
+    x.not_reached_s = t->Number("not_reached_s", x.not_reached_s, kNonNegative);
+    t->Finish();
+  }
+  if (o.Raw("failure")) {
+    o.Fail(o.node()["failure"], "objective.failure",
+           "no longer a term: a run whose status is not ok scores as the worst run of its "
+           "batch in every term; bound failures with the campaign's `failed` requirement "
+           "(constraints: {requirements: campaign})");
+  }
+  o.Finish();
+  if (x.separation_weight == 0 && x.no_fly_weight == 0 && x.obstacle_weight == 0 &&
+      x.formation_error_weight == 0 && x.time_weight == 0) {
+    o.Fail(o.node(), "objective",
+           "every weight is 0: the objective would be 0 for every candidate");
+  }
+}
 
-  if (auto o = m.Sub("optimizer")) {
-    OptimizerSpec& x = job.optimizer;
-    std::vector<std::string> names;
-    for (const MethodInfo& i : kMethods) names.push_back(i.name);
-    const std::string method = o->Choice("method", MethodName(x.method), names);
-    for (const MethodInfo& i : kMethods) {
-      if (method == i.name) x.method = i.method;
-    }
-    x.max_evaluations = o->Int("max_evaluations", x.max_evaluations, 1, 10'000'000);
-    // Below a second the budget ends before the first batch of runs does.
-    x.max_time_s = o->Number("max_time_s", x.max_time_s, {1, 1e7});
-    x.xtol = o->Number("xtol", x.xtol, {0, 1, true, false});
-    x.ftol_rel = o->Number("ftol_rel", x.ftol_rel, kNonNegative);
-    x.initial_step = o->Number("initial_step", x.initial_step, {0, 1, true, false});
-    x.difference_step = o->Number("difference_step", x.difference_step, {0, 0.5, true, false});
-    x.max_runs = static_cast<long>(o->Number("max_runs", 0, {0, 1e12}));
-    x.population = o->Int("population", x.population, 5, 100'000);
-    if (x.method == Method::kNsga2 && x.population % 4 != 0) {
-      o->Fail(o->node(), o->Key("population"),
-              "expected a multiple of 4 for nsga2 (its tournament takes them in fours), got " +
-                  std::to_string(x.population));
-    }
-    o->Finish();
+/// `optimizer:`: the method and its budgets.
+void ReadOptimizer(Map& o, OptimizerSpec* out) {
+  OptimizerSpec& x = *out;
+  std::vector<std::string> names;
+  for (const MethodInfo& i : kMethods) names.push_back(i.name);
+  const std::string method = o.Choice("method", MethodName(x.method), names);
+  for (const MethodInfo& i : kMethods) {
+    if (method == i.name) x.method = i.method;
   }
-  if (!job.constraints.requirements.empty() && !TakesConstraints(job.optimizer.method)) {
-    const YAML::Node at = root["optimizer"] ? root["optimizer"] : root["constraints"];
-    m.Fail(at, "optimizer.method",
-           std::string("expected cobyla, auglag_bobyqa, isres or nsga2 with constraints (") +
-               MethodName(job.optimizer.method) + " takes none)");
+  x.max_evaluations = o.Int("max_evaluations", x.max_evaluations, 1, 10'000'000);
+  // Below a second the budget ends before the first batch of runs does.
+  x.max_time_s = o.Number("max_time_s", x.max_time_s, {1, 1e7});
+  x.xtol = o.Number("xtol", x.xtol, {0, 1, true, false});
+  x.ftol_rel = o.Number("ftol_rel", x.ftol_rel, kNonNegative);
+  x.initial_step = o.Number("initial_step", x.initial_step, {0, 1, true, false});
+  x.difference_step = o.Number("difference_step", x.difference_step, {0, 0.5, true, false});
+  x.max_runs = static_cast<long>(o.Number("max_runs", 0, {0, 1e12}));
+  x.population = o.Int("population", x.population, 5, 100'000);
+  if (x.method == Method::kNsga2 && x.population % 4 != 0) {
+    o.Fail(o.node(), o.Key("population"),
+           "expected a multiple of 4 for nsga2 (its tournament takes them in fours), got " +
+               std::to_string(x.population));
   }
-  m.Finish();
-  job.hash = mc::Fnv1a64(text + "\n" + job.campaign.hash);
+  o.Finish();
+}
 
-  // Every parameter must fit the scenario at its initial value and at both bounds, be a
-  // number the scenario reads as one and be used by the formation law: a located error now
-  // rather than an optimisation of failed runs. All initial values first (one sample).
+/// Every parameter must fit the scenario at its initial value and at both bounds, be a number
+/// the scenario reads as one and be used by the formation law: a located error now rather than
+/// an optimisation of failed runs. All initial values first (one sample).
+void CheckParameters(const TuningJob& job, const std::string& path) {
   const mc::LatinHypercube lhs = mc::MakeLatinHypercube(job.campaign);
   std::vector<double> init;
   for (const Parameter& p : job.parameters) init.push_back(p.initial);
@@ -480,6 +448,63 @@ TuningJob ReadJob(const std::string& text, const std::string& path, const mc::Ca
     (void)check(i, p.min);
     (void)check(i, p.max);
   }
+}
+
+/// Reads a job from its text; its campaign is `given` or, when null, the file it names.
+TuningJob ReadJob(const std::string& text, const std::string& path, const mc::CampaignSpec* given) {
+  const YAML::Node root = LoadYaml(text, path);
+  if (!root || !root.IsMap()) throw ConfigError(path, 0, "", "expected a mapping");
+  RefuseOtherKind(root, path, "a tuning job");
+  Map m(path, root, "");
+  TuningJob job;
+  job.file = path;
+  job.name = m.OptName("name").value_or(std::filesystem::path(path).stem().string());
+  (void)m.OptString("description");
+  const auto campaign = m.OptString("campaign");
+  if (!campaign) m.Fail(root, "campaign", "missing; expected the path of a campaign file");
+  // Cheap checks first: the parameter list's shape before the campaign is read.
+  const YAML::Node ps = m.Raw("parameters");
+  if (!ps || !ps.IsSequence() || ps.size() == 0) {
+    m.Fail(ps ? ps : root, "parameters",
+           "expected a non-empty list of {path, min, max}, got " + Describe(ps));
+  }
+  if (ps.size() > kMaxParameters) {
+    m.Fail(ps, "parameters",
+           "expected at most " + std::to_string(kMaxParameters) + " parameters, got " +
+               std::to_string(ps.size()));
+  }
+  job.campaign = given ? *given : LoadJobCampaign(m, root, path, *campaign);
+  job.training_runs = m.Int("training_runs", 0, 1, 1'000'000);
+  if (job.training_runs == 0) m.Fail(root, "training_runs", "missing; expected an integer >= 1");
+  // Validation on runs the optimiser never saw is the point of the tuner's result.
+  job.validation_runs = m.Int("validation_runs", 0, 1, 1'000'000);
+  if (job.validation_runs == 0) {
+    m.Fail(root, "validation_runs",
+           "missing; expected an integer >= 1 (runs the tuned gains are "
+           "checked on, never used for tuning)");
+  }
+  if (auto c = m.Sub("constraints")) ReadConstraints(*c, &job);
+  if (TrainingEnd(job) + job.validation_runs > job.campaign.runs) {
+    m.Fail(root["training_runs"], "training_runs",
+           "the training runs (racing stages included: " + std::to_string(TrainingEnd(job)) +
+               ") + validation_runs = " + std::to_string(TrainingEnd(job) + job.validation_runs) +
+               " exceed the " + std::to_string(job.campaign.runs) + " runs of " +
+               job.campaign.file + " (the batches are its run ids)");
+  }
+  ReadFreshRunSets(m, root, &job);
+  ReadParameters(ps, path, &job);
+  if (auto o = m.Sub("objective")) ReadObjective(*o, &job.objective);
+  if (auto o = m.Sub("optimizer")) ReadOptimizer(*o, &job.optimizer);
+  if (!job.constraints.requirements.empty() && !TakesConstraints(job.optimizer.method)) {
+    const YAML::Node at = root["optimizer"] ? root["optimizer"] : root["constraints"];
+    m.Fail(at, "optimizer.method",
+           std::string("expected cobyla, auglag_bobyqa, isres or nsga2 with constraints (") +
+               MethodName(job.optimizer.method) + " takes none)");
+  }
+  m.Finish();
+  job.hash = mc::Fnv1a64(text + "\n" + job.campaign.hash);
+
+  CheckParameters(job, path);
   return job;
 }
 
