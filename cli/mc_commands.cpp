@@ -35,8 +35,6 @@ namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void OnSignal(int) { g_stop = true; }
 
-McArgs& A() { return McArguments(); }
-
 constexpr int kBadInput = 2;
 
 void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStats& s) {
@@ -110,7 +108,7 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
 
 int RunMc() {
-  McArgs& a = A();
+  McArgs& a = McArguments();
   const mc::CampaignSpec c = mc::LoadCampaign(a.campaign);
   mc::RunnerOptions o;
   o.out_path = a.out;
@@ -221,7 +219,7 @@ int RunMc() {
 }
 
 int RunStats() {
-  const mc::Store store = mc::Store::Open(A().store, true);
+  const mc::Store store = mc::Store::Open(McArguments().store, true);
   const auto meta = store.Meta();
   std::vector<mc::Requirement> requirements;
   try {
@@ -232,7 +230,7 @@ int RunStats() {
   } catch (const std::exception&) {
   }
   const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), requirements);
-  if (A().json) {
+  if (McArguments().json) {
     nlohmann::json j = StatsJson(s);
     j["requirements"] = GateJson(mc::EvaluateRequirements(s, requirements));
     j["campaign"] = meta.at("campaign_name");
@@ -316,7 +314,7 @@ nlohmann::json RunJson(const mc::RunRecord& r) {
 }
 
 int RunExport() {
-  McArgs& a = A();
+  McArgs& a = McArguments();
   if (a.csv == a.as_json) {
     std::cerr << "wingman export: give exactly one of --csv and --json\n";
     return kBadInput;
@@ -365,7 +363,7 @@ int RunExport() {
 }
 
 int RunReplay() {
-  McArgs& a = A();
+  McArgs& a = McArguments();
   const mc::Store store = mc::Store::Open(a.store, true);
   const auto meta = store.Meta();
   mc::RunRecord stored;
@@ -392,7 +390,7 @@ int RunReplay() {
 }
 
 int RunVerify() {
-  McArgs& a = A();
+  McArgs& a = McArguments();
   const mc::Store store = mc::Store::Open(a.store, true);  // quick_check, schema, meta checksum
   const long rows = store.Verify();                        // every row's checksum
   std::cout << a.store << ": " << rows << " rows, every checksum matches\n";
@@ -423,7 +421,7 @@ int RunVerify() {
 }
 
 int RunMerge() {
-  McArgs& a = A();
+  McArgs& a = McArguments();
   if (a.inputs.empty()) {
     std::cerr << "wingman merge: no input stores\n";
     return kBadInput;

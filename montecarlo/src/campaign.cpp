@@ -573,7 +573,7 @@ void CheckSelector(const EventClass& ec, const EventSelector& sel, const Campaig
   }
 }
 
-Source Of(const Override& o) {
+Source OverrideSource(const Override& o) {
   return o.file.empty() ? Source{o.origin, 0, o.path} : Source{o.file, o.line, o.key};
 }
 
@@ -976,7 +976,7 @@ std::string WritesOf(const CampaignSpec& c, const std::vector<Override>& overrid
 struct KeptTree {
   std::uint64_t generation{0};  ///< of the ParsedTexts it was made from
   std::string writes;           ///< WritesOf the runs it serves
-  bool tried{false};            ///< whether a run has made the tree (Keep)
+  bool tried{false};            ///< whether a run has made the tree (KeepTree)
   bool kept{false};             ///< whether it is kept
   YAML::Node tree;
   std::vector<std::vector<YAML::Node>> targets;  ///< per write, in WritesOf's order: its scalars
@@ -1008,7 +1008,7 @@ std::vector<YAML::Node> ScalarsAt(const YAML::Node& tree, const std::string& pat
 }
 
 /// The thread's KeptTree for these writes.
-KeptTree& KeptFor(const ParsedTexts& parsed, std::string writes) {
+KeptTree& ThreadKeptTree(const ParsedTexts& parsed, std::string writes) {
   thread_local KeptTree kept;
   if (kept.generation != parsed.generation || kept.writes != writes) {
     // Fields one by one: assigning a node would write into the tree it stands for (reset
@@ -1024,8 +1024,8 @@ KeptTree& KeptFor(const ParsedTexts& parsed, std::string writes) {
 
 /// Keeps `tree`, which run SampleRun just made with the clone, in `kept` if later runs can
 /// write into it in place (KeptTree); otherwise keeps nothing, for good (`writes` stays).
-void Keep(const CampaignSpec& c, const ParsedTexts& parsed, const std::vector<Override>& overrides,
-          const YAML::Node& tree, KeptTree* kept) {
+void KeepTree(const CampaignSpec& c, const ParsedTexts& parsed,
+              const std::vector<Override>& overrides, const YAML::Node& tree, KeptTree* kept) {
   kept->tried = true;
   if (Generates(c)) return;
   std::vector<std::vector<YAML::Node>> targets;
@@ -1048,7 +1048,7 @@ void Keep(const CampaignSpec& c, const ParsedTexts& parsed, const std::vector<Ov
   }
   for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
     for (const Override& o : *list) {
-      if (!add(o.path, 1, Of(o))) return;
+      if (!add(o.path, 1, OverrideSource(o))) return;
     }
   }
   kept->kept = true;
@@ -1079,7 +1079,7 @@ YAML::Node ListToAppend(YAML::Node parent, const char* key, const std::string& p
 }
 
 bool SamplesInPlace(const CampaignSpec& c, const std::vector<Override>& overrides) {
-  return KeptFor(Parsed(c), WritesOf(c, overrides)).kept;
+  return ThreadKeptTree(Parsed(c), WritesOf(c, overrides)).kept;
 }
 
 UnitCube UnitCubeOf(const CampaignSpec& c) {
@@ -1127,7 +1127,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   }
   const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
   const ParsedTexts& parsed = Parsed(c);
-  KeptTree& kept = KeptFor(parsed, WritesOf(c, overrides));
+  KeptTree& kept = ThreadKeptTree(parsed, WritesOf(c, overrides));
   // In place into the kept tree (KeptTree), or into a clone.
   const bool in_place = kept.kept;
   YAML::Node tree = in_place ? kept.tree : YAML::Clone(parsed.scenario);
@@ -1167,7 +1167,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       record = d.choices[k];
       const YAML::Node& choice = parsed.choices[di][k];
       if (in_place) {
-        texts.push_back(choice.Scalar());  // Keep: a plain scalar
+        texts.push_back(choice.Scalar());  // KeepTree: a plain scalar
         put(d.path, texts, false, origin);
       } else {
         SetAt(tree, d.path, YAML::Clone(choice), origin());
@@ -1204,7 +1204,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
     for (const Override& o : *list) {
       texts.assign(1, o.text.empty() ? NumberText(o.value) : o.text);
-      put(o.path, texts, false, [&] { return Of(o); });
+      put(o.path, texts, false, [&] { return OverrideSource(o); });
     }
   }
   SampledRun out;
@@ -1327,7 +1327,7 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
     if (!in_place && !c.disturbances_yaml.empty()) {
       tree["disturbances"] = YAML::Clone(parsed.disturbances);
     }
-    if (!kept.tried) Keep(c, parsed, overrides, tree, &kept);
+    if (!kept.tried) KeepTree(c, parsed, overrides, tree, &kept);
     out.scenario = ParseScenarioNode(tree, where);
   } catch (const ConfigError& e) {
     // The scenario's key was written by the campaign (or a tuning job): name that line. The
@@ -1346,8 +1346,8 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       consider(c.dispersions[di].path,
                {c.file, c.dispersions[di].line, "dispersions[" + std::to_string(di) + "].path"});
     }
-    for (const Override& o : c.overrides) consider(o.path, Of(o));
-    for (const Override& o : overrides) consider(o.path, Of(o));
+    for (const Override& o : c.overrides) consider(o.path, OverrideSource(o));
+    for (const Override& o : overrides) consider(o.path, OverrideSource(o));
     // The campaign's disturbances replace the scenario's after every write.
     for (const auto& [key, line] : c.disturbance_lines) consider(key, {c.file, line, key});
     // An entry a generator appended: `schedule[i]...` with i among its entries.

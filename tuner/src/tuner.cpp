@@ -138,18 +138,19 @@ namespace {
 /// Thrown from an evaluation when the job's run budget (optimizer.max_runs) is spent.
 struct RunBudgetSpent {};
 
-/// Shared state of one optimisation: every evaluation goes through here, in order.
-class Run {
+/// One optimisation (a search over candidate gains; "run" is one simulation): every
+/// evaluation goes through here, in order.
+class Search {
  public:
-  Run(const TuningJob& job, const Evaluator& ev, const TuneOptions& opt)
+  Search(const TuningJob& job, const Evaluator& ev, const TuneOptions& opt)
       : job_(job), ev_(ev), opt_(opt), t0_(Clock::now()) {
     if (!opt.journal_path.empty()) OpenJournal();
   }
-  ~Run() {
+  ~Search() {
     if (journal_) std::fclose(journal_);
   }
-  Run(const Run&) = delete;
-  Run& operator=(const Run&) = delete;
+  Search(const Search&) = delete;
+  Search& operator=(const Search&) = delete;
 
   std::vector<double> Values(const double* u) const {
     std::vector<double> v;
@@ -386,7 +387,7 @@ const char* NloptResultText(nlopt::result r) {
 // An exception must not cross NLopt's C code (it would come back as "nlopt failure"): keep
 // it, stop NLopt, and rethrow it after.
 struct NloptContext {
-  Run* run;
+  Search* search;
   std::exception_ptr error;
   bool budget;
 };
@@ -397,7 +398,7 @@ struct NloptConstraint {
 
 const HistoryEntry& EvaluateOrStop(NloptContext& c, unsigned dim, const double* x) {
   try {
-    return *c.run->Evaluate({std::vector<double>(x, x + dim)}).front();
+    return *c.search->Evaluate({std::vector<double>(x, x + dim)}).front();
   } catch (const RunBudgetSpent&) {
     c.budget = true;
   } catch (...) {
@@ -415,7 +416,7 @@ double NloptViolation(unsigned dim, const double* x, double*, void* data) {
   return EvaluateOrStop(*c.ctx, dim, x).constraints[c.index].violation;
 }
 
-void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
+void RunNlopt(const TuningJob& job, Search& search, TuneResult* res) {
   const OptimizerSpec& o = job.optimizer;
   const unsigned n = static_cast<unsigned>(job.parameters.size());
   nlopt::algorithm alg = nlopt::LN_BOBYQA;
@@ -453,8 +454,8 @@ void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
   // generator is seeded from the campaign seed.
   if (stochastic) nlopt::srand(job.campaign.seed);
   if (nested) opt.set_local_optimizer(local);
-  if (o.method == Method::kMlslBobyqa) (void)run.Evaluate({u});  // the history's baseline
-  NloptContext ctx{&run, nullptr, false};
+  if (o.method == Method::kMlslBobyqa) (void)search.Evaluate({u});  // the history's baseline
+  NloptContext ctx{&search, nullptr, false};
   opt.set_min_objective(NloptObjective, &ctx);
   std::vector<NloptConstraint> constraints;
   for (std::size_t j = 0; j < job.constraints.requirements.size(); ++j) {
@@ -482,9 +483,9 @@ void RunNlopt(const TuningJob& job, Run& run, TuneResult* res) {
 
 /// pagmo's view of the job: normalised coordinates, one objective (the job's) or two
 /// (safety, performance); the whole population evaluated as one parallel batch through the
-/// Run (member_bfe), so that the evaluations and their order do not depend on threads.
+/// Search (member_bfe), so that the evaluations and their order do not depend on threads.
 struct PagmoProblem {
-  Run* run{nullptr};
+  Search* search{nullptr};
   std::size_t dim{0};
   unsigned objectives{1};
 
@@ -498,7 +499,7 @@ struct PagmoProblem {
                          dvs.begin() + static_cast<long>(i + dim));
     }
     pagmo::vector_double f;
-    for (const HistoryEntry* h : run->Evaluate(units)) {
+    for (const HistoryEntry* h : search->Evaluate(units)) {
       if (objectives == 2) {
         f.push_back(h->safety);
         f.push_back(h->performance);
@@ -513,19 +514,19 @@ struct PagmoProblem {
   }
   [[nodiscard]] pagmo::vector_double::size_type get_nobj() const { return objectives; }
   [[nodiscard]] pagmo::thread_safety get_thread_safety() const {
-    return pagmo::thread_safety::none;  // the Run is shared: pagmo must not copy it to threads
+    return pagmo::thread_safety::none;  // the Search is shared: pagmo must not copy it to threads
   }
 };
 
-void RunPagmo(const TuningJob& job, Run& run, TuneResult* res) {
+void RunPagmo(const TuningJob& job, Search& search, TuneResult* res) {
   const OptimizerSpec& o = job.optimizer;
   const std::size_t n = job.parameters.size();
   const bool multi = o.method == Method::kNsga2;
-  pagmo::problem prob(PagmoProblem{&run, n, multi ? 2u : 1u});
+  pagmo::problem prob(PagmoProblem{&search, n, multi ? 2u : 1u});
   const auto seed = static_cast<unsigned>(job.campaign.seed & 0xffffffffu);
   const auto size = static_cast<pagmo::population::size_type>(o.population);
   // The initial candidate is individual 0; the rest uniform in the box from the seed. The
-  // population is built empty and filled in one batch (the evaluations are the Run's).
+  // population is built empty and filled in one batch (the evaluations are the Search's).
   pagmo::population pop(prob, 0u, seed);
   std::mt19937_64 rng(seed);  // the 53 high bits as a double in [0, 1): the same on any libc++
   auto uniform = [&rng]() { return static_cast<double>(rng() >> 11) * 0x1p-53; };
@@ -540,7 +541,7 @@ void RunPagmo(const TuningJob& job, Run& run, TuneResult* res) {
     for (double& x : u) x = uniform();
     xs.push_back(u);
   }
-  std::vector<const HistoryEntry*> first = run.Evaluate(xs);
+  std::vector<const HistoryEntry*> first = search.Evaluate(xs);
   for (std::size_t i = 0; i < xs.size(); ++i) {
     pagmo::vector_double f = multi ? pagmo::vector_double{first[i]->safety, first[i]->performance}
                                    : pagmo::vector_double{first[i]->objective};
@@ -562,8 +563,8 @@ void RunPagmo(const TuningJob& job, Run& run, TuneResult* res) {
   // One generation per evolve (the algorithms keep their state between calls: `memory`),
   // so that the budgets are checked between generations.
   res->stop_reason = "max_evaluations reached (not converged)";
-  while (run.evaluations() < o.max_evaluations) {
-    if (run.wall_s() >= o.max_time_s) {
+  while (search.evaluations() < o.max_evaluations) {
+    if (search.wall_s() >= o.max_time_s) {
       res->stop_reason = "max_time_s reached (not converged)";
       break;
     }
@@ -578,7 +579,7 @@ void RunPagmo(const TuningJob& job, Run& run, TuneResult* res) {
 /// solver makes the metrics piecewise constant at small scales, so the step must be coarse.
 class BatchCost : public ceres::CostFunction {
  public:
-  BatchCost(const TuningJob& job, Run& run) : job_(job), run_(run) {
+  BatchCost(const TuningJob& job, Search& search) : job_(job), search_(search) {
     set_num_residuals(static_cast<int>(job.training_runs) * kResidualsPerRun);
     mutable_parameter_block_sizes()->push_back(static_cast<int>(job.parameters.size()));
   }
@@ -600,7 +601,7 @@ class BatchCost : public ceres::CostFunction {
       }
     }
     std::vector<const BatchResult*> b;
-    (void)run_.Evaluate(units, &b);
+    (void)search_.Evaluate(units, &b);
     const double scale = 1.0 / std::sqrt(static_cast<double>(job_.training_runs));
     const std::size_t m = b[0]->residuals.size();
     for (std::size_t i = 0; i < m; ++i) residuals[i] = scale * b[0]->residuals[i];
@@ -616,14 +617,14 @@ class BatchCost : public ceres::CostFunction {
 
  private:
   const TuningJob& job_;
-  Run& run_;
+  Search& search_;
 };
 
 class EvaluationBudget : public ceres::IterationCallback {
  public:
-  EvaluationBudget(const Run& run, int max) : run_(run), max_(max) {}
+  EvaluationBudget(const Search& search, int max) : search_(search), max_(max) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-    if (run_.evaluations() >= max_) {
+    if (search_.evaluations() >= max_) {
       hit = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
@@ -632,11 +633,11 @@ class EvaluationBudget : public ceres::IterationCallback {
   bool hit{false};
 
  private:
-  const Run& run_;
+  const Search& search_;
   int max_;
 };
 
-void RunCeres(const TuningJob& job, Run& run, TuneResult* res) {
+void RunCeres(const TuningJob& job, Search& search, TuneResult* res) {
   const OptimizerSpec& o = job.optimizer;
   const int n = static_cast<int>(job.parameters.size());
   std::vector<double> u;
@@ -644,7 +645,7 @@ void RunCeres(const TuningJob& job, Run& run, TuneResult* res) {
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(po);
-  problem.AddResidualBlock(new BatchCost(job, run), nullptr, u.data());
+  problem.AddResidualBlock(new BatchCost(job, search), nullptr, u.data());
   for (int i = 0; i < n; ++i) {
     problem.SetParameterLowerBound(u.data(), i, 0.0);
     problem.SetParameterUpperBound(u.data(), i, 1.0);
@@ -660,7 +661,7 @@ void RunCeres(const TuningJob& job, Run& run, TuneResult* res) {
   so.parameter_tolerance = o.xtol;
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
-  EvaluationBudget budget(run, o.max_evaluations);
+  EvaluationBudget budget(search, o.max_evaluations);
   so.callbacks.push_back(&budget);
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
@@ -765,25 +766,25 @@ TuneResult Tune(const TuningJob& job, const TuneOptions& opt) {
   const Evaluator ev(job, opt.threads);
   TuneResult res;
   res.method = MethodName(job.optimizer.method);
-  Run run(job, ev, opt);
+  Search search(job, ev, opt);
   const bool ceres =
       job.optimizer.method == Method::kCeresLm || job.optimizer.method == Method::kCeresDogleg;
   try {
     if (ceres) {
-      RunCeres(job, run, &res);
+      RunCeres(job, search, &res);
     } else if (IsPopulationMethod(job.optimizer.method)) {
-      RunPagmo(job, run, &res);
+      RunPagmo(job, search, &res);
     } else {
-      RunNlopt(job, run, &res);
+      RunNlopt(job, search, &res);
     }
   } catch (const RunBudgetSpent&) {  // from Ceres' cost function
     res.stop_reason = "max_runs reached (not converged)";
     res.converged = false;
   }
-  res.history = run.history();
-  res.evaluations = run.evaluations();
-  res.resumed_evaluations = run.resumed();
-  res.wall_s = run.wall_s();
+  res.history = search.history();
+  res.evaluations = search.evaluations();
+  res.resumed_evaluations = search.resumed();
+  res.wall_s = search.wall_s();
   std::vector<double> init;
   for (const Parameter& p : job.parameters) init.push_back(p.initial);
   // The best: the lowest objective among the candidates that met every constraint (all of
@@ -843,7 +844,7 @@ TuneResult Tune(const TuningJob& job, const TuneOptions& opt) {
   res.initial_validation = Assess(job, ev, init, vf, job.validation_runs);
   res.best_validation = Assess(job, ev, best_values, vf, job.validation_runs);
   // The job's runs, journaled ones included, so that a resumed job reports the same figure.
-  res.runs_executed = run.resumed_runs() + ev.runs_executed();
+  res.runs_executed = search.resumed_runs() + ev.runs_executed();
   return res;
 }
 
