@@ -443,16 +443,145 @@ void CheckRequirementNames(const Requirement& q, const std::string& file, int li
 
 /// A selector must be able to match something in this campaign: what it names exists in the
 /// scenario (aircraft, pairs, obstacles, zones) and the phase or circumstance can happen.
-void CheckSelector(const EventClass& ec, const EventSelector& sel, const CampaignSpec& c,
-                   const ScenarioSpec& s, const std::string& file, int line,
-                   const std::string& key) {
-  auto fail = [&](const std::string& k, const std::string& msg) {
-    throw ConfigError(file, line, key + "." + k,
-                      msg +
-                          " (a selector that matches nothing is an "
-                          "error, not a pass)");
-  };
-  auto aircraft = [&](const std::string& label) {
+/// The checks of one requirement's selector against run 0's scenario and the campaign's
+/// generators (CheckSelector), by field.
+class SelectorCheck {
+ public:
+  SelectorCheck(const EventClass& ec, const EventSelector& sel, const CampaignSpec& c,
+                const ScenarioSpec& s, const std::string& file, int line, const std::string& key)
+      : ec(ec), sel(sel), c(c), s(s), file_(file), line_(line), key_(key) {
+    // Object names: the scenario's, and those the obstacle generator may add.
+    for (const Obstacle& o : s.world.obstacles) obstacles.insert(o.name);
+    for (const NoFlyZone& z : s.world.no_fly_zones) zones.insert(z.name);
+    if (c.obstacles) {
+      for (int k = 0; k < c.obstacles->count_max; ++k) {
+        obstacles.insert("obstacles[" + std::to_string(s.world.obstacles.size() + k) + "]");
+      }
+    }
+  }
+  /// `who` and `pair`.
+  void Aircraft() const {
+    const std::string aircraft_list = "leader, F1 ... F" + std::to_string(s.followers);
+    if (!sel.who.empty() && sel.who != "leader" && sel.who != "followers" && sel.who != "any" &&
+        aircraft(sel.who) < 0) {
+      fail("who", "expected leader, followers, any or one of " + aircraft_list + ", got '" +
+                      sel.who + "'");
+    }
+    if (sel.who == "leader" && std::string(ec.metric) == "stalled") {
+      fail("who", "the leader never stalls: stall detection watches the followers' slots");
+    }
+    if (!sel.pair.empty()) {
+      if (!ec.pair) fail("pair", std::string(ec.metric) + " is an aircraft's event, not a pair's");
+      if (sel.pair != "leader-follower" && sel.pair != "follower-follower" && sel.pair != "any") {
+        const auto dash = sel.pair.find('-');
+        const int a = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(0, dash));
+        const int b = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(dash + 1));
+        if (a < 0 || b < 0 || a == b) {
+          fail("pair", "expected leader-follower, follower-follower, any or two of " +
+                           aircraft_list + " joined by '-', got '" + sel.pair + "'");
+        }
+      }
+      if (sel.pair == "follower-follower" && s.followers < 2) {
+        fail("pair", "the scenario has fewer than two followers");
+      }
+    }
+  }
+  /// The class against the scenario's objects, and `object`.
+  void Objects() const {
+    const std::string metric = ec.metric;
+    if (metric == "nfz_incursion" && zones.empty()) {
+      fail("metric", "the scenario has no no-fly zone");
+    }
+    if (metric == "obstacle_contact" && obstacles.empty()) {
+      fail("metric", "the scenario has no obstacle and the campaign generates none");
+    }
+    if (!sel.object.empty()) {
+      const bool zone_class = metric == "nfz_incursion";
+      if (!zone_class && metric != "obstacle_contact") {
+        fail("object", "only nfz_incursion and obstacle_contact events have an object");
+      }
+      const std::set<std::string>& names = zone_class ? zones : obstacles;
+      if (!names.count(sel.object)) {
+        std::string known;
+        for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+        fail("object", "no " + std::string(zone_class ? "no-fly zone" : "obstacle") +
+                           " is named '" + sel.object + "' (known: " + known + ")");
+      }
+    }
+  }
+  /// `phase`.
+  void Phase() const {
+    if (!sel.phase.empty()) {
+      const std::string ph = sel.phase.substr(0, sel.phase.find(':'));
+      static const std::set<std::string> phases = {"join_up", "steady", "leader_turn",
+                                                   "shape_change", "avoidance"};
+      if (!phases.count(ph) || (ph != "avoidance" && ph != sel.phase)) {
+        fail("phase",
+             "expected join_up, steady, leader_turn, shape_change, avoidance or "
+             "avoidance:NAME, got '" +
+                 sel.phase + "'");
+      }
+      if (ph == "avoidance") {
+        if (s.law != FormationLaw::kApf) {
+          fail("phase", "the PID law avoids nothing: there is no avoidance phase");
+        }
+        if (obstacles.empty() && zones.empty()) fail("phase", "nothing to avoid in this scenario");
+        if (sel.phase.size() > ph.size()) {
+          const std::string name = sel.phase.substr(ph.size() + 1);
+          if (!obstacles.count(name) && !zones.count(name)) {
+            fail("phase", "no obstacle or zone is named '" + name + "'");
+          }
+        }
+      }
+      if (ph == "shape_change") {
+        bool any = c.shapes && c.shapes->count_max > 0;
+        for (const ScheduleEntry& e : s.schedule) any = any || e.shape.has_value();
+        if (!any) fail("phase", "no shape change is scheduled or generated");
+      }
+    }
+  }
+  /// `while`.
+  void While() const {
+    for (const std::string& w : sel.while_) {
+      static const std::set<std::string> known = {
+          "leader_inside",  "leader_outside",  "slot_inside",   "slot_outside",   "link_stale",
+          "link_fresh",     "link_dropped",    "link_received", "saturated",      "unsaturated",
+          "leader_turning", "leader_straight", "avoidable",     "sensed_too_late"};
+      if (!known.count(w)) {
+        fail("while",
+             "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
+             "link_stale, link_fresh, link_dropped, link_received, saturated, "
+             "unsaturated, leader_turning, leader_straight, avoidable, sensed_too_late, got '" +
+                 w + "'");
+      }
+      if ((w == "avoidable" || w == "sensed_too_late") &&
+          (std::string(ec.kind) != "obstacle_contact" || s.law != FormationLaw::kApf)) {
+        fail("while", "'" + w + "' splits the APF followers' obstacle contacts only");
+      }
+      const bool zonal = w == "leader_inside" || w == "leader_outside" || w.rfind("slot_", 0) == 0;
+      if (zonal && zones.empty()) {
+        fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
+      }
+      const Disturbances& d = s.disturbances;
+      const bool pid_link = d.position_noise_m > 0 || d.latency_s > 0 || d.dropout_probability > 0;
+      if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf && !pid_link) {
+        fail("while", "'" + w +
+                          "' is about the link; this PID scenario has an ideal one (no "
+                          "noise, latency or dropouts)");
+      }
+      if (w == "link_dropped" && !(s.disturbances.dropout_probability > 0)) {
+        fail("while", "no message is ever dropped: disturbances.dropout_probability is 0");
+      }
+    }
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& k, const std::string& msg) const {
+    throw ConfigError(file_, line_, key_ + "." + k,
+                      msg + " (a selector that matches nothing is an error, not a pass)");
+  }
+  /// The aircraft of a label (leader, F1 ...), -1 for none of the scenario's.
+  int aircraft(const std::string& label) const {
     if (label == "leader") return 0;
     if (label.size() > 1 && label[0] == 'F' &&
         label.find_first_not_of("0123456789", 1) == std::string::npos && label.size() < 6) {
@@ -460,117 +589,25 @@ void CheckSelector(const EventClass& ec, const EventSelector& sel, const Campaig
       if (k >= 1 && k <= s.followers) return k;
     }
     return -1;
-  };
-  const std::string aircraft_list = "leader, F1 ... F" + std::to_string(s.followers);
-  if (!sel.who.empty() && sel.who != "leader" && sel.who != "followers" && sel.who != "any" &&
-      aircraft(sel.who) < 0) {
-    fail("who",
-         "expected leader, followers, any or one of " + aircraft_list + ", got '" + sel.who + "'");
   }
-  if (sel.who == "leader" && std::string(ec.metric) == "stalled") {
-    fail("who", "the leader never stalls: stall detection watches the followers' slots");
-  }
-  if (!sel.pair.empty()) {
-    if (!ec.pair) fail("pair", std::string(ec.metric) + " is an aircraft's event, not a pair's");
-    if (sel.pair != "leader-follower" && sel.pair != "follower-follower" && sel.pair != "any") {
-      const auto dash = sel.pair.find('-');
-      const int a = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(0, dash));
-      const int b = dash == std::string::npos ? -1 : aircraft(sel.pair.substr(dash + 1));
-      if (a < 0 || b < 0 || a == b) {
-        fail("pair", "expected leader-follower, follower-follower, any or two of " + aircraft_list +
-                         " joined by '-', got '" + sel.pair + "'");
-      }
-    }
-    if (sel.pair == "follower-follower" && s.followers < 2) {
-      fail("pair", "the scenario has fewer than two followers");
-    }
-  }
-  // Object names: the scenario's, and those the obstacle generator may add.
+  const EventClass& ec;
+  const EventSelector& sel;
+  const CampaignSpec& c;
+  const ScenarioSpec& s;
+  const std::string& file_;
+  int line_;
+  const std::string& key_;
   std::set<std::string> obstacles, zones;
-  for (const Obstacle& o : s.world.obstacles) obstacles.insert(o.name);
-  for (const NoFlyZone& z : s.world.no_fly_zones) zones.insert(z.name);
-  if (c.obstacles) {
-    for (int k = 0; k < c.obstacles->count_max; ++k) {
-      obstacles.insert("obstacles[" + std::to_string(s.world.obstacles.size() + k) + "]");
-    }
-  }
-  const std::string metric = ec.metric;
-  if (metric == "nfz_incursion" && zones.empty()) fail("metric", "the scenario has no no-fly zone");
-  if (metric == "obstacle_contact" && obstacles.empty()) {
-    fail("metric", "the scenario has no obstacle and the campaign generates none");
-  }
-  if (!sel.object.empty()) {
-    const bool zone_class = metric == "nfz_incursion";
-    if (!zone_class && metric != "obstacle_contact") {
-      fail("object", "only nfz_incursion and obstacle_contact events have an object");
-    }
-    const std::set<std::string>& names = zone_class ? zones : obstacles;
-    if (!names.count(sel.object)) {
-      std::string known;
-      for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
-      fail("object", "no " + std::string(zone_class ? "no-fly zone" : "obstacle") + " is named '" +
-                         sel.object + "' (known: " + known + ")");
-    }
-  }
-  if (!sel.phase.empty()) {
-    const std::string ph = sel.phase.substr(0, sel.phase.find(':'));
-    static const std::set<std::string> phases = {"join_up", "steady", "leader_turn", "shape_change",
-                                                 "avoidance"};
-    if (!phases.count(ph) || (ph != "avoidance" && ph != sel.phase)) {
-      fail("phase",
-           "expected join_up, steady, leader_turn, shape_change, avoidance or "
-           "avoidance:NAME, got '" +
-               sel.phase + "'");
-    }
-    if (ph == "avoidance") {
-      if (s.law != FormationLaw::kApf) {
-        fail("phase", "the PID law avoids nothing: there is no avoidance phase");
-      }
-      if (obstacles.empty() && zones.empty()) fail("phase", "nothing to avoid in this scenario");
-      if (sel.phase.size() > ph.size()) {
-        const std::string name = sel.phase.substr(ph.size() + 1);
-        if (!obstacles.count(name) && !zones.count(name)) {
-          fail("phase", "no obstacle or zone is named '" + name + "'");
-        }
-      }
-    }
-    if (ph == "shape_change") {
-      bool any = c.shapes && c.shapes->count_max > 0;
-      for (const ScheduleEntry& e : s.schedule) any = any || e.shape.has_value();
-      if (!any) fail("phase", "no shape change is scheduled or generated");
-    }
-  }
-  for (const std::string& w : sel.while_) {
-    static const std::set<std::string> known = {
-        "leader_inside",  "leader_outside",  "slot_inside",   "slot_outside",   "link_stale",
-        "link_fresh",     "link_dropped",    "link_received", "saturated",      "unsaturated",
-        "leader_turning", "leader_straight", "avoidable",     "sensed_too_late"};
-    if (!known.count(w)) {
-      fail("while",
-           "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
-           "link_stale, link_fresh, link_dropped, link_received, saturated, "
-           "unsaturated, leader_turning, leader_straight, avoidable, sensed_too_late, got '" +
-               w + "'");
-    }
-    if ((w == "avoidable" || w == "sensed_too_late") &&
-        (std::string(ec.kind) != "obstacle_contact" || s.law != FormationLaw::kApf)) {
-      fail("while", "'" + w + "' splits the APF followers' obstacle contacts only");
-    }
-    const bool zonal = w == "leader_inside" || w == "leader_outside" || w.rfind("slot_", 0) == 0;
-    if (zonal && zones.empty()) {
-      fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
-    }
-    const Disturbances& d = s.disturbances;
-    const bool pid_link = d.position_noise_m > 0 || d.latency_s > 0 || d.dropout_probability > 0;
-    if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf && !pid_link) {
-      fail("while", "'" + w +
-                        "' is about the link; this PID scenario has an ideal one (no "
-                        "noise, latency or dropouts)");
-    }
-    if (w == "link_dropped" && !(s.disturbances.dropout_probability > 0)) {
-      fail("while", "no message is ever dropped: disturbances.dropout_probability is 0");
-    }
-  }
+};
+
+void CheckSelector(const EventClass& ec, const EventSelector& sel, const CampaignSpec& c,
+                   const ScenarioSpec& s, const std::string& file, int line,
+                   const std::string& key) {
+  const SelectorCheck check(ec, sel, c, s, file, line, key);
+  check.Aircraft();
+  check.Objects();
+  check.Phase();
+  check.While();
 }
 
 Source OverrideSource(const Override& o) {
