@@ -124,6 +124,47 @@ void ReadCount(Map& m, int* lo, int* hi) {
 
 double NormalCdf(double x) { return 0.5 * math::Erfc(-x / std::sqrt(2.0)); }
 
+/// Each component's parameters against its distribution (after broadcasting).
+void CheckParameters(Map& m, const Dispersion& d) {
+  for (std::size_t i = 0; i < d.p1.size(); ++i) {
+    const double a = d.p1[i], b = d.p2[i];
+    switch (d.dist) {
+      case Distribution::kUniform:
+        if (!(a <= b)) m.Fail(m.node(), m.Key("max"), "expected min <= max");
+        break;
+      case Distribution::kLogUniform:
+        if (!(a > 0 && a <= b)) m.Fail(m.node(), m.Key("min"), "expected 0 < min <= max");
+        break;
+      case Distribution::kUniformInt:
+        if (!(a <= b) || a != std::floor(a) || b != std::floor(b)) {
+          m.Fail(m.node(), m.Key("max"), "expected integers min <= max");
+        }
+        break;
+      case Distribution::kNormal:
+        if (!(b >= 0)) m.Fail(m.node(), m.Key("sd"), "expected a non-negative sd");
+        break;
+      case Distribution::kTruncatedNormal:
+        if (!(b > 0)) m.Fail(m.node(), m.Key("sd"), "expected a positive sd");
+        if (!(d.lo[i] < d.hi[i])) m.Fail(m.node(), m.Key("max"), "expected min < max");
+        {
+          // Sampled by the inverse CDF: a window with no probability left in double precision
+          // (far in a tail) has no quantiles to draw.
+          const double mass = NormalCdf((d.hi[i] - a) / b) - NormalCdf((d.lo[i] - a) / b);
+          if (!(mass >= 1e-9)) {
+            m.Fail(m.node(), m.Key("min"),
+                   "expected a window [min, max] holding at least 1e-9 of the probability of "
+                   "normal(mean, sd), got " +
+                       Num(mass) + " ([" + Num((d.lo[i] - a) / b) + ", " + Num((d.hi[i] - a) / b) +
+                       "] sd from the mean)");
+          }
+        }
+        break;
+      case Distribution::kChoice:
+        break;
+    }
+  }
+}
+
 Dispersion ReadDispersion(Map m) {
   Dispersion d;
   d.line = LineOf(m.node());
@@ -187,43 +228,7 @@ Dispersion ReadDispersion(Map m) {
     }
   }
   d.components = static_cast<int>(n);
-  for (std::size_t i = 0; i < d.p1.size(); ++i) {
-    const double a = d.p1[i], b = d.p2[i];
-    switch (d.dist) {
-      case Distribution::kUniform:
-        if (!(a <= b)) m.Fail(m.node(), m.Key("max"), "expected min <= max");
-        break;
-      case Distribution::kLogUniform:
-        if (!(a > 0 && a <= b)) m.Fail(m.node(), m.Key("min"), "expected 0 < min <= max");
-        break;
-      case Distribution::kUniformInt:
-        if (!(a <= b) || a != std::floor(a) || b != std::floor(b)) {
-          m.Fail(m.node(), m.Key("max"), "expected integers min <= max");
-        }
-        break;
-      case Distribution::kNormal:
-        if (!(b >= 0)) m.Fail(m.node(), m.Key("sd"), "expected a non-negative sd");
-        break;
-      case Distribution::kTruncatedNormal:
-        if (!(b > 0)) m.Fail(m.node(), m.Key("sd"), "expected a positive sd");
-        if (!(d.lo[i] < d.hi[i])) m.Fail(m.node(), m.Key("max"), "expected min < max");
-        {
-          // Sampled by the inverse CDF: a window with no probability left in double precision
-          // (far in a tail) has no quantiles to draw.
-          const double mass = NormalCdf((d.hi[i] - a) / b) - NormalCdf((d.lo[i] - a) / b);
-          if (!(mass >= 1e-9)) {
-            m.Fail(m.node(), m.Key("min"),
-                   "expected a window [min, max] holding at least 1e-9 of the probability of "
-                   "normal(mean, sd), got " +
-                       Num(mass) + " ([" + Num((d.lo[i] - a) / b) + ", " + Num((d.hi[i] - a) / b) +
-                       "] sd from the mean)");
-          }
-        }
-        break;
-      case Distribution::kChoice:
-        break;
-    }
-  }
+  CheckParameters(m, d);
   return d;
 }
 
