@@ -5,8 +5,19 @@
 #include "live.h"
 #include "mc_commands.h"
 #include "tune_command.h"
+#include "wingman/mc/record.h"
 
 namespace wingman::cli {
+namespace {
+
+/// What `export --table` takes: runs, then the schema's child tables (record.h).
+std::vector<std::string> TableNames() {
+  std::vector<std::string> names{"runs"};
+  mc::ForEachTable([&](const auto& t) { names.emplace_back(t.name); });
+  return names;
+}
+
+}  // namespace
 
 McArgs& McArguments() {
   static McArgs a;
@@ -33,14 +44,16 @@ McCommands AddMcCommands(CLI::App& app) {
   c.stats->add_option("store", a.store, "Campaign store")->required();
   c.stats->add_flag("--json", a.json, "Print as one JSON object");
   c.exporter = app.add_subcommand("export", "Export a campaign store's rows");
-  c.exporter->add_option("store", a.store, "Campaign store")->required();
+  c.exporter->add_option("store", a.store, "Campaign store");
+  c.exporter->add_flag("--schema", a.schema,
+                       "Print the record schema (JSON): metric columns, tables and their "
+                       "columns, event classes, circumstances");
   c.exporter->add_flag("--csv", a.csv, "As CSV");
   c.exporter->add_flag("--json", a.as_json, "As JSON");
   c.exporter->add_option("--out", a.out_file, "Write here instead of standard output");
   c.exporter
-      ->add_option("--table", a.table,
-                   "CSV: which table (runs, events, pairs, clearances, formations)")
-      ->check(CLI::IsMember({"runs", "events", "pairs", "clearances", "formations"}));
+      ->add_option("--table", a.table, "CSV: which table (runs or a child table of the schema)")
+      ->check(CLI::IsMember(TableNames()));
   c.replay = app.add_subcommand("replay", "Re-run one stored run and check it bit for bit");
   c.replay->add_option("store", a.store, "Campaign store")->required();
   c.replay->add_option("--run", a.run, "Run id")->required()->check(CLI::Range(0L, 1L << 40));

@@ -313,8 +313,61 @@ nlohmann::json RunJson(const mc::RunRecord& r) {
   return run;
 }
 
+/// A column's type in the schema's words.
+template <typename Row, typename T>
+constexpr const char* ColumnType(T Row::*) {
+  if constexpr (std::is_same_v<T, std::string>) return "text";
+  if constexpr (std::is_same_v<T, int>) return "integer";
+  if constexpr (std::is_same_v<T, double>) return "real";
+  return "flag";
+}
+
+/// `wingman export --schema`: what a store holds and what the statistics call things, from the
+/// declarations every part iterates (record.h, campaign.h, stats.h), for readers such as the
+/// report.
+nlohmann::json SchemaJson() {
+  nlohmann::json tables = nlohmann::json::object();
+  mc::ForEachTable([&](const auto& t) {
+    nlohmann::json cols = nlohmann::json::array();
+    for (const auto& c : t.columns) {
+      const char* type = std::visit([](auto m) { return ColumnType(m); }, c.member);
+      cols.push_back({{"name", c.name}, {"type", type}, {"nullable", c.nullable}});
+    }
+    tables[t.name] = cols;
+  });
+  nlohmann::json classes = nlohmann::json::array();
+  for (const mc::EventClass& c : mc::kEventClasses) {
+    classes.push_back({{"metric", c.metric},
+                       {"kind", c.kind},
+                       {"pair", c.pair},
+                       {"default_who", c.default_who},
+                       {"of_ordering_runs", c.of_ordering_runs}});
+  }
+  nlohmann::json circumstances = nlohmann::json::array();
+  for (const mc::Circumstance& c : mc::kCircumstances) {
+    circumstances.push_back({{"name", c.name},
+                             {"negation", c.negation ? nlohmann::json(c.negation) : nullptr},
+                             {"about", c.about}});
+  }
+  return {{"store_schema_version", mc::kStoreSchemaVersion},
+          {"metric_columns", mc::kMetricColumns},
+          {"censored_metrics", mc::kCensoredMetrics},
+          {"run_shares", mc::kRunShares},
+          {"tables", tables},
+          {"event_classes", classes},
+          {"circumstances", circumstances}};
+}
+
 int RunExport() {
   McArgs& a = McArguments();
+  if (a.schema) {
+    std::cout << SchemaJson().dump(1) << "\n";
+    return 0;
+  }
+  if (a.store.empty()) {
+    std::cerr << "wingman export: give a store (or --schema)\n";
+    return kBadInput;
+  }
   if (a.csv == a.as_json) {
     std::cerr << "wingman export: give exactly one of --csv and --json\n";
     return kBadInput;

@@ -18,7 +18,7 @@ struct McArgs {
   int threads = 0;
   long run = -1;
   bool rerun_failed = false, gate = false, quiet = false, json = false, csv = false,
-       as_json = false, mpi = false;
+       as_json = false, mpi = false, schema = false;
   double fraction = 0.01;
 };
 /// The one set of them (CLI11 binds options to these; the program parses once).

@@ -40,18 +40,11 @@ METRICS = [  # (column, label, lower is worse)
     ("saturation_fraction", "fraction of steps with an actuator saturated", False),
 ]
 COLOURS = ["C0", "C3"]
-# The event classes of `wingman stats` (montecarlo/include/wingman/mc/campaign.h): the kind in
-# the events table, and whose events the class counts (followers: the leader's own apart).
-CLASSES = [
-    ("collision", "collision", "pairs"),
-    ("separation_below_threshold", "separation", "pairs"),
-    ("nfz_incursion", "nfz_entry", "followers"),
-    ("obstacle_contact", "obstacle_contact", "followers"),
-    ("stalled", "stall", "followers"),
-    ("envelope_exit", "envelope_exit", "all"),
-    ("non_finite", "non_finite", "all"),
-    ("formation_unreached", "formation_unreached", "followers"),
-]
+# The event classes of `wingman stats` and the circumstances an event records, from the record
+# schema (`wingman export --schema`, load_schema): (metric, kind in the events table, whose
+# events the class counts: pairs, followers (the leader's own apart) or all), and the flags.
+CLASSES = []
+FLAGS = []
 PHASES = {  # phase: colour (one campaign), marker (two campaigns, coloured by campaign)
     "avoidance": ("tab:red", "o"),
     "shape_change": ("tab:blue", "s"),
@@ -60,8 +53,18 @@ PHASES = {  # phase: colour (one campaign), marker (two campaigns, coloured by c
     "steady": ("tab:gray", "v"),
 }
 DEEP = ("nfz_entry", "obstacle_contact")  # kinds whose worst is a depth (m) into an object
-FLAGS = ["leader_inside", "slot_inside", "link_stale", "link_dropped", "saturated"]
 TOP_DRIVERS = 8
+
+
+def load_schema(wingman):
+    """CLASSES and FLAGS from the schema the program was built with."""
+    out = subprocess.run([wingman, "export", "--schema"], check=True, capture_output=True,
+                         text=True).stdout
+    schema = json.loads(out)
+    CLASSES[:] = [(c["metric"], c["kind"],
+                   "pairs" if c["pair"] else c["default_who"] or "all")
+                  for c in schema["event_classes"]]
+    FLAGS[:] = [c["name"] for c in schema["circumstances"]]
 
 
 def query(db, sql):
@@ -676,6 +679,7 @@ def main():
     ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
     a = ap.parse_args()
     os.makedirs(a.outdir, exist_ok=True)
+    load_schema(a.wingman)
     campaigns = [Campaign(a.store, a.wingman)]
     if a.compare:
         campaigns.append(Campaign(a.compare, a.wingman))

@@ -548,33 +548,32 @@ class SelectorCheck {
   /// `while`.
   void While() const {
     for (const std::string& w : sel.while_) {
-      static const std::set<std::string> known = {
-          "leader_inside",  "leader_outside",  "slot_inside",   "slot_outside",   "link_stale",
-          "link_fresh",     "link_dropped",    "link_received", "saturated",      "unsaturated",
-          "leader_turning", "leader_straight", "avoidable",     "sensed_too_late"};
-      if (!known.count(w)) {
-        fail("while",
-             "expected one of leader_inside, leader_outside, slot_inside, slot_outside, "
-             "link_stale, link_fresh, link_dropped, link_received, saturated, "
-             "unsaturated, leader_turning, leader_straight, avoidable, sensed_too_late, got '" +
-                 w + "'");
+      bool negated = false;
+      const Circumstance* circ = FindCircumstance(w, &negated);
+      if (!circ) {
+        std::string words;
+        for (const Circumstance& k : kCircumstances) {
+          words += std::string(words.empty() ? "" : ", ") + k.name;
+          if (k.negation) words += std::string(", ") + k.negation;
+        }
+        fail("while", "expected one of " + words + ", got '" + w + "'");
       }
-      if ((w == "avoidable" || w == "sensed_too_late") &&
+      const std::string about = circ->about;
+      if (about == "obstacle" &&
           (std::string(ec.kind) != "obstacle_contact" || s.law != FormationLaw::kApf)) {
         fail("while", "'" + w + "' splits the APF followers' obstacle contacts only");
       }
-      const bool zonal = w == "leader_inside" || w == "leader_outside" || w.rfind("slot_", 0) == 0;
-      if (zonal && zones.empty()) {
+      if (about == "zone" && zones.empty()) {
         fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
       }
       const Disturbances& d = s.disturbances;
       const bool pid_link = d.position_noise_m > 0 || d.latency_s > 0 || d.dropout_probability > 0;
-      if (w.rfind("link_", 0) == 0 && s.law != FormationLaw::kApf && !pid_link) {
+      if ((about == "link" || about == "dropout") && s.law != FormationLaw::kApf && !pid_link) {
         fail("while", "'" + w +
                           "' is about the link; this PID scenario has an ideal one (no "
                           "noise, latency or dropouts)");
       }
-      if (w == "link_dropped" && !(s.disturbances.dropout_probability > 0)) {
+      if (about == "dropout" && !negated && !(s.disturbances.dropout_probability > 0)) {
         fail("while", "no message is ever dropped: disturbances.dropout_probability is 0");
       }
     }

@@ -103,22 +103,9 @@ bool Matches(const EventClass& c, const EventSelector& s, const EventRow& e) {
   }
   if (!s.object.empty() && e.object != s.object) return false;
   for (const std::string& w : s.while_) {
-    const bool ok = w == "leader_inside"     ? e.leader_inside
-                    : w == "leader_outside"  ? !e.leader_inside
-                    : w == "slot_inside"     ? e.slot_inside
-                    : w == "slot_outside"    ? !e.slot_inside
-                    : w == "link_stale"      ? e.link_stale
-                    : w == "link_fresh"      ? !e.link_stale
-                    : w == "link_dropped"    ? e.link_dropped
-                    : w == "link_received"   ? !e.link_dropped
-                    : w == "saturated"       ? e.saturated
-                    : w == "unsaturated"     ? !e.saturated
-                    : w == "leader_turning"  ? e.leader_turning
-                    : w == "leader_straight" ? !e.leader_turning
-                    : w == "avoidable"       ? e.avoidable
-                    : w == "sensed_too_late" ? e.sensed_too_late
-                                             : false;
-    if (!ok) return false;
+    bool negated = false;
+    const Circumstance* circ = FindCircumstance(w, &negated);
+    if (!circ || e.*circ->flag == negated) return false;
   }
   return true;
 }

@@ -259,6 +259,22 @@ TEST(Cli, CampaignStoreExportAndStats) {
       r.out.rfind("run_id,seq,kind,who,a,b,object,start_s,duration_s,worst,worst_time_s,final,", 0),
       0u);
   EXPECT_EQ(Wingman("export " + db).status, 2);  // neither --csv nor --json
+  // The schema a reader iterates is the one the exports write: each child table's CSV header
+  // is run_id, seq and the schema's columns, in order.
+  r = Wingman("export --schema");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json schema = nlohmann::json::parse(r.out);
+  ASSERT_EQ(schema["tables"].size(), 4u);
+  for (const auto& [table, columns] : schema["tables"].items()) {
+    std::string header = "run_id,seq";
+    for (const auto& c : columns) header += "," + c["name"].get<std::string>();
+    const Outcome t = Wingman("export " + db + " --csv --table " + table);
+    ASSERT_EQ(t.status, 0) << t.err;
+    EXPECT_EQ(t.out.substr(0, t.out.find('\n')), header) << table;
+  }
+  EXPECT_EQ(schema["event_classes"][0]["metric"], "collision");
+  EXPECT_EQ(schema["circumstances"].size(), 8u);
+  EXPECT_EQ(Wingman("export").status, 2);  // neither a store nor --schema
   // A different campaign on the same store is refused and the store is untouched.
   const std::string other = ::testing::TempDir() + "/wm_cli_other.yaml";
   std::ifstream in(camp);

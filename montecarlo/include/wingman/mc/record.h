@@ -64,6 +64,38 @@ struct EventRow {
   bool avoidable{false}, sensed_too_late{false};              ///< ... (obstacle contacts)
 };
 
+/// The circumstances an event records at its start (EventRow's flags), the words of a
+/// requirement's `while:` (the flag, or its negation where it has one) and of the why-section.
+/// `about` says what a scenario needs for it to mean something: zone (a no-fly zone), link (a
+/// link with noise, latency or dropouts), dropout, obstacle (an APF follower's obstacle
+/// contacts), or nothing.
+struct Circumstance {
+  const char* name;
+  const char* negation;  ///< nullptr: none
+  bool EventRow::*flag;
+  const char* about;
+};
+inline constexpr Circumstance kCircumstances[] = {
+    {"leader_inside", "leader_outside", &EventRow::leader_inside, "zone"},
+    {"slot_inside", "slot_outside", &EventRow::slot_inside, "zone"},
+    {"link_stale", "link_fresh", &EventRow::link_stale, "link"},
+    {"link_dropped", "link_received", &EventRow::link_dropped, "dropout"},
+    {"saturated", "unsaturated", &EventRow::saturated, ""},
+    {"leader_turning", "leader_straight", &EventRow::leader_turning, ""},
+    {"avoidable", nullptr, &EventRow::avoidable, "obstacle"},
+    {"sensed_too_late", nullptr, &EventRow::sensed_too_late, "obstacle"},
+};
+/// The circumstance a `while:` word names, with whether it is the negation; nullptr for none.
+[[nodiscard]] inline const Circumstance* FindCircumstance(std::string_view word, bool* negated) {
+  for (const Circumstance& c : kCircumstances) {
+    if (word == c.name || (c.negation && word == c.negation)) {
+      *negated = word != c.name;
+      return &c;
+    }
+  }
+  return nullptr;
+}
+
 /// The least separation of one pair over the run (the `pairs` table).
 struct PairRow {
   int a{0}, b{0};
