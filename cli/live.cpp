@@ -98,9 +98,11 @@ struct Queued {
   std::optional<double> at_s;  ///< the time the poster asked for (kept verbatim)
 };
 
-struct Event {
+/// One line of the page's event log.
+struct LogLine {
   double t_s;
   std::string kind, text;
+  bool warn{false};  ///< shown as a warning: an event of the simulator's starting, a failure
 };
 
 /// What the simulator thread and the server threads share; every member behind `mu`.
@@ -113,7 +115,7 @@ struct Shared {
   std::deque<Queued> timed;           ///< with their own time_s, sorted by it (stable)
   long next_poll_step{0};             ///< the step at which the simulator asks next
   std::vector<std::string> recorded;  ///< the session: every line applied, in order
-  std::vector<Event> events;
+  std::vector<LogLine> events;
   bool accepting{true};
   // Pacing.
   bool paused{false};
@@ -185,50 +187,24 @@ std::string Describe(const ScheduleEntry& e) {
   return out;
 }
 
-/// The live metrics and events, from the samples of every step (simulator thread only).
-class Tracker {
+/// The distances the page shows (now, least so far, who and when), from the samples of every
+/// step (simulator thread only). Display only: the events, their thresholds and when a shape
+/// is reached are the simulator's own (SimObserver, Session::Observe).
+class LiveMetrics {
  public:
   /// `s` is the session's copy of the scenario: obstacles dropped at run time join its world.
-  explicit Tracker(ScenarioSpec* s)
-      : s_(*s), shape_(s->initial_shape), mode_(s->follower_mode), n_(s->followers + 1) {
-    const int n = n_;
-    for (int a = 0; a < n; ++a) {
-      for (int b = a + 1; b < n; ++b) pairs_.push_back({a, b, kInf, 0.0, kInf, false});
+  explicit LiveMetrics(const ScenarioSpec& s) : s_(s), n_(s.followers + 1) {
+    for (int a = 0; a < n_; ++a) {
+      for (int b = a + 1; b < n_; ++b) pairs_.push_back({a, b, kInf, 0.0, kInf});
     }
     obstacles_.assign(s_.world.obstacles.size(), Clear{});
     zones_.assign(s_.world.no_fly_zones.size(), Clear{});
-    inside_obstacle_.assign(s_.world.obstacles.size() * n, 0);
-    inside_zone_.assign(s_.world.no_fly_zones.size() * n, 0);
-    max_slot_error_m_.assign(n, 0.0);
+    max_slot_error_m_.assign(static_cast<std::size_t>(n_), 0.0);
   }
+  /// An obstacle dropped at run time (after the world grew).
+  void ObstacleAdded() { obstacles_.emplace_back(); }
 
-  /// An entry applied at time t (schedule or command), in the simulator's order.
-  void Applied(const ScheduleEntry& e, double t, std::vector<Event>* out, const std::string& what,
-               const std::string& text) {
-    if (e.follower_mode) mode_ = *e.follower_mode;
-    if (e.shape) {
-      shape_ = *e.shape;
-      shape_since_s_ = t;
-      reached_ = false;
-      in_slot_since_.reset();
-    }
-    if (e.obstacle) {  // as Simulate does: appended to the world
-      s_.world.obstacles.push_back(*e.obstacle);
-      obstacles_.emplace_back();
-      inside_obstacle_.resize(s_.world.obstacles.size() * n_, 0);
-    }
-    out->push_back({t, what, text});
-  }
-
-  /// Schedule entries due at t, as the simulator applied them at the start of this step.
-  void Schedule(double t, std::vector<Event>* out) {
-    while (next_entry_ < s_.schedule.size() && s_.schedule[next_entry_].time_s <= t + 1e-9) {
-      const ScheduleEntry& e = s_.schedule[next_entry_++];
-      Applied(e, t, out, "schedule", Describe(e) + " (" + e.origin + ")");
-    }
-  }
-
-  void Step(double t, const std::vector<TraceSample>& x, std::vector<Event>* out) {
+  void Step(double t, const std::vector<TraceSample>& x) {
     const int n = static_cast<int>(x.size());
     for (Pair& p : pairs_) {
       p.now_m = (x[p.a].pos_ned_m - x[p.b].pos_ned_m).norm();
@@ -236,57 +212,16 @@ class Tracker {
         p.min_m = p.now_m;
         p.time_s = t;
       }
-      const bool close = p.now_m < s_.metrics.collision_distance_m;
-      if (close && !p.close) {
-        out->push_back({t, "separation",
-                        AircraftLabel(p.a) + " and " + AircraftLabel(p.b) + " closer than " +
-                            Shortest(s_.metrics.collision_distance_m) + " m"});
-      }
-      p.close = close;
     }
     for (int i = 1; i < n; ++i) {
       for (std::size_t o = 0; o < obstacles_.size(); ++o) {
-        const double c = Clearance(s_.world.obstacles[o], t, x[i].pos_ned_m);
-        Note(&obstacles_[o], c, i, t);
-        char& in = inside_obstacle_[o * n + i];
-        if (c < 0 && !in)
-          out->push_back(
-              {t, "obstacle", AircraftLabel(i) + " touched obstacle " + std::to_string(o + 1)});
-        in = c < 0;
+        Note(&obstacles_[o], Clearance(s_.world.obstacles[o], t, x[i].pos_ned_m), i, t);
       }
       for (std::size_t z = 0; z < zones_.size(); ++z) {
-        const double c = Clearance(s_.world.no_fly_zones[z], x[i].pos_ned_m);
-        Note(&zones_[z], c, i, t);
-        char& in = inside_zone_[z * n + i];
-        if (c < 0 && !in)
-          out->push_back(
-              {t, "no_fly", AircraftLabel(i) + " entered no-fly zone " + std::to_string(z + 1)});
-        if (c >= 0 && in)
-          out->push_back(
-              {t, "no_fly", AircraftLabel(i) + " left no-fly zone " + std::to_string(z + 1)});
-        in = c < 0;
+        Note(&zones_[z], Clearance(s_.world.no_fly_zones[z], x[i].pos_ned_m), i, t);
       }
-    }
-    // The formation is reached as the metrics say: every follower within tolerance of its
-    // slot, staying there for the hold time.
-    bool all_in_slot = n > 1;
-    for (int i = 1; i < n; ++i) {
       const double e = x[i].slot_error_m;
       if (std::isfinite(e)) max_slot_error_m_[i] = std::max(max_slot_error_m_[i], e);
-      all_in_slot = all_in_slot && std::isfinite(e) && e <= s_.metrics.formation_tolerance_m;
-    }
-    if (!reached_) {
-      if (all_in_slot) {
-        if (!in_slot_since_) in_slot_since_ = t;
-        if (t - *in_slot_since_ >= s_.metrics.formation_hold_s - 1e-9) {
-          reached_ = true;
-          out->push_back({t, "formation",
-                          shape_.name + " reached " + Shortest(*in_slot_since_ - shape_since_s_) +
-                              " s after it was commanded"});
-        }
-      } else {
-        in_slot_since_.reset();
-      }
     }
   }
 
@@ -321,15 +256,11 @@ class Tracker {
     return {{"pairs", pairs}, {"slot_errors", slots}, {"clearances", clear}};
   }
 
-  const FormationShape& shape() const { return shape_; }
-  FollowerMode mode() const { return mode_; }
-
  private:
   static constexpr double kInf = std::numeric_limits<double>::infinity();
   struct Pair {
     int a, b;
     double min_m, time_s, now_m;
-    bool close;
   };
   struct Clear {
     double now_m{kInf}, min_m{kInf};
@@ -346,19 +277,56 @@ class Tracker {
     }
   }
 
-  ScenarioSpec& s_;
-  FormationShape shape_;
-  FollowerMode mode_;
+  const ScenarioSpec& s_;
   int n_;
-  double shape_since_s_{0};
-  bool reached_{false};
-  std::optional<double> in_slot_since_;
-  std::size_t next_entry_{0};
   std::vector<Pair> pairs_;
   std::vector<Clear> obstacles_, zones_;
-  std::vector<char> inside_obstacle_, inside_zone_;
   std::vector<double> max_slot_error_m_;
 };
+
+/// The log line of a simulator event at its start or end (SimObserver::event), in the page's
+/// kinds: collision, separation, obstacle, no_fly, formation, stall, envelope.
+LogLine EventText(const ScenarioSpec& world, const wingman::Event& e, bool ended) {
+  const std::string who = AircraftLabel(e.a);
+  const std::string pair = e.b >= 0 ? who + " and " + AircraftLabel(e.b) : who;
+  const double at = ended ? e.start_s + e.duration_s : e.start_s;
+  auto object = [&](bool zone) { return ObjectName(world.world, zone, e.object); };
+  switch (e.kind) {
+    case EventKind::kCollision:
+    case EventKind::kSeparation: {
+      const bool hit = e.kind == EventKind::kCollision;
+      const double limit =
+          hit ? world.metrics.collision_distance_m : world.metrics.separation_distance_m;
+      return {at, hit ? "collision" : "separation",
+              ended ? pair + " apart again (least " + Shortest(e.worst) + " m)"
+                    : pair + " closer than " + Shortest(limit) + " m"};
+    }
+    case EventKind::kNoFlyEntry:
+      return {
+          at, "no_fly",
+          ended ? who + " left no-fly zone " + object(true) + " (depth " + Shortest(e.worst) + " m)"
+                : who + " entered no-fly zone " + object(true)};
+    case EventKind::kObstacleContact:
+      return {at, "obstacle",
+              ended ? who + " clear of obstacle " + object(false) + " (depth " + Shortest(e.worst) +
+                          " m)"
+                    : who + " touched obstacle " + object(false)};
+    case EventKind::kFormationUnreached:
+      return {at, "formation",
+              who + " did not hold its slot (final error " + Shortest(e.final) + " m)"};
+    case EventKind::kStall:
+      return {at, "stall", who + " stalled in a local minimum"};
+    default:
+      return {at, "envelope", who + " " + EventKindName(e.kind)};
+  }
+}
+
+LogLine EventLine(const ScenarioSpec& world, const wingman::Event& e, bool ended) {
+  LogLine line = EventText(world, e, ended);
+  line.warn = !ended || e.kind == EventKind::kFormationUnreached || e.kind == EventKind::kStall ||
+              e.kind == EventKind::kEnvelopeExit || e.kind == EventKind::kNonFinite;
+  return line;
+}
 
 Kinematics FromSample(const TraceSample& x) {
   Kinematics k;
@@ -457,7 +425,41 @@ bool Interrupted() { return g_interrupts.load() > 0; }
 class Session {
  public:
   Session(const ScenarioSpec& s, Shared& sh, const LiveArgs& a)
-      : s_(s), sh_(sh), args_(a), world_(s), tracker_(&world_) {}
+      : s_(s),
+        sh_(sh),
+        args_(a),
+        world_(s),
+        metrics_(world_),
+        shape_(s.initial_shape),
+        mode_(s.follower_mode) {}
+
+  /// What the simulator tells the session as it flies (on its thread): its events, the shapes
+  /// reached and the entries applied, logged at the next step's publication.
+  void Observe(SimObserver* o) {
+    o->event = [this](const wingman::Event& e, bool ended) {
+      pending_.push_back(EventLine(world_, e, ended));
+    };
+    o->formation_reached = [this](double t, const FormationReach& r) {
+      pending_.push_back(
+          {t, "formation",
+           r.shape + " reached " + Shortest(*r.reached_after_s) + " s after it was commanded"});
+    };
+    o->applied = [this](double t, const ScheduleEntry& e, bool scheduled) {
+      if (!e.manoeuvre && !e.shape && !e.follower_mode && !e.obstacle) return;  // "ask again"
+      if (e.follower_mode) mode_ = *e.follower_mode;
+      if (e.shape) shape_ = *e.shape;
+      if (e.obstacle) {  // as Simulate does: appended to the world
+        world_.world.obstacles.push_back(*e.obstacle);
+        metrics_.ObstacleAdded();
+      }
+      if (scheduled) {
+        pending_.push_back({t, "schedule", Describe(e) + " (" + e.origin + ")"});
+      } else {
+        pending_.push_back({t, "command", applied_lines_.front()});
+        applied_lines_.pop_front();
+      }
+    };
+  }
 
   /// The command source: the next due command stamped with this step's time, or an empty
   /// entry at the next step ("nothing yet, ask again then"); nullopt once interrupted.
@@ -488,22 +490,16 @@ class Session {
     // Parsed from the recorded text itself, so the replay parses the very same entry.
     ScheduleEntry e = ParseCommand(s_, line, "session", n);
     sh_.recorded.push_back(line);
-    applied_.push_back(e);
     applied_lines_.push_back(line);
     sh_.frame_cv.notify_all();
     return e;
   }
 
   void Sink(double t, const std::vector<TraceSample>& x) {
-    // What the simulator did at the start of this step: schedule first, then commands.
-    std::vector<Event> events;
-    tracker_.Schedule(t, &events);
-    for (std::size_t i = 0; i < applied_.size(); ++i) {
-      tracker_.Applied(applied_[i], t, &events, "command", applied_lines_[i]);
-    }
-    applied_.clear();
-    applied_lines_.clear();
-    tracker_.Step(t, x, &events);
+    // What the simulator told the session since the last step (Observe), in its order.
+    std::vector<LogLine> events;
+    events.swap(pending_);
+    metrics_.Step(t, x);
     last_ = x;
     last_t_ = t;
     const auto now = Clock::now();
@@ -578,7 +574,7 @@ class Session {
       const TraceSample& a = last_[i];
       json slot = nullptr;
       if (i > 0 && std::isfinite(a.slot_error_m)) {
-        slot = Ned(SlotPositionNed(s_, leader, tracker_.shape().slots[i - 1]));
+        slot = Ned(SlotPositionNed(s_, leader, shape_.slots[i - 1]));
       }
       aircraft.push_back(
           {{"label", AircraftLabel(static_cast<int>(i))},
@@ -608,7 +604,7 @@ class Session {
     // The repulsive radii the chosen follower perceives (eqs 20-21), from its field.
     json repulsors = json::array();
     if (s_.law == FormationLaw::kApf && follower >= 1 && follower <= s_.followers) {
-      const Field f = BuildFollowerField(world_, Kins(), follower, last_t_, tracker_.shape());
+      const Field f = BuildFollowerField(world_, Kins(), follower, last_t_, shape_);
       for (const Repulsor& r : f.repulsors) {
         json j = Ned(r.centre_ned_m);
         j["kind"] = RepulsorKindName(r.kind);
@@ -617,20 +613,19 @@ class Session {
       }
     }
     const double wall = std::chrono::duration<double>(Clock::now() - start_).count();
-    json f = {
-        {"t_s", last_t_},
-        {"status", status},
-        {"paused", paused},
-        {"time_scale", scale},
-        {"wall_s", wall},
-        {"lag_s", lag_s_},
-        {"shape", tracker_.shape().name},
-        {"follower_mode", tracker_.mode() == FollowerMode::kFormation ? "formation" : "autonomous"},
-        {"aircraft", aircraft},
-        {"obstacles", obstacles},
-        {"field_follower", follower},
-        {"repulsors", repulsors},
-        {"metrics", tracker_.Metrics(last_)}};
+    json f = {{"t_s", last_t_},
+              {"status", status},
+              {"paused", paused},
+              {"time_scale", scale},
+              {"wall_s", wall},
+              {"lag_s", lag_s_},
+              {"shape", shape_.name},
+              {"follower_mode", mode_ == FollowerMode::kFormation ? "formation" : "autonomous"},
+              {"aircraft", aircraft},
+              {"obstacles", obstacles},
+              {"field_follower", follower},
+              {"repulsors", repulsors},
+              {"metrics", metrics_.Metrics(last_)}};
     if (!result_.is_null()) f["result"] = result_;
     return f;
   }
@@ -647,7 +642,7 @@ class Session {
     if (last_.empty() || s_.law != FormationLaw::kApf || follower < 1 || follower > s_.followers)
       return nullptr;
     const std::vector<Kinematics> k = Kins();
-    const Field f = BuildFollowerField(world_, k, follower, last_t_, tracker_.shape());
+    const Field f = BuildFollowerField(world_, k, follower, last_t_, shape_);
     const Vec3 me = f.rotation.transpose() * (k[follower].pos_ned_m - f.origin_ned_m);
     const double h = s_.apf.grid.half_extent_xy_m;
     const double step = 2 * h / (kHeatCells - 1);
@@ -716,9 +711,11 @@ class Session {
   Shared& sh_;
   const LiveArgs& args_;
   ScenarioSpec world_;  ///< the scenario with the obstacles dropped so far (what Simulate flies)
-  Tracker tracker_;
-  std::vector<ScheduleEntry> applied_;      ///< commands handed over in this step ...
-  std::vector<std::string> applied_lines_;  ///< ... and their recorded lines
+  LiveMetrics metrics_;
+  FormationShape shape_;  ///< the shape ordered last, as the simulator applied it
+  FollowerMode mode_;
+  std::deque<std::string> applied_lines_;  ///< the commands handed over, not yet applied
+  std::vector<LogLine> pending_;           ///< told by the simulator since the last step
   std::vector<TraceSample> last_;
   double last_t_{0};
   bool first_{true};
@@ -773,7 +770,7 @@ void ServeEvents(Shared& sh, int max_streams, const std::string& hello, httplib:
         // Under the mutex only what is new is taken (the frame and the field as pointers to
         // the events the simulator built); the bytes are formatted and written after.
         std::vector<std::string> commands;
-        std::vector<Event> events;
+        std::vector<LogLine> events;
         std::shared_ptr<const std::string> frame, field;
         std::size_t first_command = 0;
         bool done = false;
@@ -804,9 +801,9 @@ void ServeEvents(Shared& sh, int max_streams, const std::string& hello, httplib:
           out += "event: command\ndata: " +
                  json({{"n", first_command + i + 1}, {"line", commands[i]}}).dump() + "\n\n";
         }
-        for (const Event& e : events) {
+        for (const LogLine& e : events) {
           out += "event: event\ndata: " +
-                 json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}})
+                 json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}, {"warn", e.warn}})
                      .dump(-1, ' ', false, json::error_handler_t::replace) +
                  "\n\n";
         }
@@ -1015,6 +1012,7 @@ int RunLive(const LiveArgs& a) {
   Session session(spec, sh, a);
   SimOptions opt;
   opt.trace_every = 1;  // the sink paces and publishes; it sees every step
+  session.Observe(&opt.observer);
   const RunResult r = Simulate(
       spec, plant, opt, [&](double t, const std::vector<TraceSample>& x) { session.Sink(t, x); },
       [&] { return session.Poll(); });

@@ -369,7 +369,9 @@ class Flight {
   void AircraftMetrics();
   void EnvelopeExit();
   // Entries and events.
-  void Apply(const ScheduleEntry& e);
+  void Apply(const ScheduleEntry& e, bool scheduled);
+  /// Keeps a finished event (Metrics::events) and tells the observer.
+  void Record(const Event& e);
   void GrowObjects();
   void CloseEvent(OpenEvents* o, std::size_t slot, double t_end);
   void Place(Event* ev, const Vec3& where) const;
@@ -594,7 +596,7 @@ void Flight::ApplyDueEntries() {
   // Nothing due: the loops below would apply nothing (the same tests, on the times they left).
   if (!(entry_due_s <= t + 1e-9) && pending_due_s > t + 1e-9) return;
   while (next_entry < s.schedule.size() && s.schedule[next_entry].time_s <= t + 1e-9) {
-    Apply(s.schedule[next_entry++]);
+    Apply(s.schedule[next_entry++], true);
   }
   for (;;) {
     if (!pending && !source_done) {
@@ -602,7 +604,7 @@ void Flight::ApplyDueEntries() {
       if (!pending) source_done = true;
     }
     if (!pending || pending->time_s > t + 1e-9) break;
-    Apply(*pending);
+    Apply(*pending, false);
     pending.reset();
   }
   // The loop ends with a command pending or the source done.
@@ -611,7 +613,8 @@ void Flight::ApplyDueEntries() {
   pending_due_s = pending ? pending->time_s : kNone;
 }
 
-void Flight::Apply(const ScheduleEntry& e) {
+void Flight::Apply(const ScheduleEntry& e, bool scheduled) {
+  if (opt.observer.applied) opt.observer.applied(t, e, scheduled);
   if (e.shape) CloseFormationWindow();  // before the entry changes the leader's targets
   if (e.manoeuvre) {
     for (int i = 0; i < n; ++i) {
@@ -687,8 +690,13 @@ void Flight::CloseEvent(OpenEvents* o, std::size_t slot, double t_end) {
   if (e.kind == EventKind::kNoFlyEntry || e.kind == EventKind::kObstacleContact) {
     e.worst = -e.worst;  // tracked as the least clearance, reported as the depth
   }
-  m.events.push_back(e);
+  Record(e);
   o->on[slot] = 0;
+}
+
+void Flight::Record(const Event& e) {
+  m.events.push_back(e);
+  if (opt.observer.event) opt.observer.event(e, true);
 }
 
 // Every aircraft's kinematics at t (ground velocity; the aircraft stage wrote them at the step
@@ -822,6 +830,7 @@ void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, c
       o->on[slot] = 1;
       e = StartEvent(k, a, b, object, t, kinematics);
       e.worst = std::numeric_limits<double>::infinity();
+      if (opt.observer.event) opt.observer.event(e, false);
     }
     if (value < e.worst) {
       e.worst = value;
@@ -853,7 +862,7 @@ void Flight::CloseFormationWindow() {
     e.worst_time_s = c.window_worst_s;
     e.final = c.slot_error_m;
     Place(&e, kinematics[i].pos_ned_m);
-    m.events.push_back(e);
+    Record(e);
   }
   t = now_s;
   reach_open = false;
@@ -953,7 +962,7 @@ bool Flight::LinkTick() {
         ev.worst = e;
         ev.worst_time_s = t;
         Place(&ev, kinematics[i].pos_ned_m);
-        m.events.push_back(ev);
+        Record(ev);
         std::ostringstream why;
         why << std::setprecision(4) << Label(i) << " stalled in a local minimum " << e
             << " m from its slot for " << c.stalled_s << " s at t=" << t << " s";
@@ -1407,6 +1416,7 @@ void Flight::AircraftMetrics() {
         FormationReach& reach = m.formations.back();
         reach.reached_after_s = *in_slot_since - reach.commanded_s;
         reach_open = false;
+        if (opt.observer.formation_reached) opt.observer.formation_reached(t, reach);
       }
     } else {
       in_slot_since.reset();
@@ -1446,7 +1456,7 @@ void Flight::EnvelopeExit() {
     ev.worst = std::numeric_limits<double>::quiet_NaN();
     ev.worst_time_s = t + dt;
     Place(&ev, kinematics[i].pos_ned_m);
-    m.events.push_back(ev);
+    Record(ev);
   }
 }
 

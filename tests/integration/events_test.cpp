@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "wingman/config.h"
 #include "wingman/leader.h"
 #include "wingman/sim.h"
@@ -113,6 +115,58 @@ schedule:
   EXPECT_LE(sep->start_s, c->start_s);
   EXPECT_GE(sep->start_s + sep->duration_s, c->start_s + c->duration_s);
   EXPECT_EQ(r.metrics.collisions, 1);
+}
+
+// The observer (what `wingman live` shows) is told the simulator's own events: each event of
+// the metrics once at its end, in the same order and the same bits, a tracked one at its start
+// first; the shape reached with its time; every schedule entry applied. The run is the same
+// with an observer as without.
+TEST(Events, TheObserverIsToldTheSimulatorsOwnEventsAsTheyHappen) {
+  const ScenarioSpec s = ParseScenario(R"(duration_s: 60
+followers: 2
+initial_shape: {name: custom, slots: [[-60, 30, 0], [-60, -30, 0]]}
+schedule:
+  - {time_s: 10, shape: {name: custom, label: swapped, slots: [[-60, -30, 0], [-60, 30, 0]]}}
+)",
+                                       "events.yaml");
+  std::vector<Event> started, ended;
+  std::vector<double> reached;
+  int applied = 0;
+  SimOptions opt;
+  opt.observer.event = [&](const Event& e, bool end) { (end ? ended : started).push_back(e); };
+  opt.observer.formation_reached = [&](double, const FormationReach& f) {
+    reached.push_back(*f.reached_after_s);
+  };
+  opt.observer.applied = [&](double t, const ScheduleEntry& e, bool scheduled) {
+    EXPECT_TRUE(scheduled);
+    EXPECT_DOUBLE_EQ(t, e.time_s);
+    ++applied;
+  };
+  const RunResult r = Simulate(s, Prepare(s), opt);
+  const RunResult plain = Simulate(s, Prepare(s));
+  ASSERT_EQ(r.metrics.events.size(), plain.metrics.events.size());
+  ASSERT_EQ(ended.size(), r.metrics.events.size());
+  ASSERT_GE(started.size(), 2u);  // the separation and the collision
+  for (std::size_t k = 0; k < ended.size(); ++k) {
+    const Event& e = r.metrics.events[k];
+    EXPECT_EQ(ended[k].kind, e.kind);
+    EXPECT_EQ(ended[k].start_s, e.start_s);
+    EXPECT_EQ(ended[k].worst, e.worst);
+    EXPECT_EQ(plain.metrics.events[k].worst, e.worst);
+  }
+  for (const Event& st : started) {
+    EXPECT_TRUE(std::any_of(ended.begin(), ended.end(), [&](const Event& e) {
+      return e.kind == st.kind && e.a == st.a && e.b == st.b && e.start_s == st.start_s;
+    }));
+  }
+  EXPECT_EQ(applied, 1);
+  ASSERT_EQ(r.metrics.formations.size(), 2u);
+  std::vector<double> want;
+  for (const FormationReach& f : r.metrics.formations) {
+    if (f.reached_after_s) want.push_back(*f.reached_after_s);
+  }
+  EXPECT_FALSE(want.empty());
+  EXPECT_EQ(reached, want);
 }
 
 // A shape ordered at 10 s and replaced at 20 s: F1's slot does not move and it holds it; F2's

@@ -245,11 +245,26 @@ struct FieldProbe {
       sink;
 };
 
+/// Told what the simulator does as it does it, on the simulator's thread (`wingman live` shows
+/// a run's events as the simulator records them, rather than deriving them again). Each is
+/// optional.
+struct SimObserver {
+  /// An event at its start (`ended` false: kind, who, start, phase and circumstances set) and at
+  /// its end (`ended` true: as Metrics::events keeps it). An event the simulator records whole
+  /// (formation_unreached, stall, envelope_exit, non_finite) is told once, ended.
+  std::function<void(const Event&, bool ended)> event;
+  /// A shape held by every follower: Metrics::formations' last entry, reached_after_s set.
+  std::function<void(double t, const FormationReach&)> formation_reached;
+  /// A schedule entry (`scheduled`) or a command, applied at t, in the simulator's order.
+  std::function<void(double t, const ScheduleEntry&, bool scheduled)> applied;
+};
+
 struct SimOptions {
   int trace_every{10};  ///< call the trace sink every this many steps (and at the last)
   std::optional<FieldProbe> probe;
   long max_steps{0};        ///< stop with kStepBudget after this many steps (0: no limit)
   double wall_budget_s{0};  ///< stop with kTimeout after this much wall-clock time (0: none)
+  SimObserver observer{};
 };
 
 [[nodiscard]] Kinematics KinematicsOf(const AirframeParams& p, const AircraftState& x);
