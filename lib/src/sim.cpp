@@ -7,10 +7,12 @@
 #include "wingman/random.h"
 #include "wingman/simd.h"
 
+#include <array>
 #include <bit>
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <deque>
 #include <functional>
 #include <iomanip>
@@ -73,6 +75,34 @@ const char* PhaseName(Phase p) {
       return "leader_turn";
     case Phase::kSteady:
       return "steady";
+  }
+  return "unknown";
+}
+
+const char* ExposedName(Exposed k) {
+  switch (k) {
+    case Exposed::kLeaderInside:
+      return "leader_inside";
+    case Exposed::kSlotInside:
+      return "slot_inside";
+    case Exposed::kLinkStale:
+      return "link_stale";
+    case Exposed::kLinkDropped:
+      return "link_dropped";
+    case Exposed::kSaturated:
+      return "saturated";
+    case Exposed::kLeaderTurning:
+      return "leader_turning";
+    case Exposed::kAvoidance:
+      return PhaseName(Phase::kAvoidance);
+    case Exposed::kShapeChange:
+      return PhaseName(Phase::kShapeChange);
+    case Exposed::kJoinUp:
+      return PhaseName(Phase::kJoinUp);
+    case Exposed::kLeaderTurn:
+      return PhaseName(Phase::kLeaderTurn);
+    case Exposed::kSteady:
+      return PhaseName(Phase::kSteady);
   }
   return "unknown";
 }
@@ -375,6 +405,21 @@ class Flight {
   void Place(Event* ev, const Vec3& where) const;
   Event StartEvent(EventKind k, int a, int b, int object, double t0,
                    const std::vector<Kinematics>& state) const;
+  // The rules of an event's phase and circumstances (StartEvent), which the exposure shares.
+  /// Follower f's deepest signed distance inside an obstacle's or zone's repulsive radius at
+  /// `pos` (its position in the event's state): < 0 when that object's repulsion acts on it
+  /// (`*object`: its index, zones first), else 0 (`*object` -1). 0 unless f flies in formation.
+  double WithinRepulsion(int f, const Vec3& pos, int* object) const;
+  [[nodiscard]] bool LeaderTurning(const std::vector<Kinematics>& state) const;
+  /// The phase of the flight at t but avoidance (which is an event's followers' own).
+  [[nodiscard]] Phase FlightPhase(bool turning) const;
+  [[nodiscard]] bool InsideAnyZone(const Vec3& pos) const;
+  /// Exposure: the flags every aircraft and pair has at t (the link tick's state), held from
+  /// now. Expose sets unit u's; HoldExposure adds the flags u held since they were set to
+  /// their times, up to step `until`.
+  void SampleExposure();
+  void Expose(std::size_t u, std::uint16_t flags);
+  void HoldExposure(std::size_t u, long until);
   void Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
              EventKind k, int a, int b, int object);
   void CloseFormationWindow();
@@ -426,6 +471,11 @@ class Flight {
       s.law == FormationLaw::kApf ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : 0;
   const long link_every =
       pid_link ? std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt))) : apf_every;
+  // Exposure is sampled at every link tick (without a link, at the law's rate).
+  const long exposure_every = link_every > 0
+                                  ? link_every
+                                  : std::max(1L, std::lround(1.0 / (s.apf.rate_hz * dt)));
+  long next_exposure_step = 0;
   const long gust_every = dist.turbulence_sd_mps > 0
                               ? std::max(1L, std::lround(1.0 / (dist.turbulence_rate_hz * dt)))
                               : 0;
@@ -498,6 +548,13 @@ class Flight {
   std::vector<double> pair_beyond2, object_beyond2;
   void ExchangeNear(bool in);  // the checks' state into the stage's rows, or back
   const double link_period_s = link_every > 0 ? link_every* dt : 0.0;
+  // Exposure (Metrics::exposure), per unit (every aircraft, then every pair): the flags of the
+  // last sample (bit k: Exposed k), the step since which it holds them, and in steps the time
+  // each flag was held before. A unit's flags change at few samples: only a change adds.
+  std::vector<std::uint16_t> exposed = std::vector<std::uint16_t>(n + n_pairs, 0);
+  std::vector<long> exposed_since = std::vector<long>(n + n_pairs, 0);
+  std::vector<std::array<long, kExposedCount>> exposed_steps =
+      std::vector<std::array<long, kExposedCount>>(n + n_pairs);
   std::vector<TraceSample> samples = std::vector<TraceSample>(trace ? n : 0);
   std::vector<AircraftLane> own_lanes = std::vector<AircraftLane>(n);
 };
@@ -574,6 +631,10 @@ void Flight::Start(std::vector<PilotLane>* pilots) {
 bool Flight::Before() {
   if (Probe()) return false;
   if (!LinkTick()) return false;
+  if (step == next_exposure_step) {
+    SampleExposure();
+    next_exposure_step += exposure_every;
+  }
   Gusts();
   if (OverBudget()) return false;
   return true;
@@ -734,57 +795,25 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
   if (a > 0) followers_of[nf++] = a;
   if (b > 0) followers_of[nf++] = b;
   if (s.law == FormationLaw::kApf) {
+    // The first (follower, object) of the deepest, as one loop over both would find it.
     double deepest = 0.0;
     for (int j = 0; j < nf; ++j) {
-      const Craft& c = crafts[followers_of[j]];
-      const Kinematics& kin = kinematics[followers_of[j]];
-      if (c.mode != FollowerMode::kFormation) continue;
-      const Vec3& pos = state[followers_of[j]].pos_ned_m;
-      for (int q = 0; q < n_objects; ++q) {
-        // Within the repulsive radius: the repulsion acts on the follower.
-        double within;
-        if (q >= n_zones) {
-          const Obstacle& ob = s.world.obstacles[q - n_zones];
-          // With the time-to-contact variant, that radius at the follower's state now.
-          const double r0 = s.apf.time_to_contact_s > 0
-                                ? ClosingSpeedRadius(ob.repulsive_radius_m, ob.radius_m,
-                                                     CentreAt(ob, t) - kin.pos_ned_m,
-                                                     ob.velocity_ned_mps - kin.vel_ned_mps,
-                                                     s.apf.time_to_contact_s, s.apf.planar)
-                                : ob.repulsive_radius_m;
-          within = Clearance(ob, t, pos) - (r0 - ob.radius_m);
-        } else {
-          const NoFlyZone& z = s.world.no_fly_zones[q];
-          within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
-        }
-        if (within < deepest) {
-          deepest = within;
-          ev.phase = Phase::kAvoidance;
-          ev.phase_zone = q < n_zones;
-          ev.phase_object = ev.phase_zone ? q : q - n_zones;
-        }
+      int q = -1;
+      const double within = WithinRepulsion(followers_of[j], state[followers_of[j]].pos_ned_m, &q);
+      if (within < deepest) {
+        deepest = within;
+        ev.phase = Phase::kAvoidance;
+        ev.phase_zone = q < n_zones;
+        ev.phase_object = ev.phase_zone ? q : q - n_zones;
       }
     }
   }
-  const bool turning = std::abs(crafts[0].targets.heading_rad - state[0].psi_rad) > Deg(2) ||
-                       std::abs(lk().phi_rad) > Deg(5);
+  const bool turning = LeaderTurning(state);
   ev.at_start.leader_turning = turning;
-  if (ev.phase != Phase::kAvoidance) {
-    const FormationReach& reach = m.formations.back();
-    if (!reach.reached_after_s) {
-      ev.phase = m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
-    } else if (turning) {
-      ev.phase = Phase::kLeaderTurn;
-    } else {
-      ev.phase = Phase::kSteady;
-    }
-  }
+  if (ev.phase != Phase::kAvoidance) ev.phase = FlightPhase(turning);
   auto inside = [&](const Vec3& pos) {
     if (k == EventKind::kNoFlyEntry) return Clearance(s.world.no_fly_zones[object], pos) < 0;
-    for (const NoFlyZone& z : s.world.no_fly_zones) {
-      if (Clearance(z, pos) < 0) return true;
-    }
-    return false;
+    return InsideAnyZone(pos);
   };
   EventCircumstances& at = ev.at_start;
   at.leader_inside = inside(state[0].pos_ned_m);
@@ -812,6 +841,117 @@ Event Flight::StartEvent(EventKind k, int a, int b, int object, double t0,
     at.sensed_too_late = !at.avoidable;
   }
   return ev;
+}
+
+double Flight::WithinRepulsion(int f, const Vec3& pos, int* object) const {
+  *object = -1;
+  double deepest = 0.0;
+  if (crafts[f].mode != FollowerMode::kFormation) return deepest;
+  const Kinematics& kin = kinematics[f];
+  for (int q = 0; q < n_objects; ++q) {
+    // Within the repulsive radius: the repulsion acts on the follower.
+    double within;
+    if (q >= n_zones) {
+      const Obstacle& ob = s.world.obstacles[q - n_zones];
+      // With the time-to-contact variant, that radius at the follower's state now.
+      const double r0 = s.apf.time_to_contact_s > 0
+                            ? ClosingSpeedRadius(ob.repulsive_radius_m, ob.radius_m,
+                                                 CentreAt(ob, t) - kin.pos_ned_m,
+                                                 ob.velocity_ned_mps - kin.vel_ned_mps,
+                                                 s.apf.time_to_contact_s, s.apf.planar)
+                            : ob.repulsive_radius_m;
+      within = Clearance(ob, t, pos) - (r0 - ob.radius_m);
+    } else {
+      const NoFlyZone& z = s.world.no_fly_zones[q];
+      within = Clearance(z, pos) - (z.repulsive_radius_m - z.radius_m);
+    }
+    if (within < deepest) {
+      deepest = within;
+      *object = q;
+    }
+  }
+  return deepest;
+}
+
+bool Flight::LeaderTurning(const std::vector<Kinematics>& state) const {
+  return std::abs(crafts[0].targets.heading_rad - state[0].psi_rad) > Deg(2) ||
+         std::abs(lk().phi_rad) > Deg(5);
+}
+
+Phase Flight::FlightPhase(bool turning) const {
+  const FormationReach& reach = m.formations.back();
+  if (!reach.reached_after_s) return m.formations.size() > 1 ? Phase::kShapeChange : Phase::kJoinUp;
+  return turning ? Phase::kLeaderTurn : Phase::kSteady;
+}
+
+bool Flight::InsideAnyZone(const Vec3& pos) const {
+  for (const NoFlyZone& z : s.world.no_fly_zones) {
+    if (Clearance(z, pos) < 0) return true;
+  }
+  return false;
+}
+
+namespace {
+constexpr std::uint16_t Bit(Exposed k) {
+  return static_cast<std::uint16_t>(1u << static_cast<int>(k));
+}
+constexpr std::uint16_t Bit(Phase p) {
+  return static_cast<std::uint16_t>(
+      1u << (static_cast<int>(Exposed::kAvoidance) + static_cast<int>(p)));
+}
+constexpr std::uint16_t kPhaseBits = Bit(Phase::kAvoidance) | Bit(Phase::kShapeChange) |
+                                     Bit(Phase::kJoinUp) | Bit(Phase::kLeaderTurn) |
+                                     Bit(Phase::kSteady);
+}  // namespace
+
+// Every aircraft's flags as an event of it alone starting at t would have them (StartEvent, from
+// the same state: the link's as this tick left it), and every pair's as one of the pair's: either
+// aircraft's circumstance, avoidance when either is in it, else the flight's phase.
+void Flight::SampleExposure() {
+  const bool turning = LeaderTurning(kinematics);
+  std::uint16_t common = Bit(FlightPhase(turning));
+  if (turning) common |= Bit(Exposed::kLeaderTurning);
+  if (InsideAnyZone(kinematics[0].pos_ned_m)) common |= Bit(Exposed::kLeaderInside);
+  for (int i = 0; i < n; ++i) {
+    const Craft& c = crafts[i];
+    std::uint16_t flags = common;
+    if (t - c.last_saturated_s <= 1.0 + 1e-9) flags |= Bit(Exposed::kSaturated);
+    if (i > 0 && c.mode == FollowerMode::kFormation) {
+      int q = -1;
+      if (s.law == FormationLaw::kApf && WithinRepulsion(i, kinematics[i].pos_ned_m, &q) < 0.0) {
+        flags = static_cast<std::uint16_t>((flags & ~kPhaseBits) | Bit(Phase::kAvoidance));
+      }
+      if (n_zones > 0 && InsideAnyZone(SlotAt(lk(), leader_rotation, shape.slots[i - 1]))) {
+        flags |= Bit(Exposed::kSlotInside);
+      }
+      if (link_period_s > 0) {
+        if (t - c.data_time_s >= link_period_s - 1e-9) flags |= Bit(Exposed::kLinkStale);
+        if (c.dropped) flags |= Bit(Exposed::kLinkDropped);
+      }
+    }
+    Expose(i, flags);
+  }
+  for (std::size_t q = 0; q < n_pairs; ++q) {
+    std::uint16_t flags = exposed[m.pairs[q].a] | exposed[m.pairs[q].b];
+    if (flags & Bit(Phase::kAvoidance)) {
+      flags = static_cast<std::uint16_t>((flags & ~kPhaseBits) | Bit(Phase::kAvoidance));
+    }
+    Expose(n + q, flags);
+  }
+}
+
+void Flight::Expose(std::size_t u, std::uint16_t flags) {
+  if (flags == exposed[u]) return;
+  HoldExposure(u, step);
+  exposed[u] = flags;
+}
+
+void Flight::HoldExposure(std::size_t u, long until) {
+  const long held = until - exposed_since[u];
+  for (unsigned b = exposed[u]; b != 0 && held > 0; b &= b - 1) {
+    exposed_steps[u][std::countr_zero(b)] += held;
+  }
+  exposed_since[u] = until;
 }
 
 void Flight::Track(OpenEvents* o, std::size_t slot, bool active, double value, const Vec3& where,
@@ -1466,6 +1606,19 @@ RunResult Flight::Finish() {
   }
   result.steps = std::min(step, steps);
   result.end_time_s = result.steps * dt;
+  for (std::size_t u = 0; u < exposed_steps.size(); ++u) {
+    HoldExposure(u, result.steps);
+    Exposure e;
+    if (u < static_cast<std::size_t>(n)) {
+      e.a = static_cast<int>(u);
+    } else {
+      e.a = m.pairs[u - n].a;
+      e.b = m.pairs[u - n].b;
+    }
+    e.flown_s = result.steps * dt;  // every unit flies the whole run
+    for (int k = 0; k < kExposedCount; ++k) e.held_s[k] = exposed_steps[u][k] * dt;
+    m.exposure.push_back(e);
+  }
   const double counted = static_cast<double>(std::max(recorded, 1L));
   m.min_separation = m.pairs.empty() ? PairSeparation{} : m.pairs.front();
   for (const PairSeparation& pr : m.pairs) {

@@ -2,6 +2,7 @@
 /// The fixed-step simulator: one leader and N followers, inner loops, autopilots and the
 /// formation law at the dynamics rate, metrics accumulated while flying.
 
+#include <array>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -140,6 +141,41 @@ struct EventCircumstances {
   bool sensed_too_late{false};
 };
 
+/// What an exposure counts (docs/MONTECARLO.md, "Exposure"): the circumstances of
+/// EventCircumstances (not the obstacle-contact ones), then the phases in Phase's order.
+enum class Exposed {
+  kLeaderInside,   ///< the leader inside any no-fly zone
+  kSlotInside,     ///< a follower's slot inside any no-fly zone
+  kLinkStale,      ///< a follower's command built from data a tick old or older
+  kLinkDropped,    ///< a follower's latest link message lost
+  kSaturated,      ///< an actuator of an aircraft clipped in the last 1 s
+  kLeaderTurning,  ///< the leader turning (the leader_turn test), whatever the phase
+  kAvoidance,      ///< phase avoidance (any obstacle or zone)
+  kShapeChange,    ///< phase shape_change
+  kJoinUp,         ///< phase join_up
+  kLeaderTurn,     ///< phase leader_turn
+  kSteady,         ///< phase steady
+};
+inline constexpr int kExposedCount = 11;
+/// leader_inside, slot_inside, link_stale, link_dropped, saturated, leader_turning, then the
+/// phases' names (PhaseName).
+[[nodiscard]] const char* ExposedName(Exposed k);
+/// Whether `k` is a phase (exactly one phase holds at a time).
+[[nodiscard]] constexpr bool IsPhase(Exposed k) { return k >= Exposed::kAvoidance; }
+
+/// The flight time of one aircraft or one pair during which each circumstance and phase held
+/// as an event of that aircraft (of that pair) starting then would have had them: the same
+/// rules as EventCircumstances and Phase, any zone standing for the event's zone. Sampled at
+/// every link tick (the law's rate; once per 1 / apf.rate_hz without a link) from the state
+/// the tick sees, each sample held until the next one or the run's end: exact for the link's
+/// circumstances, which change only at a tick, and to within a tick for the others.
+struct Exposure {
+  int a{0};           ///< the aircraft (0 leader, k follower Fk); a pair's first
+  int b{-1};          ///< a pair's second, else -1
+  double flown_s{0};  ///< the time sampled: the run's flight time
+  std::array<double, kExposedCount> held_s{};  ///< by Exposed, s
+};
+
 /// An event's place, phase and circumstances are those of its start; a formation_unreached
 /// event's (which starts at its shape's order) are those of the window's last recorded step.
 struct Event {
@@ -198,6 +234,8 @@ struct Metrics {
   ObjectClearance no_fly_deepest;  ///< the deepest incursion (min_m = -depth), if any
   std::vector<Event> events;       ///< in the order they ended (those open at the end last)
   std::vector<AircraftClearance> clearances;  ///< aircraft-major, obstacles then zones
+  /// Every aircraft (the leader first), then every pair in the order of `pairs`.
+  std::vector<Exposure> exposure;
 };
 
 /// "leader" for aircraft 0, "F<k>" for follower k.
