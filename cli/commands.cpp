@@ -39,8 +39,8 @@ McCommands AddMcCommands(CLI::App& app) {
   c.exporter->add_option("--out", a.out_file, "Write here instead of standard output");
   c.exporter
       ->add_option("--table", a.table,
-                   "CSV: which table (runs, events, pairs, clearances, formations)")
-      ->check(CLI::IsMember({"runs", "events", "pairs", "clearances", "formations"}));
+                   "CSV: which table (runs, events, pairs, clearances, formations, exposure)")
+      ->check(CLI::IsMember({"runs", "events", "pairs", "clearances", "formations", "exposure"}));
   c.replay = app.add_subcommand("replay", "Re-run one stored run and check it bit for bit");
   c.replay->add_option("store", a.store, "Campaign store")->required();
   c.replay->add_option("--run", a.run, "Run id")->required()->check(CLI::Range(0L, 1L << 40));

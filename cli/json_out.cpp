@@ -100,6 +100,10 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
   for (const Event& e : m.events) {
     events.push_back(RowJson<mc::EventRow>(mc::EventRowOf(s.world, m, e), mc::kEventColumns));
   }
+  nlohmann::json exposure = nlohmann::json::array();
+  for (const Exposure& e : m.exposure) {
+    exposure.push_back(RowJson<mc::ExposureRow>(mc::ExposureRowOf(e), mc::kExposureColumns));
+  }
   for (const AircraftClearance& c : m.clearances) {
     all_clearances.push_back({{"aircraft", Label(c.aircraft)},
                               {"object", ObjectName(s.world, c.zone, c.object)},
@@ -150,7 +154,8 @@ nlohmann::json ToJson(const ScenarioSpec& s, const RunResult& r) {
             {"no_fly_max_depth_time_s",
              inside ? nlohmann::json(m.no_fly_deepest.time_s) : nlohmann::json(nullptr)},
             {"events", events},
-            {"clearances", all_clearances}}}};
+            {"clearances", all_clearances},
+            {"exposure", exposure}}}};
 }
 
 void PrintText(std::ostream& out, const ScenarioSpec& s, const RunResult& r, double wall_s) {

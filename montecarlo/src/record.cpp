@@ -82,6 +82,7 @@ RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r, dou
     }
     rec.formations.push_back(row);
   }
+  for (const Exposure& e : m.exposure) rec.exposure.push_back(ExposureRowOf(e));
   return rec;
 }
 

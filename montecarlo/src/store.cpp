@@ -639,8 +639,9 @@ Store Store::OpenChecked(const std::string& path, std::optional<WriterLock> lock
         (meta.count("wingman_version") ? "wingman " + meta.at("wingman_version")
                                        : "another wingman") +
         " with store schema " + version + "; this wingman reads schema " + kStoreSchemaVersion +
-        " (every run's events, pairs and clearances). Events cannot be recovered from run totals, "
-        "so the store is not migrated: fly the campaign again into a new file (wingman mc "
+        " (every run's events, pairs, clearances, formations and exposure). Events and exposure "
+        "cannot be recovered from run totals, so the store is not migrated: fly the campaign again "
+        "into a new file (wingman mc "
         "CAMPAIGN --out NEW.db), or read this one with the wingman that wrote it");
   }
   if (!read_only) s.Exec("PRAGMA synchronous=NORMAL");

@@ -89,6 +89,24 @@ struct FormationRow {
   std::string assignment;  ///< slot assignment: follower k's slot (1-based), "2 1 3"; else empty
 };
 
+/// One aircraft's or one pair's exposure over the run (the `exposure` table; Exposure): the
+/// seconds of flight sampled, and of them those during which each circumstance and phase
+/// held, as an event of that aircraft or pair would have had them.
+struct ExposureRow {
+  int a{0}, b{-1};  ///< as Exposure
+  std::string who;  ///< WhoLabel(a, b)
+  double flown_s{0};
+  double leader_inside_s{0}, slot_inside_s{0}, link_stale_s{0}, link_dropped_s{0}, saturated_s{0},
+      leader_turning_s{0};
+  double avoidance_s{0}, shape_change_s{0}, join_up_s{0}, leader_turn_s{0}, steady_s{0};
+};
+/// ExposureRow's time of each Exposed, in its order.
+inline constexpr double ExposureRow::*kExposedSeconds[kExposedCount] = {
+    &ExposureRow::leader_inside_s, &ExposureRow::slot_inside_s,  &ExposureRow::link_stale_s,
+    &ExposureRow::link_dropped_s,  &ExposureRow::saturated_s,    &ExposureRow::leader_turning_s,
+    &ExposureRow::avoidance_s,     &ExposureRow::shape_change_s, &ExposureRow::join_up_s,
+    &ExposureRow::leader_turn_s,   &ExposureRow::steady_s};
+
 /// The record schema: one line per stored column of a run's child rows. The store's tables,
 /// the record's byte form and checksum, `wingman export` (CSV and JSON, and its --schema) and
 /// `wingman sim --json` all iterate over these; a column is added here and where its value is
@@ -144,6 +162,24 @@ inline const Column<ClearanceRow> kClearanceColumns[] = {
     {"time_s", &ClearanceRow::time_s},
     {"inside_s", &ClearanceRow::inside_s},
 };
+/// The columns of each Exposed are its name and `_s` (ExposedName: link_stale_s, join_up_s).
+inline const Column<ExposureRow> kExposureColumns[] = {
+    {"a", &ExposureRow::a},
+    {"b", &ExposureRow::b, true},
+    {"who", &ExposureRow::who},
+    {"flown_s", &ExposureRow::flown_s},
+    {"leader_inside_s", &ExposureRow::leader_inside_s},
+    {"slot_inside_s", &ExposureRow::slot_inside_s},
+    {"link_stale_s", &ExposureRow::link_stale_s},
+    {"link_dropped_s", &ExposureRow::link_dropped_s},
+    {"saturated_s", &ExposureRow::saturated_s},
+    {"leader_turning_s", &ExposureRow::leader_turning_s},
+    {"avoidance_s", &ExposureRow::avoidance_s},
+    {"shape_change_s", &ExposureRow::shape_change_s},
+    {"join_up_s", &ExposureRow::join_up_s},
+    {"leader_turn_s", &ExposureRow::leader_turn_s},
+    {"steady_s", &ExposureRow::steady_s},
+};
 inline const Column<FormationRow> kFormationColumns[] = {
     {"shape", &FormationRow::shape},
     {"commanded_s", &FormationRow::commanded_s},
@@ -162,6 +198,7 @@ struct RunRecord {
   std::vector<PairRow> pairs;
   std::vector<ClearanceRow> clearances;
   std::vector<FormationRow> formations;
+  std::vector<ExposureRow> exposure;  ///< every aircraft, then every pair (Metrics::exposure)
 };
 
 /// One child table of a run: its name in the store and the JSON, its columns, its rows.
@@ -173,13 +210,14 @@ struct Table {
   std::vector<R> RunRecord::*rows;
 };
 /// Calls `f(table)` for each child table, in storage order: events, pairs, clearances,
-/// formations.
+/// formations, exposure.
 template <typename F>
 void ForEachTable(F&& f) {
   f(Table<EventRow>{"events", kEventColumns, &RunRecord::events});
   f(Table<PairRow>{"pairs", kPairColumns, &RunRecord::pairs});
   f(Table<ClearanceRow>{"clearances", kClearanceColumns, &RunRecord::clearances});
   f(Table<FormationRow>{"formations", kFormationColumns, &RunRecord::formations});
+  f(Table<ExposureRow>{"exposure", kExposureColumns, &RunRecord::exposure});
 }
 
 /// "leader", "F2", or a pair "leader-F2", "F1-F3".
@@ -225,8 +263,19 @@ void ForEachTable(F&& f) {
   return row;
 }
 
-/// Flattens a simulation result into the metric columns and the event, pair and clearance
-/// rows (names from `s`, the run's scenario).
+/// One aircraft's or pair's exposure as the record schema holds it. Inline, as EventRowOf.
+[[nodiscard]] inline ExposureRow ExposureRowOf(const Exposure& e) {
+  ExposureRow row;
+  row.a = e.a;
+  row.b = e.b;
+  row.who = WhoLabel(e.a, e.b);
+  row.flown_s = e.flown_s;
+  for (int k = 0; k < kExposedCount; ++k) row.*kExposedSeconds[k] = e.held_s[k];
+  return row;
+}
+
+/// Flattens a simulation result into the metric columns and the event, pair, clearance,
+/// formation and exposure rows (names from `s`, the run's scenario).
 [[nodiscard]] RunRecord MakeRecord(long run_id, const ScenarioSpec& s, const RunResult& r,
                                    double wall_s, const std::string& dispersed_json);
 /// A run that produced no simulation result (exception, crash).

@@ -26,10 +26,9 @@ namespace wingman::mc {
 
 /// The store layout this code writes and reads (meta `schema_version`): 2 adds the events,
 /// pairs and clearances tables; 3 the formations table, the formation_unreached events and
-/// the events' `final`, `sensed_s`, `avoidable` and `sensed_too_late` columns (the record
-/// schema, record.h). Other versions are refused with
-/// what to do.
-inline constexpr const char* kStoreSchemaVersion = "3";
+/// the events' `final`, `sensed_s`, `avoidable` and `sensed_too_late` columns; 4 the exposure
+/// table (the record schema, record.h). Other versions are refused with what to do.
+inline constexpr const char* kStoreSchemaVersion = "4";
 
 class StoreError : public std::runtime_error {
  public:
