@@ -44,11 +44,32 @@ nlohmann::json StatsJson(const mc::CampaignStats& s) {
     for (const mc::EventStat& e : b.rows) rows.push_back(event(e));
     breakdown.push_back({{"class", b.name}, {"by", b.by}, {"rows", rows}});
   }
-  return {{"runs", s.runs},
-          {"statuses", s.statuses},
-          {"metrics", metrics},
-          {"events", events},
-          {"breakdown", breakdown}};
+  // A rate ratio's +inf (no event without the circumstance) is null beside "defined": true.
+  nlohmann::json exposure = nlohmann::json::array();
+  for (const mc::ClassExposure& x : s.exposure) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const mc::ExposureStat& e : x.rows) {
+      rows.push_back({{"circumstance", e.circumstance},
+                      {"events", e.events},
+                      {"event_share", e.event_share},
+                      {"exposure_s", e.exposure_s},
+                      {"exposure_share", e.exposure_share},
+                      {"defined", !std::isnan(e.ratio.value)},
+                      {"rate_ratio", JsonNumber(e.ratio.value)},
+                      {"lower95", JsonNumber(e.ratio.lower95)},
+                      {"upper95", JsonNumber(e.ratio.upper95)},
+                      {"background", e.Background()},
+                      {"driver", e.Driver()},
+                      {"below", e.Below()}});
+    }
+    exposure.push_back({{"class", x.name},
+                        {"unit", x.unit},
+                        {"events", x.events},
+                        {"exposure_s", x.exposure_s},
+                        {"rows", rows}});
+  }
+  return {{"runs", s.runs},   {"statuses", s.statuses}, {"metrics", metrics},
+          {"events", events}, {"breakdown", breakdown}, {"exposure", exposure}};
 }
 
 nlohmann::json GateJson(const std::vector<mc::GateResult>& gate) {

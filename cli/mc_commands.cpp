@@ -39,6 +39,48 @@ McArgs& A() { return McArguments(); }
 
 constexpr int kBadInput = 2;
 
+/// The why-section's circumstances and phases against their exposure (mc::ClassExposure).
+void PrintExposure(std::ostream& o, const mc::CampaignStats& s) {
+  if (s.exposure.empty()) return;
+  o << "  why, against exposure: each circumstance's share of the class's events beside its share "
+       "of the class's exposure (the flight time during which it held), and the rate ratio "
+       "(events per exposure with it over without it; exact 95% interval); << driver: its "
+       "interval above 1, >> below 1; background: held for 99 % of the exposure or more, "
+       "never a driver\n";
+  auto number = [](double x) {
+    if (std::isnan(x)) return std::string("-");
+    if (std::isinf(x)) return std::string("inf");
+    std::ostringstream t;
+    t << std::setprecision(3) << x;
+    return t.str();
+  };
+  auto percent = [&](double share) { return number(100.0 * share) + " %"; };
+  for (const mc::ClassExposure& x : s.exposure) {
+    const std::string unit = x.unit == "pair_s"       ? "pair-s"
+                             : x.unit == "follower_s" ? "follower-s"
+                                                      : "aircraft-s";
+    o << "    " << x.name << ": " << x.events << " events in " << number(x.exposure_s) << " "
+      << unit << "\n";
+    o << "      " << std::left << std::setw(18) << "" << std::right << std::setw(16) << "events"
+      << std::setw(11) << "exposure"
+      << "  rate ratio [95% CI]\n";
+    for (const mc::ExposureStat& e : x.rows) {
+      if (e.events == 0 && !(e.exposure_s > 0)) continue;  // never held, never had
+      std::ostringstream ev;
+      ev << e.events << " = " << percent(e.event_share);
+      o << "      " << std::left << std::setw(18) << e.circumstance << std::right << std::setw(16)
+        << ev.str() << std::setw(11) << percent(e.exposure_share) << "  " << number(e.ratio.value);
+      if (!std::isnan(e.ratio.value)) {
+        o << " [" << number(e.ratio.lower95) << ", " << number(e.ratio.upper95) << "]";
+      }
+      if (e.Background()) o << "  background";
+      if (e.Driver()) o << "  << driver";
+      if (e.Below()) o << "  >> below";
+      o << "\n";
+    }
+  }
+}
+
 void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStats& s) {
   o << "campaign " << name << ": " << s.runs << " runs (";
   bool first = true;
@@ -105,6 +147,7 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
       line("  by " + b.by + ": " + label, e);
     }
   }
+  PrintExposure(o, s);
 }
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }

@@ -1,6 +1,7 @@
 #include "wingman/mc/stats.h"
 
 #include <algorithm>
+#include <array>
 #include <boost/math/distributions/binomial.hpp>
 #include <boost/math/distributions/students_t.hpp>
 #include <boost/math/special_functions/beta.hpp>
@@ -28,9 +29,50 @@ void ClopperPearson(long k, long n, double* lower, double* upper) {
                                            1 - a / 2);
 }
 
+RateRatio ExposureRateRatio(long events_with, long events, double exposure_with, double exposure) {
+  // Events with and without a circumstance as Poisson counts over their exposures T1, T0:
+  // conditional on the total E, those with are binomial(E, pi), pi = R T1 / (R T1 + T0), so
+  // that the rate ratio is R = pi / (1 - pi) * T0 / T1, and the exact interval of pi
+  // (Clopper & Pearson 1934) maps to R's. Przyborowski & Wilenski (1940), Biometrika 31,
+  // 313-323; the interval of R's `rateratio.test` (Fay 2010, The R Journal 2(1), 53-58).
+  RateRatio r;
+  const double without = exposure - exposure_with;
+  if (events <= 0 || !(exposure_with > 0) || !(without > 0)) return r;
+  const double odds_scale = without / exposure_with;
+  auto ratio = [&](double pi) {
+    return pi >= 1 ? std::numeric_limits<double>::infinity() : pi / (1 - pi) * odds_scale;
+  };
+  double lower = 0, upper = 1;
+  ClopperPearson(events_with, events, &lower, &upper);
+  r.value = ratio(static_cast<double>(events_with) / static_cast<double>(events));
+  r.lower95 = ratio(lower);
+  r.upper95 = ratio(upper);
+  return r;
+}
+
 namespace {
 
 constexpr double kNever = std::numeric_limits<double>::infinity();
+
+/// Whether an event had `k` at its start (its flag, or its phase).
+bool Had(const EventRow& e, Exposed k) {
+  switch (k) {
+    case Exposed::kLeaderInside:
+      return e.leader_inside;
+    case Exposed::kSlotInside:
+      return e.slot_inside;
+    case Exposed::kLinkStale:
+      return e.link_stale;
+    case Exposed::kLinkDropped:
+      return e.link_dropped;
+    case Exposed::kSaturated:
+      return e.saturated;
+    case Exposed::kLeaderTurning:
+      return e.leader_turning;
+    default:
+      return e.phase == ExposedName(k);
+  }
+}
 
 double Quantile(const std::vector<double>& sorted, double p) {
   const double h = (sorted.size() - 1) * p;
@@ -334,6 +376,39 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
       sels.push_back(sel);
     }
     dimension("while", sels);
+    // Against exposure: the class's own events (the followers' for theirs) over the runs it
+    // counts, and the exposure of what has them.
+    const EventSelector own = Effective(ec, {});
+    ClassExposure x;
+    x.name = ec.metric;
+    const bool followers = !ec.pair && own.who == "followers";
+    x.unit = ec.pair ? "pair_s" : followers ? "follower_s" : "aircraft_s";
+    std::array<long, kExposedCount> with{};
+    std::array<double, kExposedCount> held{};
+    for (const RunRecord& r : rows) {  // run-id order
+      if (ec.of_ordering_runs ? !OrderedAShape(r) : !simulated(r)) continue;
+      for (const EventRow& ev : r.events) {
+        if (!Matches(ec, own, ev)) continue;
+        ++x.events;
+        for (int k = 0; k < kExposedCount; ++k) with[k] += Had(ev, static_cast<Exposed>(k));
+      }
+      for (const ExposureRow& u : r.exposure) {
+        if (ec.pair ? u.b < 0 : (u.b >= 0 || (followers && u.a == 0))) continue;
+        x.exposure_s += u.flown_s;
+        for (int k = 0; k < kExposedCount; ++k) held[k] += u.*kExposedSeconds[k];
+      }
+    }
+    for (int k = 0; k < kExposedCount; ++k) {
+      ExposureStat e;
+      e.circumstance = ExposedName(static_cast<Exposed>(k));
+      e.events = with[k];
+      e.exposure_s = held[k];
+      e.event_share = x.events ? static_cast<double>(with[k]) / x.events : 0.0;
+      e.exposure_share = x.exposure_s > 0 ? held[k] / x.exposure_s : 0.0;
+      e.ratio = ExposureRateRatio(with[k], x.events, held[k], x.exposure_s);
+      x.rows.push_back(e);
+    }
+    s.exposure.push_back(x);
   }
   for (const Requirement& q : requirements) {
     if (const EventClass* ec = FindEventClass(q.metric)) {

@@ -2,6 +2,7 @@
 /// Campaign statistics with confidence intervals, event probabilities with exact
 /// (Clopper-Pearson) intervals, and the requirement gate. All reductions run in run-id order.
 
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -57,12 +58,61 @@ struct EventBreakdown {
   std::vector<EventStat> rows;
 };
 
+/// A rate ratio and its exact 95 % interval (ExposureRateRatio); NaN where it is undefined.
+struct RateRatio {
+  double value{std::numeric_limits<double>::quiet_NaN()};
+  double lower95{std::numeric_limits<double>::quiet_NaN()};
+  double upper95{std::numeric_limits<double>::quiet_NaN()};
+};
+
+/// The rate of `events_with` events in `exposure_with` of exposure over the rate of the other
+/// `events - events_with` in the other `exposure - exposure_with`, with its exact two-sided
+/// 95 % interval conditional on the events' total (Clopper-Pearson on the share with). +inf
+/// where no event is without (the upper bound where all could be); NaN when there is no event,
+/// or no exposure with or no exposure without.
+[[nodiscard]] RateRatio ExposureRateRatio(long events_with, long events, double exposure_with,
+                                          double exposure);
+
+/// One circumstance or phase of one class, against its exposure (docs/MONTECARLO.md, "Why,
+/// against exposure").
+struct ExposureStat {
+  std::string circumstance;  ///< ExposedName
+  long events{0};            ///< the class's events that had it at their start
+  double exposure_s{0};      ///< the class's exposure during which it held (its unit, s)
+  double event_share{0};     ///< events / the class's events
+  double exposure_share{0};  ///< exposure_s / the class's exposure
+  RateRatio ratio;           ///< events per exposure with it over without it
+  /// Held for at least kBackgroundShare of the exposure: what is left without it is a sliver
+  /// too particular to compare with (the first tick of every run, before any data is a tick
+  /// old, for a link with latency), so it is never a driver.
+  [[nodiscard]] bool Background() const;
+  /// Its interval above 1 (a driver: more events than its exposure explains) and not
+  /// background; or its interval below 1 (fewer).
+  [[nodiscard]] bool Driver() const { return ratio.lower95 > 1 && !Background(); }
+  [[nodiscard]] bool Below() const { return ratio.upper95 < 1; }
+};
+/// The share of the exposure from which a circumstance is background (ExposureStat).
+inline constexpr double kBackgroundShare = 0.99;
+inline bool ExposureStat::Background() const { return exposure_share >= kBackgroundShare; }
+
+/// A class with events, its circumstances and phases against the exposure of what has its
+/// events: pairs (pair-seconds), the followers (follower-seconds: the classes whose leader's
+/// events are apart) or every aircraft (aircraft-seconds).
+struct ClassExposure {
+  std::string name;      ///< the class
+  std::string unit;      ///< pair_s, follower_s, aircraft_s
+  long events{0};        ///< the class's events (the followers' for the followers' classes)
+  double exposure_s{0};  ///< the flight time of every pair, follower or aircraft
+  std::vector<ExposureStat> rows;  ///< every Exposed, in its order
+};
+
 struct CampaignStats {
   long runs{0};
   std::map<std::string, long> statuses;
   std::vector<MetricStat> metrics;
   std::vector<EventStat> events;  ///< each class as the followers' figure, the leader's apart
   std::vector<EventBreakdown> breakdown;  ///< classes with events, by every dimension
+  std::vector<ClassExposure> exposure;    ///< the same classes, against their exposure
   std::vector<EventStat> selected;        ///< what the requirements select
 };
 
