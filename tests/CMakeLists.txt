@@ -29,6 +29,7 @@ add_executable(wingman_integration_tests
   integration/cli_test.cpp
   integration/design_test.cpp
   integration/events_test.cpp
+  integration/exposure_test.cpp
   integration/law_variants_test.cpp
   integration/live_test.cpp
   integration/pid_formation_test.cpp
