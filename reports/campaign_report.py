@@ -7,8 +7,11 @@ each event class by pair or aircraft, phase and circumstance, where its events a
 leader frame and on the map), which dispersed values drive it, and its worst event replayed.
 With --compare, a second campaign (for example the same one flown with tuned gains) is drawn
 beside the first.
+Each class's circumstances are shown against their exposure too (the flight time during
+which each held), with the rate ratio and its interval, so that a driver stands out from the
+background (--no-exposure leaves that out).
 Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--why-replays N]
-[--wingman BIN]"""
+[--wingman BIN] [--no-exposure]"""
 
 import argparse
 import html
@@ -648,7 +651,68 @@ def worst_event_table(campaigns, cls, kind, counts, worst_events):
     return "".join(h + plots)
 
 
-def why_section(campaigns, classes, worst_events):
+EXPOSURE_UNITS = {"pair_s": "pair-seconds", "follower_s": "follower-seconds",
+                  "aircraft_s": "aircraft-seconds"}
+
+
+def class_exposure(c, cls):
+    """The class's circumstances against its exposure (`wingman stats --json`'s exposure)."""
+    return next((x for x in c.stats.get("exposure", []) if x["class"] == cls), None)
+
+
+def ratio_text(r):
+    """A rate ratio and its interval; null beside defined is +inf."""
+    if not r["defined"]:
+        return "–"
+    v = [("inf" if r[k] is None else fmt(r[k], 3)) for k in ("rate_ratio", "lower95", "upper95")]
+    return "%s [%s, %s]" % tuple(v)
+
+
+def exposure_table(campaigns, cls):
+    """Each circumstance's and phase's share of the class's events beside its share of the
+    exposure, and the rate ratio with its exact 95 % interval; a driver (interval above 1) in
+    red, a circumstance with fewer events than its exposure (below 1) in green."""
+    xs = [class_exposure(c, cls) for c in campaigns]
+    if not any(xs):
+        return "<p>No exposure in these stores.</p>"
+    names = [r["circumstance"] for x in xs if x for r in x["rows"]]
+    names = list(dict.fromkeys(names))
+    units = {x["unit"] for x in xs if x}
+    h = ["<p>Against exposure (%s: the flight time during which each held, sampled at every link "
+         "tick): the share of the events that had it at their start beside the share of the "
+         "exposure, and the rate ratio, events per exposure with it over without it (exact 95 %% "
+         "interval, conditional binomial). A circumstance that holds all the time explains "
+         "nothing (no ratio), and one that holds for 99 %% of it or more is background "
+         "(<span class='background'>grey</span>: what is left without it, typically the "
+         "first tick of every run, is too particular to compare with); one whose interval is "
+         "above 1 drives the events (<span class='fail'>red</span>), below 1 goes with fewer "
+         "(<span class='pass'>green</span>).</p>" % html.escape(
+             ", ".join(EXPOSURE_UNITS.get(u, u) for u in sorted(units)))]
+    h.append("<table><tr><th>circumstance</th>")
+    h += ["<th>%s: events with it</th><th>exposure with it</th><th>rate ratio [95 %%]</th>"
+          % html.escape(c.name) for c in campaigns]
+    h.append("</tr>")
+    for name in names:
+        cells = []
+        shown = False
+        for x in xs:
+            r = next((r for r in x["rows"] if r["circumstance"] == name), None) if x else None
+            if r is None:
+                cells.append("<td></td><td></td><td></td>")
+                continue
+            shown = shown or r["events"] > 0 or r["exposure_s"] > 0
+            cls_ = (" class='fail'" if r["driver"] else " class='pass'" if r["below"] else
+                    " class='background'" if r.get("background") else "")
+            cells.append("<td>%d of %d = %s %%</td><td>%s %%</td><td%s>%s</td>" % (
+                r["events"], x["events"], fmt(100 * r["event_share"], 3),
+                fmt(100 * r["exposure_share"], 3), cls_, ratio_text(r)))
+        if shown:  # never held and never had: says nothing
+            h.append("<tr><td>%s</td>%s</tr>" % (html.escape(name), "".join(cells)))
+    h.append("</table>")
+    return "".join(h)
+
+
+def why_section(campaigns, classes, worst_events, exposure=True):
     h = ["<h2>Why: the events by pair, phase and circumstance</h2>"]
     if not classes:
         return h[0] + "<p>No events in any run: nothing to explain.</p>"
@@ -658,6 +722,8 @@ def why_section(campaigns, classes, worst_events):
              "the event's start; those that never held are left out.</p>")
     for cls, kind, counts in classes:
         h.append("<h3>%s</h3>" % cls + breakdown_table(campaigns, cls, counts))
+        if exposure:
+            h.append("<h4>Against exposure</h4>" + exposure_table(campaigns, cls))
         h.append("<h4>Where</h4><img src='%s'>" % where_png(cls))
         h.append("<h4>Drivers</h4>" + drivers_table(campaigns, kind, counts))
         h.append("<h4>The worst event, replayed</h4>" +
@@ -674,6 +740,8 @@ def main():
     ap.add_argument("--why-replays", type=int, default=4,
                     help="at most this many more replays: each event class's worst event")
     ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
+    ap.add_argument("--no-exposure", action="store_true",
+                    help="leave out the why-section's circumstances against their exposure")
     a = ap.parse_args()
     os.makedirs(a.outdir, exist_ok=True)
     campaigns = [Campaign(a.store, a.wingman)]
@@ -698,7 +766,7 @@ def main():
     h = ["<!doctype html><html><head><meta charset='utf-8'><title>%s</title><style>"
          "body{font-family:sans-serif;max-width:1300px;margin:auto}"
          "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
-         ".pass{background:#dfd}.fail{background:#fdd}.leader{background:#eef}img{max-width:100%%}"
+         ".pass{background:#dfd}.fail{background:#fdd}.background{background:#eee}.leader{background:#eef}img{max-width:100%%}"
          "</style></head><body>"
          % html.escape(title), "<h1>%s</h1>" % html.escape(title)]
     h.append("<table><tr><th></th>%s</tr>" % "".join("<th>%s</th>" % html.escape(c.name) for c in campaigns))
@@ -739,7 +807,7 @@ def main():
         for why, r, verdict, png in done:
             if png:
                 h.append("<p>run %d (%s)</p><img src='%s'>" % (r["run_id"], why, png))
-    h.append(why_section(campaigns, classes, worst_events))
+    h.append(why_section(campaigns, classes, worst_events, exposure=not a.no_exposure))
     h.append("<p>Generated by reports/campaign_report.py from %s.</p></body></html>"
              % html.escape(", ".join(c.path for c in campaigns)))
     with open(os.path.join(a.outdir, "report.html"), "w") as f:

@@ -35,7 +35,8 @@ sed -e "s#^scenario: .*#scenario: $src/tests/data/mc-scenario.yaml#" -e 's/^runs
   --worst 0 --wingman "$wm" > "$tmp/ereport.out"
 grep -Eq "\(([1-9]) runs replayed, 0 differ\)" "$tmp/ereport.out" || fail "the worst event's replay: $(cat "$tmp/ereport.out")"
 for want in "<h3>separation_below_threshold</h3>" "pair=follower-follower" "<h4>Where</h4>" \
-            "<h4>Drivers</h4>" "bit-identical" "c0-run-"; do
+            "<h4>Drivers</h4>" "bit-identical" "c0-run-" "<h4>Against exposure</h4>" \
+            "pair-seconds" "<td>link_dropped</td>"; do
   grep -q -- "$want" "$tmp/ereport/report.html" || fail "the events report lacks '$want'"
 done
 test -s "$tmp/ereport/why-where-separation_below_threshold.png" || fail "no why-where plot"
