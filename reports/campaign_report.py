@@ -766,7 +766,8 @@ def main():
     h = ["<!doctype html><html><head><meta charset='utf-8'><title>%s</title><style>"
          "body{font-family:sans-serif;max-width:1300px;margin:auto}"
          "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
-         ".pass{background:#dfd}.fail{background:#fdd}.background{background:#eee}.leader{background:#eef}img{max-width:100%%}"
+         ".pass{background:#dfd}.fail{background:#fdd}.background{background:#eee}"
+         ".leader{background:#eef}img{max-width:100%%}"
          "</style></head><body>"
          % html.escape(title), "<h1>%s</h1>" % html.escape(title)]
     h.append("<table><tr><th></th>%s</tr>" % "".join("<th>%s</th>" % html.escape(c.name) for c in campaigns))
