@@ -335,10 +335,10 @@ std::chrono::steady_clock::time_point DeadlineAfter(double s) {
 /// a step in their order (docs/ARCHITECTURE.md, "Rules" 2). Each stage reads what the ones
 /// before it wrote at this step: the entries due at t; sensing (every aircraft's kinematics,
 /// the leader's data and frame, its pilot); the link tick (shared data, fields, solves, the
-/// stall watch); the gusts; the budget; guidance (every aircraft's targets); the aircraft
-/// stage (control and dynamics, in SIMD lanes); the world metrics and events at t (on the
-/// positions at t, which nothing since sensing has changed); the aircraft metrics; the
-/// envelope.
+/// stall watch); at a link tick, the exposure sample; the gusts; the budget; guidance (every
+/// aircraft's targets); the aircraft stage (control and dynamics, in SIMD lanes); the world metrics
+/// and events at t (on the positions at t, which nothing since sensing has changed); the aircraft
+/// metrics; the envelope.
 class Flight {
  public:
   /// `batch`: the number of runs flown side by side with it (its wall-clock budget is its own

@@ -295,6 +295,21 @@ TEST(Exposure, TheExposureTableRoundTripsThroughStoreExportAndReplay) {
   ASSERT_EQ(Cli("export " + p + " --csv --table exposure --out " + csv), 0);
   EXPECT_EQ(Slurp(csv).rfind("run_id,seq,a,b,who,flown_s,leader_inside_s,slot_inside_s,", 0), 0u);
   EXPECT_EQ(Cli("replay " + p + " --run 3 >/dev/null"), 0);
+  // wingman stats --json: every class with events against its exposure, every row's figures.
+  const std::string stats = TestPath("stats.json");
+  ASSERT_EQ(Cli("stats " + p + " --json > " + stats), 0);
+  const nlohmann::json x = nlohmann::json::parse(Slurp(stats))["exposure"];
+  ASSERT_FALSE(x.empty());
+  for (const nlohmann::json& cls : x) {
+    EXPECT_GT(cls["events"].get<long>(), 0) << cls["class"];
+    EXPECT_GT(cls["exposure_s"].get<double>(), 0.0) << cls["class"];
+    ASSERT_EQ(cls["rows"].size(), static_cast<std::size_t>(kExposedCount));
+    for (const char* key :
+         {"circumstance", "events", "event_share", "exposure_s", "exposure_share", "defined",
+          "rate_ratio", "lower95", "upper95", "background", "driver", "below"}) {
+      EXPECT_TRUE(cls["rows"][2].contains(key)) << key;
+    }
+  }
   // A changed exposure cell: the row no longer matches its checksum.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(p.c_str(), &db), SQLITE_OK);
