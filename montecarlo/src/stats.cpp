@@ -33,8 +33,9 @@ RateRatio ExposureRateRatio(long events_with, long events, double exposure_with,
   // Events with and without a circumstance as Poisson counts over their exposures T1, T0:
   // conditional on the total E, those with are binomial(E, pi), pi = R T1 / (R T1 + T0), so
   // that the rate ratio is R = pi / (1 - pi) * T0 / T1, and the exact interval of pi
-  // (Clopper & Pearson 1934) maps to R's. Przyborowski & Wilenski (1940), Biometrika 31,
-  // 313-323; the interval of R's `rateratio.test` (Fay 2010, The R Journal 2(1), 53-58).
+  // (Clopper & Pearson 1934, Biometrika 26, 404-413) maps to R's. Przyborowski & Wilenski
+  // (1940), Biometrika 31, 313-323; the interval of R's `rateratio.test` (Fay 2010, The R
+  // Journal 2(1), 53-58).
   RateRatio r;
   const double without = exposure - exposure_with;
   if (events <= 0 || !(exposure_with > 0) || !(without > 0)) return r;
