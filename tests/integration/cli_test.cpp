@@ -264,7 +264,7 @@ TEST(Cli, CampaignStoreExportAndStats) {
   r = Wingman("export --schema");
   ASSERT_EQ(r.status, 0) << r.err;
   const nlohmann::json schema = nlohmann::json::parse(r.out);
-  ASSERT_EQ(schema["tables"].size(), 4u);
+  ASSERT_EQ(schema["tables"].size(), 5u);
   for (const auto& [table, columns] : schema["tables"].items()) {
     std::string header = "run_id,seq";
     for (const auto& c : columns) header += "," + c["name"].get<std::string>();

@@ -76,10 +76,11 @@ TEST(StoreFaults, AStoreAtItsSizeLimitStopsFlyingKeepsItsRowsAndResumesToTheSame
   auto t0 = Clock::now();
   ASSERT_EQ(Cli("mc " + camp + " --out " + whole + " --threads 2 --quiet >/dev/null"), 0);
   const double whole_s = Since(t0);
-  // SQLite's max_page_count: the store cannot grow past 100 pages of 4 KiB (a fifth of what
-  // the campaign needs), as on a full disk.
+  // SQLite's max_page_count: the store cannot grow past 200 pages of 4 KiB (a quarter of the
+  // 3.3 MB the campaign needs since the exposure table; a batch of 256 runs takes about 420
+  // kB), as on a full disk.
   t0 = Clock::now();
-  EXPECT_EQ(Shell("WINGMAN_TEST_STORE_MAX_PAGES=100 " + std::string(WINGMAN_BINARY) + " mc " +
+  EXPECT_EQ(Shell("WINGMAN_TEST_STORE_MAX_PAGES=200 " + std::string(WINGMAN_BINARY) + " mc " +
                   camp + " --out " + limited + " --threads 2 --quiet >/dev/null 2>" + err),
             kExitStoreFault);
   const double limited_s = Since(t0);
