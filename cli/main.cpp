@@ -23,6 +23,7 @@
 #include "live.h"
 #include "mc_commands.h"
 #include "programs.h"
+#include "sensitivity_command.h"
 #include "tune_command.h"
 #include "wingman/config.h"
 #include "wingman/handling.h"
@@ -321,6 +322,8 @@ int main(int argc, char** argv) {
   wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
   wingman::cli::TuneArgs tune;
   wingman::cli::AddTuneCommand(app, &tune);
+  wingman::cli::SensitivityArgs sensitivity;
+  wingman::cli::AddSensitivityCommand(app, &sensitivity);
   wingman::cli::LiveArgs live;
   wingman::cli::AddLiveCommand(app, &live);
   try {
@@ -366,6 +369,8 @@ int main(int argc, char** argv) {
     helper = "wingman-tune";
   } else if (*live.cmd && !WINGMAN_CLI_LIVE) {
     helper = "wingman-live";
+  } else if (*sensitivity.cmd && !WINGMAN_CLI_ANALYSIS) {
+    helper = "wingman-analysis";
   }
   if (helper) return wingman::cli::ExecHelper(helper, argv);
   auto dispatch = [&]() -> int {
@@ -378,6 +383,9 @@ int main(int argc, char** argv) {
 #endif
 #if WINGMAN_CLI_LIVE
       if (*live.cmd) return wingman::cli::RunLive(live);
+#endif
+#if WINGMAN_CLI_ANALYSIS
+      if (*sensitivity.cmd) return wingman::cli::RunSensitivity(sensitivity);
 #endif
       if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
       if (*fld) return RunField(config, field_time, field_follower, field_out, json);
