@@ -8,7 +8,9 @@ leader frame and on the map), which dispersed values drive it, and its worst eve
 With --compare, a second campaign (for example the same one flown with tuned gains) is drawn
 beside the first.
 Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--why-replays N]
-[--wingman BIN]"""
+[--wingman BIN] [--sensitivity DIR]
+With --sensitivity DIR (the output of `wingman sensitivity`), a section shows its Sobol indices
+with their intervals beside the store's rank correlations."""
 
 import argparse
 import html
@@ -253,6 +255,123 @@ def sensitivity_plot(c, out):
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return table
+
+
+# The sensitivity section (`wingman sensitivity CAMPAIGN --out DIR`, docs/ANALYSIS.md): the Sobol
+# indices of DIR/result.json beside the store's rank correlations with the same output.
+SOBOL_TARGET = {  # a requirement margin's event class: the metric column it moves with
+    "collision": "min_separation_m",
+    "separation_below_threshold": "min_separation_m",
+    "nfz_incursion": "no_fly_min_clearance_m",
+    "obstacle_contact": "obstacle_min_clearance_m",
+}
+
+
+def load_sobol(d):
+    """The result of `wingman sensitivity --out DIR`."""
+    path = os.path.join(d, "result.json")
+    try:
+        with open(path) as f:
+            res = json.load(f)
+    except (OSError, ValueError) as e:
+        sys.exit("campaign_report.py: --sensitivity %s: no readable result.json (%s); run "
+                 "`wingman sensitivity CAMPAIGN --metric M --runs N --out %s` first" % (d, e, d))
+    if res.get("command") != "sensitivity" or "inputs" not in res:
+        sys.exit("campaign_report.py: --sensitivity %s: %s is not a sensitivity result" % (d, path))
+    return res
+
+
+def sobol_rank_correlations(c, res):
+    """Each Sobol input's Spearman rank correlation, over the store's ok runs, with the output's
+    metric column (a dispersion's drawn value; None for a generator, the disturbances or an
+    output without a column)."""
+    out = res["output"]
+    col = out["metric"] if out["kind"] == "metric" else SOBOL_TARGET.get(out["metric"], out["metric"])
+    ok = [r for r in c.rows if r["status"] == "ok"]
+    if not ok or col not in ok[0].keys():
+        return col, {}
+    drawn = [flat_dispersed(r) for r in ok]
+    rho = {}
+    for x in res["inputs"]:
+        k = x["input"]
+        pairs = [(d[k], r[col]) for d, r in zip(drawn, ok) if k in d and r[col] is not None]
+        if pairs:
+            rho[k] = spearman([p[0] for p in pairs], [p[1] for p in pairs])
+    return col, rho
+
+
+def sobol_plot(res, rho, col, out):
+    """Horizontal bars: S1 and ST with their intervals, and the rank correlation beside."""
+    inputs = res["inputs"]
+    names = [x["input"] for x in inputs]
+    y = list(range(len(names)))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 0.3 * len(names) + 1.8), sharey=True,
+                                 gridspec_kw={"width_ratios": [2, 1]})
+    for off, key, colour, label in ((-0.18, "first", "C0", "first order S1"),
+                                    (0.18, "total", "C1", "total order ST")):
+        v = [x[key] for x in inputs]
+        err = [[max(0.0, x[key] - x[key + "_lower"]) for x in inputs],
+               [max(0.0, x[key + "_upper"] - x[key]) for x in inputs]]
+        a1.barh([k + off for k in y], v, height=0.34, xerr=err, color=colour, label=label,
+                error_kw={"lw": 0.8, "capsize": 2})
+    a1.set_yticks(y)
+    a1.set_yticklabels(names, fontsize=7)
+    a1.invert_yaxis()
+    a1.axvline(0, color="k", lw=0.8)
+    a1.set_xlabel("Sobol index of %s (%s %d %% intervals)" % (
+        res["what"], res["interval"], round(100 * res["confidence"])))
+    a1.legend(fontsize=8, loc="lower right")
+    a1.grid(True, axis="x", alpha=0.3)
+    r = [rho.get(n) for n in names]
+    a2.barh(y, [0 if v is None or math.isnan(v) else v for v in r],
+            color=["C3" if v is not None and v < 0 else "C0" for v in r])
+    for k, v in zip(y, r):
+        if v is None:
+            a2.text(0.03, k, "no value to rank", fontsize=7, va="center", color="0.4")
+    a2.set_xlim(-1, 1)
+    a2.axvline(0, color="k", lw=0.8)
+    a2.set_xlabel("Spearman rank correlation with %s\n(the campaign store's runs)" % col)
+    a2.grid(True, axis="x", alpha=0.3)
+    fig.suptitle("%s: Sobol indices, N = %d (%d runs), beside rank correlations"
+                 % (res["campaign"], res["n"], res["runs"]), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+def sobol_section(c, res, rho, col, png, d):
+    """The section's HTML: what was estimated, the plot, and the table of every input."""
+    h = ["<h2>Sobol sensitivity</h2>",
+         "<p>%s from <code>%s</code>: first- and total-order Sobol indices of <b>%s</b> over the "
+         "campaign's %d inputs (each dispersion, each generator's block, and the disturbances: "
+         "the run id keying wind, noise and dropouts), a Saltelli design of N = %d base rows, "
+         "%d runs, seed %d; estimators %s (first) and %s (total), %s %d %% intervals. Sum of "
+         "S1: %.3f (1 minus it: the share of interactions). Mean %s, variance %s.</p>" % (
+             html.escape(res["campaign"]), html.escape(os.path.join(d, "result.json")),
+             html.escape(res["what"]), len(res["inputs"]), res["n"], res["runs"], res["seed"],
+             res["estimators"]["first"], res["estimators"]["total"], res["interval"],
+             round(100 * res["confidence"]), res["sum_first"], fmt(res["mean"]),
+             fmt(res["variance"]))]
+    if res.get("config_hash") != c.meta.get("config_hash"):
+        h.append("<p><b>Note:</b> the sensitivity ran another campaign file (hash %s) than the "
+                 "store's (%s): the rank correlations are the store's.</p>" % (
+                     html.escape(str(res.get("config_hash"))),
+                     html.escape(str(c.meta.get("config_hash")))))
+    h.append("<img src='%s'>" % png)
+    h.append("<table><tr><th>input</th><th>S1</th><th>95 %% interval</th><th>ST</th>"
+             "<th>95 %% interval</th><th>Spearman &rho; with %s</th></tr>" % html.escape(col))
+    for x in sorted(res["inputs"], key=lambda x: -x["total"]):
+        r = rho.get(x["input"])
+        h.append("<tr><td>%s</td><td>%.3f</td><td>[%.3f, %.3f]</td><td>%.3f</td>"
+                 "<td>[%.3f, %.3f]</td><td>%s</td></tr>" % (
+                     html.escape(x["input"]), x["first"], x["first_lower"], x["first_upper"],
+                     x["total"], x["total_lower"], x["total_upper"],
+                     "&ndash;" if r is None or math.isnan(r) else "%+.2f" % r))
+    h.append("</table><p>A rank correlation sees a monotone effect of one drawn value; S1 the "
+             "share of the variance an input explains alone, ST alone and with its interactions. "
+             "A choice (a category), a generator's block and the disturbances have no drawn number to "
+             "rank: the indices see them.</p>")
+    return "\n".join(h)
 
 
 def set_path(tree, path, value):
@@ -674,6 +793,8 @@ def main():
     ap.add_argument("--why-replays", type=int, default=4,
                     help="at most this many more replays: each event class's worst event")
     ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
+    ap.add_argument("--sensitivity", metavar="DIR",
+                    help="a `wingman sensitivity --out DIR`: its Sobol indices beside the ranks")
     a = ap.parse_args()
     os.makedirs(a.outdir, exist_ok=True)
     campaigns = [Campaign(a.store, a.wingman)]
@@ -723,6 +844,11 @@ def main():
                 html.escape(c.name), html.escape("; ".join(
                     "%s: %s" % (target, ", ".join("%s %+.2f" % kv for kv in top)) for target, top in t)),
                 png))
+    if a.sensitivity:
+        res = load_sobol(a.sensitivity)
+        col, rho = sobol_rank_correlations(campaigns[0], res)
+        sobol_plot(res, rho, col, os.path.join(a.outdir, "sobol.png"))
+        h.append(sobol_section(campaigns[0], res, rho, col, "sobol.png", a.sensitivity))
     h.append("<h2>Worst runs, replayed</h2>")
     for c, done in worst:
         h.append("<h3>%s</h3><table><tr><th>run</th><th>worst in</th><th>status</th>"
