@@ -276,6 +276,7 @@ nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOption
     } else {
       try {
         q = mc::EventRequirement(k);
+        q->origin = "--requirement " + k;
       } catch (const std::invalid_argument&) {
         throw std::invalid_argument(
             "--requirement: expected a requirement's number in " + c.file +

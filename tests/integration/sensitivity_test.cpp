@@ -340,6 +340,21 @@ TEST(Sensitivity, RefusesBadOptionsNamingThem) {
                     " --runs 1 --metric min_separation_m 2>/dev/null"),
             2);
   EXPECT_FALSE(fs::exists(out + "/runs.db"));
+  // Runs that fail have no output: the design is refused whole, with the count and the first
+  // (run 1 fails in A and in the 7 AB_i that keep its disturbance run id).
+  const std::string failing = mc::TestDir() + "/sens-failing.yaml";
+  std::string body = mc::Slurp(camp);
+  body.replace(body.find("scenario: mc-scenario.yaml"), 26,
+               "scenario: " + mc::kData + "mc-scenario.yaml");
+  std::ofstream(failing) << body << "test_faults: {throw: [1]}\n";
+  EXPECT_EQ(mc::Cli("sensitivity " + failing + " --out " + out +
+                    " --runs 4 --metric min_separation_m --quiet 2>" + err),
+            2);
+  EXPECT_NE(mc::Slurp(err).find("is undefined for 8 of 40 runs of the design (8 status error; "
+                                "the first: runs.db run 1"),
+            std::string::npos)
+      << mc::Slurp(err);
+  EXPECT_FALSE(fs::exists(out + "/result.json"));
 }
 
 }  // namespace

@@ -54,4 +54,11 @@ cp "$tmp/a.db" "$tmp/odd #?%41/a#b?c%41.db"
 /usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/odd #?%41/a#b?c%41.db" "$tmp/oreport" \
   --worst 1 --wingman "$wm" > "$tmp/oreport.out" || fail "a store path with #?%: $(cat "$tmp/oreport.out")"
 grep -q "mc-test" "$tmp/oreport/report.html" || fail "the odd-path report lacks its campaign"
+# The Sobol section: a small design of the test campaign beside its store's rank correlations.
+"$wm" sensitivity "$src/tests/data/mc-campaign.yaml" --metric min_separation_m --runs 8 \
+  --out "$tmp/sens" --quiet >/dev/null
+/usr/bin/python3 "$src/reports/campaign_report.py" "$tmp/a.db" "$tmp/sreport" --worst 0 \
+  --sensitivity "$tmp/sens" --wingman "$wm" > "$tmp/sreport.out" || fail "the Sobol section: $(cat "$tmp/sreport.out")"
+grep -q "<h2>Sobol sensitivity" "$tmp/sreport/report.html" || fail "the report lacks the Sobol section"
+test -s "$tmp/sreport/sobol.png" || fail "no sobol.png"
 echo "reports: ok"
