@@ -52,7 +52,11 @@ struct SaltelliDesign {
 [[nodiscard]] SaltelliDesign MakeSaltelliDesign(long n, int dims, std::vector<SobolInput> inputs,
                                                 std::uint64_t seed);
 
-/// The estimators of OpenTURNS 1.20 (SobolIndicesAlgorithm), by their names in its docs.
+/// The estimators of OpenTURNS 1.20 (SobolIndicesAlgorithm), by their names in its docs:
+/// Saltelli (2002, above), Jansen (1999, Comput. Phys. Commun. 117, 35), Martinez (2011, the
+/// correlation form; Baudin et al. 2016, "Numerical stability of Sobol' indices estimation
+/// formula"), Mauntz-Kucherenko (Sobol' et al. 2007, Reliab. Eng. Syst. Safe. 92, 957; the
+/// first-order form of Saltelli et al. 2010, Table 2).
 enum class SobolEstimator { kSaltelli, kJansen, kMartinez, kMauntzKucherenko };
 [[nodiscard]] const char* EstimatorName(SobolEstimator e);
 /// saltelli, jansen, martinez, mauntz-kucherenko; throws std::invalid_argument otherwise.
