@@ -43,8 +43,10 @@ add_executable(wingman_integration_tests
   integration/store_test.cpp
   integration/tuner_test.cpp)
 target_include_directories(wingman_integration_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
+# wingman::analysis before wingman::tuner: listed after it, the core's static reference LAPACK
+# (CMakeLists.txt, the LQR) lands after Ceres's shared liblapack, and the LQR rounds differently.
 target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::montecarlo
-                      wingman::tuner wingman::analysis GTest::gtest_main nlohmann_json::nlohmann_json
+                      wingman::analysis wingman::tuner GTest::gtest_main nlohmann_json::nlohmann_json
                       PkgConfig::HTTPLIB wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
