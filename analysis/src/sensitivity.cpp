@@ -266,7 +266,7 @@ nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOption
   if (!o.requirement.empty()) {
     const std::string& k = o.requirement;
     if (k.find_first_not_of("0123456789") == std::string::npos) {
-      const unsigned long i = std::stoul(k);
+      const unsigned long i = k.size() > 9 ? 0 : std::stoul(k);
       if (i < 1 || i > c.requirements.size()) {
         throw std::invalid_argument("--requirement " + k + ": " + c.file + " has " +
                                     std::to_string(c.requirements.size()) +
