@@ -474,6 +474,27 @@ std::vector<GateResult> EvaluateRequirements(const CampaignStats& s,
       if (q.max) t << (g.value <= *q.max ? " <= " : " > ") << *q.max;
     }
     t << ": " << (g.pass ? "pass" : "FAIL");
+    // An upper bound on a probability that these runs could not show even with no event at all
+    // (0 events in n give an upper 95 % limit of about 3.7 / n): the FAIL says so and how many
+    // runs would.
+    if (e && !g.pass && q.stat == "probability_upper95" && q.max && e->n > 0) {
+      double lo = 0, least = 1;
+      ClopperPearson(0, e->n, &lo, &least);
+      if (least > *q.max) {
+        long need = e->n;
+        for (double up = least; up > *q.max; ClopperPearson(0, need, &lo, &up)) {
+          need = std::max(need + 1, static_cast<long>(std::ceil(need * up / *q.max)));
+        }
+        while (need > 1) {  // the least n that shows it (the bound falls with n)
+          double up = 1;
+          ClopperPearson(0, need - 1, &lo, &up);
+          if (up > *q.max) break;
+          --need;
+        }
+        t << " (cannot pass on " << e->n << " runs: 0 events give " << least << "; it needs "
+          << need << ")";
+      }
+    }
     g.text = t.str();
     out.push_back(g);
   }

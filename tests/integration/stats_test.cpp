@@ -114,6 +114,17 @@ TEST(Stats, QuantilesAndGate) {
   EXPECT_FALSE(g[2].known);
   const std::string xml = JUnitXml("t", g);
   EXPECT_NE(xml.find("tests=\"3\" failures=\"2\""), std::string::npos);
+  // A bound these runs cannot show even with no event: 0 collisions in 1000 give an upper 95 %
+  // limit of 0.0037 > 0.001; the FAIL says so, with the 3,688 runs that would (the least n with
+  // 1 - 0.025^(1/n) <= 0.001).
+  const auto c =
+      EvaluateRequirements(s, {{"collision", "probability_upper95", std::nullopt, 0.001, {}, "c"},
+                               {"collision", "probability_upper95", std::nullopt, 0.01, {}, "d"}});
+  EXPECT_FALSE(c[0].pass);
+  EXPECT_NE(c[0].text.find("cannot pass on 1000 runs"), std::string::npos) << c[0].text;
+  EXPECT_NE(c[0].text.find("it needs 3688)"), std::string::npos) << c[0].text;
+  EXPECT_TRUE(c[1].pass);
+  EXPECT_EQ(c[1].text.find("cannot pass"), std::string::npos) << c[1].text;
 }
 
 // The runs that never reached a shape they were ordered: of the ok runs with a shape ordered
