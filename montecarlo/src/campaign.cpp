@@ -1149,118 +1149,155 @@ std::vector<double> UnitOf(const std::string& dispersed_json) {
   return u;
 }
 
-SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
-                     const std::vector<Override>& overrides, std::span<const double> unit) {
-  CheckArithmetic();  // the draws' transforms call SLEEF
-  // At a point of the unit cube (UnitCubeOf), each draw reads its coordinate instead of its
-  // stream; `at` is the next coordinate.
-  const bool at_point = !unit.empty();
-  std::size_t at = 0;
-  if (at_point) {
-    const int dims = UnitCubeOf(c).dims;
-    if (static_cast<int>(unit.size()) != dims) {
-      throw std::invalid_argument("a point of " + std::to_string(unit.size()) +
-                                  " coordinates for a campaign of " + std::to_string(dims));
-    }
-    for (double u : unit) {
-      if (!(u > 0.0 && u < 1.0)) throw std::invalid_argument("a coordinate outside (0, 1)");
+namespace {
+
+/// Where a generator's entries went (list key, first index, count, the generator's line and
+/// key), for errors at their origin.
+struct Generated {
+  std::string list;
+  std::size_t first, count;
+  int line;
+  const char* key;
+};
+
+/// One run's sampling (SampleRun): the draws written into the scenario tree (in place into the
+/// thread's kept tree, or into a clone), the overrides, the generators, then the parse.
+class RunSampler {
+ public:
+  RunSampler(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+             const std::vector<Override>& overrides, std::span<const double> unit)
+      : c(c),
+        lhs(lhs),
+        run(run),
+        overrides(overrides),
+        unit(unit),
+        at_point(!unit.empty()),
+        where(c.scenario_file + " (run " + std::to_string(run) + ")"),
+        parsed(Parsed(c)),
+        kept(ThreadKeptTree(parsed, WritesOf(c, overrides))),
+        in_place(kept.kept),
+        tree(in_place ? kept.tree : YAML::Clone(parsed.scenario)) {
+    if (at_point) {
+      const int dims = UnitCubeOf(c).dims;
+      if (static_cast<int>(unit.size()) != dims) {
+        throw std::invalid_argument("a point of " + std::to_string(unit.size()) +
+                                    " coordinates for a campaign of " + std::to_string(dims));
+      }
+      for (double u : unit) {
+        if (!(u > 0.0 && u < 1.0)) throw std::invalid_argument("a coordinate outside (0, 1)");
+      }
     }
   }
-  const std::string where = c.scenario_file + " (run " + std::to_string(run) + ")";
-  const ParsedTexts& parsed = Parsed(c);
-  KeptTree& kept = ThreadKeptTree(parsed, WritesOf(c, overrides));
-  // In place into the kept tree (KeptTree), or into a clone.
-  const bool in_place = kept.kept;
-  YAML::Node tree = in_place ? kept.tree : YAML::Clone(parsed.scenario);
-  std::size_t write = 0;  // kept.targets'
-  // Writes the texts at `path`: one scalar, or a list of them when `list`.
-  auto put = [&](const std::string& path, const std::vector<std::string>& texts, bool list,
-                 const auto& origin) {
+
+  /// Each dispersion's draw, in the file's order.
+  void Dispersions() {
+    for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
+      const Dispersion& d = c.dispersions[di];
+      RandomStream stream(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
+      auto uniform = [&] { return at_point ? unit[at++] : stream.Uniform(); };
+      auto uniform_open = [&] { return at_point ? unit[at++] : stream.UniformOpen(); };
+      nlohmann::json record;
+      texts.clear();
+      auto origin = [&] {
+        return Source{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
+      };
+      if (d.dist == Distribution::kChoice) {
+        const std::size_t k =
+            std::min(d.choices.size() - 1, static_cast<std::size_t>(uniform() * d.choices.size()));
+        record = d.choices[k];
+        const YAML::Node& choice = parsed.choices[di][k];
+        if (in_place) {
+          texts.push_back(choice.Scalar());  // KeepTree: a plain scalar
+          Put(d.path, texts, false, origin);
+        } else {
+          SetAt(tree, d.path, YAML::Clone(choice), origin());
+        }
+      } else {
+        std::vector<double> xs;
+        for (int i = 0; i < d.components; ++i) {
+          double x;
+          if (d.dist == Distribution::kUniformInt) {
+            const double span = d.p2[i] - d.p1[i] + 1;
+            x = d.p1[i] + std::min(span - 1, std::floor(uniform() * span));
+          } else {
+            double u = uniform_open();
+            if (c.latin_hypercube && !at_point) {
+              u = (lhs.strata[dim][static_cast<std::size_t>(run)] + u) /
+                  static_cast<double>(c.runs);
+              ++dim;
+            }
+            x = Transform(d, i, u);
+          }
+          xs.push_back(x);
+          texts.push_back(NumberText(x));
+        }
+        Put(d.path, texts, d.components > 1, origin);
+        if (d.components == 1) {
+          record = xs[0];
+        } else {
+          record = xs;
+        }
+      }
+      drawn[d.path] = record;
+    }
+  }
+
+  /// The campaign's overrides, then the call's: they replace the draws of their keys and come
+  /// before the generators, which build on the scenario (a generated manoeuvre turns from the
+  /// leader's heading).
+  void Overrides() {
+    for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
+      for (const Override& o : *list) {
+        texts.assign(1, o.text.empty() ? NumberText(o.value) : o.text);
+        Put(o.path, texts, false, [&] { return OverrideSource(o); });
+      }
+    }
+  }
+
+  /// The generators, the campaign's disturbances and the parse; an error of a key the campaign
+  /// (or a tuning job) wrote is reported at the line that wrote it.
+  SampledRun Finish() {
+    SampledRun out;
+    try {
+      Generators();
+      if (!in_place && !c.disturbances_yaml.empty()) {
+        tree["disturbances"] = YAML::Clone(parsed.disturbances);
+      }
+      if (!kept.tried) KeepTree(c, parsed, overrides, tree, &kept);
+      out.scenario = ParseScenarioNode(tree, where);
+    } catch (const ConfigError& e) {
+      Attribute(e);
+    }
+    if (c.separation_threshold_m) {
+      out.scenario.metrics.separation_distance_m = *c.separation_threshold_m;
+    }
+    out.scenario.random_seed = c.seed;
+    out.scenario.random_run = static_cast<std::uint64_t>(run);
+    if (at_point) drawn["unit"] = std::vector<double>(unit.begin(), unit.end());
+    out.dispersed_json = drawn.dump();
+    return out;
+  }
+
+ private:
+  /// Writes the texts at `path`: one scalar, or a list of them when `list`.
+  template <typename Origin>
+  void Put(const std::string& path, const std::vector<std::string>& values, bool list,
+           const Origin& origin) {
     if (in_place) {
       std::vector<YAML::Node>& to = kept.targets[write++];
-      for (std::size_t i = 0; i < texts.size(); ++i) to[i] = texts[i];  // set in place
+      for (std::size_t i = 0; i < values.size(); ++i) to[i] = values[i];  // set in place
       return;
     }
     YAML::Node value;
     if (!list) {
-      value = YAML::Node(texts[0]);
+      value = YAML::Node(values[0]);
     } else {
-      for (const std::string& t : texts) value.push_back(YAML::Node(t));
+      for (const std::string& t : values) value.push_back(YAML::Node(t));
     }
     SetAt(tree, path, value, origin());
-  };
-  nlohmann::json drawn = nlohmann::json::object();
-  std::size_t dim = 0;
-  std::vector<std::string> texts;
-  for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
-    const Dispersion& d = c.dispersions[di];
-    RandomStream stream(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
-    auto uniform = [&] { return at_point ? unit[at++] : stream.Uniform(); };
-    auto uniform_open = [&] { return at_point ? unit[at++] : stream.UniformOpen(); };
-    nlohmann::json record;
-    texts.clear();
-    auto origin = [&] {
-      return Source{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
-    };
-    if (d.dist == Distribution::kChoice) {
-      const std::size_t k =
-          std::min(d.choices.size() - 1, static_cast<std::size_t>(uniform() * d.choices.size()));
-      record = d.choices[k];
-      const YAML::Node& choice = parsed.choices[di][k];
-      if (in_place) {
-        texts.push_back(choice.Scalar());  // KeepTree: a plain scalar
-        put(d.path, texts, false, origin);
-      } else {
-        SetAt(tree, d.path, YAML::Clone(choice), origin());
-      }
-    } else {
-      std::vector<double> xs;
-      for (int i = 0; i < d.components; ++i) {
-        double x;
-        if (d.dist == Distribution::kUniformInt) {
-          const double span = d.p2[i] - d.p1[i] + 1;
-          x = d.p1[i] + std::min(span - 1, std::floor(uniform() * span));
-        } else {
-          double u = uniform_open();
-          if (c.latin_hypercube && !at_point) {
-            u = (lhs.strata[dim][static_cast<std::size_t>(run)] + u) / static_cast<double>(c.runs);
-            ++dim;
-          }
-          x = Transform(d, i, u);
-        }
-        xs.push_back(x);
-        texts.push_back(NumberText(x));
-      }
-      put(d.path, texts, d.components > 1, origin);
-      if (d.components == 1) {
-        record = xs[0];
-      } else {
-        record = xs;
-      }
-    }
-    drawn[d.path] = record;
   }
-  // Overrides replace the draws of their keys and come before the generators, which build on
-  // the scenario (a generated manoeuvre turns from the leader's heading).
-  for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
-    for (const Override& o : *list) {
-      texts.assign(1, o.text.empty() ? NumberText(o.value) : o.text);
-      put(o.path, texts, false, [&] { return OverrideSource(o); });
-    }
-  }
-  SampledRun out;
-  // Where the generators' entries went (list key, first index, count, the generator's line
-  // and key), for errors at their origin.
-  struct Generated {
-    std::string list;
-    std::size_t first, count;
-    int line;
-    const char* key;
-  };
-  std::vector<Generated> generated;
-  // The generators and the scenario parser both read keys the campaign or a tuning job may
-  // have written: their errors are attributed below.
-  try {
+
+  void Generators() {
     RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
     // From the stream, one draw after the other; at a point, from each generator's block of
     // coordinates: its count, then a fixed number per entry (an entry's unused ones skipped).
@@ -1365,12 +1402,10 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
       tree["schedule"] = sched;
       drawn["generated_schedule"] = made;
     }
-    if (!in_place && !c.disturbances_yaml.empty()) {
-      tree["disturbances"] = YAML::Clone(parsed.disturbances);
-    }
-    if (!kept.tried) KeepTree(c, parsed, overrides, tree, &kept);
-    out.scenario = ParseScenarioNode(tree, where);
-  } catch (const ConfigError& e) {
+  }
+
+  /// Throws `e` again at the campaign's line that wrote its key, when one did.
+  [[noreturn]] void Attribute(const ConfigError& e) const {
     // The scenario's key was written by the campaign (or a tuning job): name that line. The
     // last writer of the key wins, as it did in the tree.
     std::optional<Source> by;
@@ -1411,14 +1446,35 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
                           (drawn_entry ? "entry drawn at '" : "value set at '") + set + "': " +
                           e.file() + ": " + (e.key().empty() ? "" : e.key() + ": ") + e.message());
   }
-  if (c.separation_threshold_m) {
-    out.scenario.metrics.separation_distance_m = *c.separation_threshold_m;
-  }
-  out.scenario.random_seed = c.seed;
-  out.scenario.random_run = static_cast<std::uint64_t>(run);
-  if (at_point) drawn["unit"] = std::vector<double>(unit.begin(), unit.end());
-  out.dispersed_json = drawn.dump();
-  return out;
+
+  const CampaignSpec& c;
+  const LatinHypercube& lhs;
+  const long run;
+  const std::vector<Override>& overrides;
+  const std::span<const double> unit;
+  const bool at_point;  ///< the draws read `unit`'s coordinates, the next at `at`
+  std::size_t at{0};
+  const std::string where;
+  const ParsedTexts& parsed;
+  KeptTree& kept;
+  const bool in_place;
+  YAML::Node tree;
+  std::size_t write{0};  ///< kept.targets' next
+  nlohmann::json drawn = nlohmann::json::object();
+  std::size_t dim{0};  ///< the Latin hypercube's next dimension
+  std::vector<std::string> texts;
+  std::vector<Generated> generated;
+};
+
+}  // namespace
+
+SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                     const std::vector<Override>& overrides, std::span<const double> unit) {
+  CheckArithmetic();  // the draws' transforms call SLEEF
+  RunSampler sampler(c, lhs, run, overrides, unit);
+  sampler.Dispersions();
+  sampler.Overrides();
+  return sampler.Finish();
 }
 
 }  // namespace wingman::mc
