@@ -204,12 +204,22 @@ int RunMc() {
     bool ok = true;
     std::cout << "gate (" << results.size() << " requirements)\n";
     for (const mc::GateResult& g : results) {
+      // A requirement with an estimate option is estimate's (docs/ANALYSIS.md): shown, not gated.
+      if (g.requirement.estimate) {
+        std::cout << "  " << g.text << " [not gated here: checked by `wingman estimate "
+                  << Quote(a.campaign) << " --gate`]\n";
+        continue;
+      }
       std::cout << "  " << g.text << "\n";
       ok = ok && g.pass;
     }
     if (!a.junit.empty()) {
       std::ofstream junit(a.junit);
-      junit << mc::JUnitXml(c.name, results);
+      std::vector<mc::GateResult> gated;
+      for (const mc::GateResult& g : results) {
+        if (!g.requirement.estimate) gated.push_back(g);
+      }
+      junit << mc::JUnitXml(c.name, gated);
       junit.close();
       if (!junit) throw mc::OutputFault(a.junit, errno);
       std::cout << "junit           " << a.junit << "\n";

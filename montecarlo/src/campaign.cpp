@@ -738,6 +738,29 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
                    "of collision, separation_below_threshold, nfz_incursion, obstacle_contact, "
                    "stalled, envelope_exit or non_finite");
       }
+      if (auto e = r.Sub("estimate")) {
+        const bool stat_ok = q.stat.rfind("probability", 0) == 0;
+        if (!IsProbability(q.metric) || !stat_ok) {
+          r.Fail(e->node(), r.Key("estimate"),
+                 "expected on a probability requirement (an event class or failed, stat "
+                 "probability, probability_lower95 or probability_upper95)");
+        }
+        Requirement::Estimate est;
+        est.method = e->OptString("method").value_or("subset");
+        if (est.method != "subset" && est.method != "crude") {
+          e->Fail(e->Raw("method"), e->Key("method"),
+                  "expected subset or crude, got '" + est.method + "'");
+        }
+        const bool subset = est.method == "subset";
+        const char* key = subset ? "runs_per_level" : "runs";
+        est.runs = e->Int(key, subset ? 1000 : 100000, subset ? 100 : 1, 100'000'000);
+        if (subset && est.runs % 10 != 0) {
+          e->Fail(e->Raw(key), e->Key(key),
+                  "expected a multiple of 10 (p0 = 0.1 of the runs seed the chains)");
+        }
+        e->Finish();
+        q.estimate = est;
+      }
       r.Finish();
       selector_lines.push_back(LineOf(rq[i]));
       c.requirements.push_back(q);

@@ -112,6 +112,13 @@ struct Requirement {
   std::optional<double> min, max;
   EventSelector select;  ///< event classes only
   std::string origin;
+  /// `estimate: {method: subset|crude, runs_per_level: N | runs: N}` on a probability: the
+  /// requirement is checked by `wingman estimate --gate` (docs/ANALYSIS.md), not by `mc --gate`.
+  struct Estimate {
+    std::string method;  ///< subset or crude
+    long runs{0};        ///< subset: runs per level; crude: runs
+  };
+  std::optional<Estimate> estimate{};
 };
 
 /// Test hooks: runs that throw, go NaN, hang (until the wall-clock budget) or crash the
