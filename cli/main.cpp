@@ -3,7 +3,7 @@
 //
 // The same source builds the front program `wingman` and its helpers (programs.h): each
 // parses the whole command line, runs the commands its libraries serve and hands the others
-// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE and _LIVE (0 or 1) say which
+// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE, _LIVE and _ANALYSIS (0 or 1) say which
 // parts this program holds; the core commands are in every one.
 
 #include <sys/statvfs.h>
@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "estimate_command.h"
 #include "json_out.h"
 #include "live.h"
 #include "mc_commands.h"
@@ -321,6 +322,8 @@ int main(int argc, char** argv) {
   wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
   wingman::cli::TuneArgs tune;
   wingman::cli::AddTuneCommand(app, &tune);
+  wingman::cli::EstimateArgs estimate;
+  wingman::cli::AddEstimateCommand(app, &estimate);
   wingman::cli::LiveArgs live;
   wingman::cli::AddLiveCommand(app, &live);
   try {
@@ -364,6 +367,8 @@ int main(int argc, char** argv) {
     }
   } else if (*tune.cmd && !WINGMAN_CLI_TUNE) {
     helper = "wingman-tune";
+  } else if (*estimate.cmd && !WINGMAN_CLI_ANALYSIS) {
+    helper = "wingman-analysis";
   } else if (*live.cmd && !WINGMAN_CLI_LIVE) {
     helper = "wingman-live";
   }
@@ -375,6 +380,9 @@ int main(int argc, char** argv) {
 #endif
 #if WINGMAN_CLI_TUNE
       if (*tune.cmd) return wingman::cli::RunTune(tune);
+#endif
+#if WINGMAN_CLI_ANALYSIS
+      if (*estimate.cmd) return wingman::cli::RunEstimate(estimate);
 #endif
 #if WINGMAN_CLI_LIVE
       if (*live.cmd) return wingman::cli::RunLive(live);

@@ -7,6 +7,7 @@
 //   wingman-mpi   the same, and mc --mpi                    (+ OpenMPI)
 //   wingman-tune  tune                                      (+ NLopt, Ceres)
 //   wingman-live  live                                      (+ cpp-httplib)
+//   wingman-analysis estimate                               (SQLite, OpenMP, Boost.Math)
 
 namespace wingman::cli {
 

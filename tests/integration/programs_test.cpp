@@ -120,7 +120,8 @@ TEST(Programs, ValidateAndHelpMapNoMpiTunerStoreOrLiveLibrary) {
   for (const std::vector<std::string>& args :
        {std::vector<std::string>{kFront, "validate", kScenario},
         std::vector<std::string>{kFront, "--help"},
-        std::vector<std::string>{kFront, "tune", "--help"}}) {
+        std::vector<std::string>{kFront, "tune", "--help"},
+        std::vector<std::string>{kFront, "estimate", "--help"}}) {
     const Mapped m = RunAndReadMaps(args);
     ASSERT_EQ(m.status, 0) << args[1];
     // The maps were read: the program itself is among them.
