@@ -83,8 +83,8 @@ std::vector<double> Margins(const mc::PointFlyer& f, const mc::Requirement& q,
   return g;
 }
 
-/// Au & Beck (2001), eqs. 27-29: the correlation factor gamma of a level's indicator
-/// I[j][t] (chain j, step t; Nc chains of Ns states) with mean p.
+/// Au & Beck (2001), the CoV of a level's estimate: the correlation factor gamma of a level's
+/// indicator I[j][t] (chain j, step t; Nc chains of Ns states) with mean p.
 double Gamma(const std::vector<std::vector<char>>& ind, double p) {
   const long nc = static_cast<long>(ind.size());
   const long ns = nc ? static_cast<long>(ind[0].size()) : 0;
@@ -225,12 +225,12 @@ EstimateResult Subset(mc::PointFlyer& f, const mc::Requirement& q, const Estimat
     }
     previous = b;
     // Level k + 1: a chain from each of the nc seeds (the smallest margins), ns states each,
-    // by the modified Metropolis algorithm (Au & Beck 2001, section 4): per coordinate j, a
+    // by the modified Metropolis algorithm (Au & Beck 2001): per coordinate j, a
     // uniform proposal around the state, kept with probability min(1, phi(candidate) /
     // phi(state)); the candidate run is flown (fresh disturbances: a new run id) and taken
     // when its margin is at or below b, else the chain keeps its state and that state's
     // stored margin. The proposal's spread adapts (Papaioannou, Betz, Zwirglmaier & Straub
-    // 2015, "MCMC algorithms for subset simulation", section 4.3): coordinate j's standard
+    // 2015, "MCMC algorithms for subset simulation", adaptive scaling): coordinate j's standard
     // deviation is min(lambda sd_j, 1), sd_j the seeds' spread in j, and after each step of
     // the nc chains log lambda += (acceptance - 0.44) / sqrt(step), carried to the next level.
     std::vector<State> next(static_cast<std::size_t>(n));
