@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "wingman/math.h"
 #include "wingman/mc/design.h"
 #include "wingman/mc/stats.h"
 #include "wingman/random.h"
@@ -26,9 +27,10 @@ constexpr std::uint64_t kStreamChain = 0x657374'0001ULL;   // level k's chain j:
 /// Runs flown per Fly call in crude sampling: records are reduced to margins block by block.
 constexpr long kCrudeBlock = 4096;
 
-/// The standard normal CDF and its inverse (Boost.Math).
-double Phi(double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); }
-double PhiInv(double u) { return -std::sqrt(2.0) * boost::math::erfc_inv(2.0 * u); }
+/// The standard normal CDF (SLEEF's erfc, wingman/math.h: the same bits on any libm) and its
+/// inverse (Boost.Math's erf_inv, as the campaign's normal dispersions use it).
+double Phi(double z) { return 0.5 * math::Erfc(-z / std::sqrt(2.0)); }
+double PhiInv(double u) { return std::sqrt(2.0) * boost::math::erf_inv(2.0 * u - 1.0); }
 
 /// The cube point of a normal-space point: Phi per coordinate, kept inside (0, 1).
 std::vector<double> ToUnit(const std::vector<double>& z) {
@@ -277,7 +279,7 @@ EstimateResult Subset(mc::PointFlyer& f, const mc::Requirement& q, const Estimat
           const double zc = cur.z[static_cast<std::size_t>(c)];
           const double xi = zc + (2.0 * rng[static_cast<std::size_t>(j)].Uniform() - 1.0) *
                                      half[static_cast<std::size_t>(c)];
-          const double ratio = std::exp(0.5 * (zc * zc - xi * xi));
+          const double ratio = math::Exp(0.5 * (zc * zc - xi * xi));
           if (rng[static_cast<std::size_t>(j)].Uniform() < ratio) {
             z[static_cast<std::size_t>(c)] = xi;
             moved = true;
@@ -304,8 +306,8 @@ EstimateResult Subset(mc::PointFlyer& f, const mc::Requirement& q, const Estimat
         }
       }
       accepted += taken;
-      lambda *= std::exp((static_cast<double>(taken) / static_cast<double>(nc) - 0.44) /
-                         std::sqrt(static_cast<double>(t)));
+      lambda *= math::Exp((static_cast<double>(taken) / static_cast<double>(nc) - 0.44) /
+                          std::sqrt(static_cast<double>(t)));
       lambda = std::clamp(lambda, 1e-3, 1e3);
       next_run += static_cast<long>(which.size());
       lv.runs += static_cast<long>(which.size());
@@ -353,7 +355,7 @@ std::string EventLabel(const mc::Requirement& q) {
 }
 
 void LognormalInterval(double p, double cov, double* lower, double* upper) {
-  const double k = std::exp(1.96 * std::sqrt(std::log1p(cov * cov)));
+  const double k = math::Exp(1.96 * std::sqrt(math::Log(1.0 + cov * cov)));
   *lower = p / k;
   *upper = p * k;
 }
