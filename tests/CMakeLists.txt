@@ -28,6 +28,7 @@ add_executable(wingman_integration_tests
   integration/campaign_test.cpp
   integration/cli_test.cpp
   integration/design_test.cpp
+  integration/estimate_test.cpp
   integration/events_test.cpp
   integration/exposure_test.cpp
   integration/law_variants_test.cpp
