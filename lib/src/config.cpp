@@ -5,6 +5,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -721,6 +722,25 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
     s.metrics.separation_distance_m =
         mm->Number("separation_distance_m", s.metrics.separation_distance_m, kNonNegative);
     mm->Finish();
+  }
+  if (auto rnd = m.Sub("random")) {
+    // The key of the run's disturbance streams: a campaign run's (seed, run id), so that the
+    // scenario file of a sampled run (wingman falsify) flies that run.
+    auto whole = [&](const char* k, std::uint64_t def) {
+      const YAML::Node v = rnd->Raw(k);
+      if (!v) return def;
+      std::uint64_t x = 0;
+      const std::string t = v.IsScalar() ? v.Scalar() : std::string();
+      const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), x);
+      if (t.empty() || ec != std::errc() || end != t.data() + t.size()) {
+        rnd->Fail(v, rnd->Key(k),
+                  "expected an integer in [0, 18446744073709551615], got " + Describe(v));
+      }
+      return x;
+    };
+    s.random_seed = whole("seed", s.random_seed);
+    s.random_run = whole("run", s.random_run);
+    rnd->Finish();
   }
   const std::string fm = m.Choice("follower_mode", "formation", {"formation", "autonomous"});
   s.follower_mode = fm == "formation" ? FollowerMode::kFormation : FollowerMode::kAutonomous;
