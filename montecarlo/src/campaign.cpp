@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -1108,8 +1109,12 @@ std::vector<double> UnitOf(const std::string& dispersed_json) {
   return u;
 }
 
-SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
-                     const std::vector<Override>& overrides, std::span<const double> unit) {
+namespace {
+
+/// SampleRun, keeping a copy of the sampled scenario's tree in `tree_out` when given.
+SampledRun Sample(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                  const std::vector<Override>& overrides, std::span<const double> unit,
+                  YAML::Node* tree_out) {
   CheckArithmetic();  // the draws' transforms call SLEEF
   // At a point of the unit cube (UnitCubeOf), each draw reads its coordinate instead of its
   // stream; `at` is the next coordinate.
@@ -1377,7 +1382,113 @@ SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
   out.scenario.random_run = static_cast<std::uint64_t>(run);
   if (at_point) drawn["unit"] = std::vector<double>(unit.begin(), unit.end());
   out.dispersed_json = drawn.dump();
+  if (tree_out) *tree_out = YAML::Clone(tree);
   return out;
+}
+
+}  // namespace
+
+SampledRun SampleRun(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                     const std::vector<Override>& overrides, std::span<const double> unit) {
+  return Sample(c, lhs, run, overrides, unit, nullptr);
+}
+
+std::string SampledScenarioYaml(const CampaignSpec& c, const LatinHypercube& lhs, long run,
+                                const std::vector<Override>& overrides,
+                                std::span<const double> unit) {
+  YAML::Node tree;
+  const SampledRun s = Sample(c, lhs, run, overrides, unit, &tree);
+  // What SampleRun sets on the parsed scenario rather than in its tree.
+  if (c.separation_threshold_m) {
+    tree["metrics"]["separation_distance_m"] = NumberText(*c.separation_threshold_m);
+  }
+  YAML::Node key;
+  key["seed"] = std::to_string(s.scenario.random_seed);
+  key["run"] = std::to_string(s.scenario.random_run);
+  tree["random"] = key;
+  YAML::Emitter e;
+  e << tree;
+  return std::string(e.c_str()) + "\n";
+}
+
+double LogDensity(const Dispersion& d, int i, double x) {
+  const double kLog2Pi = std::log(2.0 * std::numbers::pi);
+  switch (d.dist) {
+    case Distribution::kUniform:
+      return d.p2[i] > d.p1[i] ? -std::log(d.p2[i] - d.p1[i]) : 0.0;
+    case Distribution::kLogUniform:
+      return d.p2[i] > d.p1[i] ? -std::log(x) - std::log(std::log(d.p2[i]) - std::log(d.p1[i]))
+                               : 0.0;
+    case Distribution::kNormal: {
+      if (d.p2[i] == 0) return 0.0;  // a point mass
+      const double z = (x - d.p1[i]) / d.p2[i];
+      return -0.5 * z * z - std::log(d.p2[i]) - 0.5 * kLog2Pi;
+    }
+    case Distribution::kTruncatedNormal: {
+      const double z = (x - d.p1[i]) / d.p2[i];
+      const double mass =
+          NormalCdf((d.hi[i] - d.p1[i]) / d.p2[i]) - NormalCdf((d.lo[i] - d.p1[i]) / d.p2[i]);
+      return -0.5 * z * z - std::log(d.p2[i]) - 0.5 * kLog2Pi - std::log(mass);
+    }
+    case Distribution::kUniformInt:
+      return -std::log(d.p2[i] - d.p1[i] + 1);
+    case Distribution::kChoice:
+      return -std::log(static_cast<double>(d.choices.size()));
+  }
+  return 0.0;
+}
+
+double DrawLogDensity(const CampaignSpec& c, std::span<const double> unit) {
+  const UnitCube cube = UnitCubeOf(c);
+  if (static_cast<int>(unit.size()) != cube.dims) {
+    throw std::invalid_argument("a point of " + std::to_string(unit.size()) +
+                                " coordinates for a campaign of " + std::to_string(cube.dims));
+  }
+  double sum = 0.0;
+  std::size_t at = 0;
+  for (const Dispersion& d : c.dispersions) {
+    const int n = d.dist == Distribution::kChoice ? 1 : d.components;
+    for (int i = 0; i < n; ++i, ++at) {
+      const bool continuous =
+          d.dist != Distribution::kChoice && d.dist != Distribution::kUniformInt;
+      sum += LogDensity(d, i, continuous ? Transform(d, i, unit[at]) : 0.0);
+    }
+  }
+  auto range = [](const Range& r) { return r.max > r.min ? -std::log(r.max - r.min) : 0.0; };
+  // A generator's block: its count (a probability), then each drawn entry's values.
+  auto count = [&](int lo, int hi) {
+    const int k = lo + std::min(hi - lo, static_cast<int>(unit[at] * (hi - lo + 1)));
+    sum -= std::log(hi - lo + 1.0);
+    return k;
+  };
+  if (c.obstacles) {
+    const ObstacleGenerator& o = *c.obstacles;
+    const int n = count(o.count_min, o.count_max);
+    for (int k = 0; k < n; ++k) {
+      const double moving = unit[at + 1 + static_cast<std::size_t>(k * kObstacleCoordinates) + 5];
+      sum += range(o.north_m) + range(o.east_m) + range(o.altitude_m) + range(o.radius_m) +
+             range(o.tolerance_m) + range(o.course_deg);
+      const double p = o.moving_probability;
+      if (p > 0.0 && p < 1.0) sum += std::log(moving < p ? p : 1.0 - p);
+      if (moving < p) sum += range(o.speed_mps);
+    }
+    at += 1 + static_cast<std::size_t>(kObstacleCoordinates * o.count_max);
+  }
+  if (c.shapes) {
+    const int n = count(c.shapes->count_min, c.shapes->count_max);
+    for (int k = 0; k < n; ++k) {
+      sum += range(c.shapes->time_s) - std::log(static_cast<double>(c.shapes->shapes.size()));
+    }
+    at += 1 + static_cast<std::size_t>(kShapeCoordinates * c.shapes->count_max);
+  }
+  if (c.manoeuvres) {
+    const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
+    for (int k = 0; k < n; ++k) {
+      sum += range(c.manoeuvres->time_s) + range(c.manoeuvres->heading_change_deg) +
+             range(c.manoeuvres->vertical_speed_mps);
+    }
+  }
+  return sum;
 }
 
 }  // namespace wingman::mc

@@ -209,6 +209,22 @@ inline constexpr int kManoeuvreCoordinates = 3;  ///< time, heading change, vert
                                    const std::vector<Override>& overrides = {},
                                    std::span<const double> unit = {});
 
+/// The scenario file of SampleRun's run (the same arguments): the sampled tree with the
+/// campaign's separation threshold and the run's disturbance key (`random: {seed, run}`), so
+/// that `wingman sim` of the file flies that run bit for bit.
+[[nodiscard]] std::string SampledScenarioYaml(const CampaignSpec& c, const LatinHypercube& lhs,
+                                              long run, const std::vector<Override>& overrides,
+                                              std::span<const double> unit);
+
+/// The log density of value `x` of component `component` under a dispersion's distribution
+/// (per unit of the value); a uniform integer's or a choice's log probability (x unused).
+[[nodiscard]] double LogDensity(const Dispersion& d, int component, double x);
+/// The log likelihood of the draws a point of the unit cube makes: LogDensity of each
+/// dispersion's value, plus each generator's count and drawn entries (uniform ranges, the
+/// moving flag, the shape) as their densities or probabilities. Throws std::invalid_argument
+/// on a point of the wrong size.
+[[nodiscard]] double DrawLogDensity(const CampaignSpec& c, std::span<const double> unit);
+
 /// Whether this thread's next SampleRun of `c` with `overrides` writes its draws into the
 /// scenario tree it kept from the run before, in place, rather than into a clone of the parsed
 /// scenario (the same scenario either way; docs/MONTECARLO.md, "Sampling").
