@@ -143,6 +143,7 @@ endif()
 add_subdirectory(lib)
 add_subdirectory(montecarlo)
 add_subdirectory(tuner)
+add_subdirectory(analysis)
 add_subdirectory(cli)
 
 if(WINGMAN_FUZZ)

@@ -29,7 +29,7 @@ function(wingman_program name)
   add_executable(${name} main.cpp ${P_SOURCES})
   target_link_libraries(${name} PRIVATE wingman_cli_common ${P_LIBRARIES})
   set(defs WINGMAN_CLI_HAVE_MPI=$<BOOL:${WINGMAN_WITH_MPI}>)
-  foreach(part IN ITEMS MC MPI TUNE LIVE)
+  foreach(part IN ITEMS MC MPI TUNE LIVE ANALYSIS)
     list(FIND P_PARTS ${part} at)
     if(at EQUAL -1)
       list(APPEND defs WINGMAN_CLI_${part}=0)
@@ -52,7 +52,9 @@ wingman_program(wingman-tune PARTS TUNE SOURCES tune_command.cpp json_stats.cpp
                 LIBRARIES wingman::tuner)
 wingman_program(wingman-live PARTS LIVE SOURCES live.cpp ${CMAKE_CURRENT_BINARY_DIR}/live_page.cpp
                 LIBRARIES PkgConfig::HTTPLIB Threads::Threads)
-set(WINGMAN_HELPERS wingman-mc wingman-tune wingman-live)
+wingman_program(wingman-analysis PARTS ANALYSIS SOURCES falsify_command.cpp json_stats.cpp
+                LIBRARIES wingman::analysis)
+set(WINGMAN_HELPERS wingman-mc wingman-tune wingman-live wingman-analysis)
 if(WINGMAN_WITH_MPI)
   wingman_program(wingman-mpi PARTS MPI SOURCES mc_commands.cpp json_stats.cpp
                   LIBRARIES wingman::montecarlo_mpi)

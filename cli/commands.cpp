@@ -2,6 +2,7 @@
 // every wingman program (the front and its helpers, docs/ARCHITECTURE.md) parses the same
 // command line and prints the same help.
 
+#include "falsify_command.h"
 #include "live.h"
 #include "mc_commands.h"
 #include "tune_command.h"
@@ -109,6 +110,28 @@ void AddLiveCommand(CLI::App& app, LiveArgs* a) {
       ->add_option("--max-streams", a->max_streams,
                    "Event streams (pages) served at once; one more is refused with 503")
       ->check(CLI::Range(1, 256));
+}
+
+void AddFalsifyCommand(CLI::App& app, FalsifyArgs* a) {
+  a->cmd = app.add_subcommand(
+      "falsify",
+      "Search a campaign's draws for runs that violate one requirement (CMA-ES on its margin)");
+  a->cmd->add_option("campaign", a->campaign, "Campaign YAML file")->required();
+  a->cmd
+      ->add_option("--requirement", a->requirement,
+                   "The requirement to violate: 1-based, in the campaign's requirements order")
+      ->required();
+  a->cmd->add_option("--runs", a->runs, "Budget: runs the search flies (>= 1)")->required();
+  a->cmd->add_option("--out", a->out, "Output directory (runs.db, result.json, failure-K.yaml)")
+      ->required();
+  a->cmd->add_option("--seed", a->seed, "Seed of the search (default 1)");
+  a->cmd->add_option("--top", a->top, "Distinct failures to return (default 5)");
+  a->cmd->add_option("--threads", a->threads, "OpenMP threads (default: all cores)")
+      ->check(CLI::Range(0, 4096));
+  a->cmd->add_option("--baseline", a->baseline,
+                     "A store of the campaign's own runs (wingman mc) to read random sampling "
+                     "from, instead of flying them");
+  a->cmd->add_flag("--quiet", a->quiet, "No progress lines");
 }
 
 }  // namespace wingman::cli

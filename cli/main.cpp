@@ -3,8 +3,8 @@
 //
 // The same source builds the front program `wingman` and its helpers (programs.h): each
 // parses the whole command line, runs the commands its libraries serve and hands the others
-// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE and _LIVE (0 or 1) say which
-// parts this program holds; the core commands are in every one.
+// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE, _LIVE and _ANALYSIS (0 or 1) say
+// which parts this program holds; the core commands are in every one.
 
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "falsify_command.h"
 #include "json_out.h"
 #include "live.h"
 #include "mc_commands.h"
@@ -321,6 +322,8 @@ int main(int argc, char** argv) {
   wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
   wingman::cli::TuneArgs tune;
   wingman::cli::AddTuneCommand(app, &tune);
+  wingman::cli::FalsifyArgs falsify;
+  wingman::cli::AddFalsifyCommand(app, &falsify);
   wingman::cli::LiveArgs live;
   wingman::cli::AddLiveCommand(app, &live);
   try {
@@ -366,6 +369,8 @@ int main(int argc, char** argv) {
     helper = "wingman-tune";
   } else if (*live.cmd && !WINGMAN_CLI_LIVE) {
     helper = "wingman-live";
+  } else if (*falsify.cmd && !WINGMAN_CLI_ANALYSIS) {
+    helper = "wingman-analysis";
   }
   if (helper) return wingman::cli::ExecHelper(helper, argv);
   auto dispatch = [&]() -> int {
@@ -378,6 +383,9 @@ int main(int argc, char** argv) {
 #endif
 #if WINGMAN_CLI_LIVE
       if (*live.cmd) return wingman::cli::RunLive(live);
+#endif
+#if WINGMAN_CLI_ANALYSIS
+      if (*falsify.cmd) return wingman::cli::RunFalsify(falsify);
 #endif
       if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
       if (*fld) return RunField(config, field_time, field_follower, field_out, json);

@@ -29,6 +29,7 @@ add_executable(wingman_integration_tests
   integration/cli_test.cpp
   integration/design_test.cpp
   integration/events_test.cpp
+  integration/falsify_test.cpp
   integration/law_variants_test.cpp
   integration/live_test.cpp
   integration/pid_formation_test.cpp
@@ -43,7 +44,7 @@ add_executable(wingman_integration_tests
   integration/tuner_test.cpp)
 target_include_directories(wingman_integration_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
 target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::montecarlo
-                      wingman::tuner GTest::gtest_main nlohmann_json::nlohmann_json
+                      wingman::tuner wingman::analysis GTest::gtest_main nlohmann_json::nlohmann_json
                       PkgConfig::HTTPLIB wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
