@@ -7,8 +7,10 @@ each event class by pair or aircraft, phase and circumstance, where its events a
 leader frame and on the map), which dispersed values drive it, and its worst event replayed.
 With --compare, a second campaign (for example the same one flown with tuned gains) is drawn
 beside the first.
+With --falsify DIR, the section of a `wingman falsify` search: its margins, its count beside
+random sampling's, and its most likely failures replayed.
 Usage: campaign_report.py STORE.db OUTDIR [--compare OTHER.db] [--worst N] [--why-replays N]
-[--wingman BIN]"""
+[--wingman BIN] [--falsify DIR]"""
 
 import argparse
 import html
@@ -665,6 +667,73 @@ def why_section(campaigns, classes, worst_events):
     return "".join(h)
 
 
+def falsify_plot(d, out):
+    """The margin of every run `wingman falsify` flew (DIR/result.json), restarts marked."""
+    r = json.load(open(os.path.join(d, "result.json")))
+    m = [float(v) if not isinstance(v, str) else (math.inf if v == "inf" else -math.inf)
+         for v in r["margins"]]
+    finite = sorted(v for v in m if math.isfinite(v))
+    if not finite:
+        return r, None
+    lo, hi = finite[0], finite[int(0.95 * (len(finite) - 1))]
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    xs = range(1, len(m) + 1)
+    ok = [(x, v) for x, v in zip(xs, m) if math.isfinite(v) and v > 0]
+    bad = [(x, max(v, lo)) for x, v in zip(xs, m) if v <= 0]
+    ax.plot([x for x, _ in ok], [v for _, v in ok], ".", ms=3, color="C0", label="kept")
+    if bad:
+        ax.plot([x for x, _ in bad], [v for _, v in bad], "o", ms=4, color="C3", label="violated")
+    for rs in r["restarts"][1:]:
+        ax.axvline(rs["first_run"] + 0.5, color="#aaa", lw=0.8)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_ylim(min(lo, 0) - 0.05 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))
+    ax.set_xlabel("run (evaluation) of the search; grey lines: CMA-ES restarts")
+    ax.set_ylabel("margin")
+    ax.set_title("falsify: " + r["requirement"]["text"], fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return r, os.path.basename(out)
+
+
+def falsify_section(d, r, png, wingman):
+    """The search's counts beside random sampling's, and its top failures replayed."""
+    h = ["<h2>Falsification</h2>"]
+    h.append("<p>%s: %s, %d runs (CMA-ES, %d starts, seed %s), first failure at run %s, "
+             "%d failures; least margin %s (run %d).</p>" % (
+                 html.escape(d), html.escape(r["requirement"]["text"]), r["evaluations"],
+                 len(r["restarts"]), r["options"]["seed"], r["first_failure"] or "none",
+                 r["failures"], fmt(r["least_margin"]["margin"]), r["least_margin"]["run"]))
+    b = r.get("baseline")
+    if b:
+        if b["failures"]:
+            h.append("<p>Random sampling (%s): first failure at run %d; %d in %d, p = %s "
+                     "[%s, %s]: on average 1/p = %.0f runs to a first failure.</p>" % (
+                         html.escape(b["source"]), b["first_failure"], b["failures"], b["runs"],
+                         fmt(b["p"], 3), fmt(b["p_lower95"], 3), fmt(b["p_upper95"], 3),
+                         1 / b["p"]))
+        else:
+            h.append("<p>Random sampling (%s): none in %d; p &le; %s, at least %.0f runs on "
+                     "average.</p>" % (html.escape(b["source"]), b["runs"],
+                                       fmt(b["p_upper95"], 3), 1 / b["p_upper95"]))
+    if png:
+        h.append("<img src='%s'>" % png)
+    h.append("<table><tr><th>rank</th><th>run</th><th>log density</th><th>margin</th>"
+             "<th>events</th><th>scenario</th><th>replay</th></tr>")
+    for f in r["top"]:
+        p = subprocess.run([wingman, "replay", os.path.join(d, "runs.db"), "--run",
+                            str(f["run"])], capture_output=True, text=True)
+        verdict = "bit-identical" if p.returncode == 0 else "DIFFERS (exit %d)" % p.returncode
+        h.append("<tr><td>%d</td><td>%d</td><td>%.3f</td><td>%s</td><td>%s</td><td>%s</td>"
+                 "<td class='%s'>%s</td></tr>" % (
+                     f["rank"], f["run"], f["log_density"], fmt(f["margin"]),
+                     html.escape(f["signature"]), html.escape(f["scenario"]),
+                     "pass" if p.returncode == 0 else "fail", verdict))
+    h.append("</table>")
+    return "\n".join(h)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("store")
@@ -674,6 +743,7 @@ def main():
     ap.add_argument("--why-replays", type=int, default=4,
                     help="at most this many more replays: each event class's worst event")
     ap.add_argument("--wingman", default=os.path.join(HERE, "..", "build", "cli", "wingman"))
+    ap.add_argument("--falsify", help="a `wingman falsify` --out directory: its section")
     a = ap.parse_args()
     os.makedirs(a.outdir, exist_ok=True)
     campaigns = [Campaign(a.store, a.wingman)]
@@ -740,6 +810,9 @@ def main():
             if png:
                 h.append("<p>run %d (%s)</p><img src='%s'>" % (r["run_id"], why, png))
     h.append(why_section(campaigns, classes, worst_events))
+    if a.falsify:
+        r, png = falsify_plot(a.falsify, os.path.join(a.outdir, "falsify.png"))
+        h.append(falsify_section(a.falsify, r, png, a.wingman))
     h.append("<p>Generated by reports/campaign_report.py from %s.</p></body></html>"
              % html.escape(", ".join(c.path for c in campaigns)))
     with open(os.path.join(a.outdir, "report.html"), "w") as f:
