@@ -126,6 +126,8 @@ void AddFalsifyCommand(CLI::App& app, FalsifyArgs* a) {
       ->required();
   a->cmd->add_option("--seed", a->seed, "Seed of the search (default 1)");
   a->cmd->add_option("--top", a->top, "Distinct failures to return (default 5)");
+  a->cmd->add_option("--method", a->method,
+                     "cmaes (CMA-ES with IPOP restarts, the default) or cem (cross-entropy)");
   a->cmd->add_option("--threads", a->threads, "OpenMP threads (default: all cores)")
       ->check(CLI::Range(0, 4096));
   a->cmd->add_option("--baseline", a->baseline,

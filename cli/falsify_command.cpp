@@ -27,7 +27,7 @@ std::string ExpectedRuns(const analysis::Baseline& b) {
       << " (Clopper-Pearson 95 %), so on average at least 1/p = " << 1.0 / b.p_upper
       << " runs to a first failure";
   } else {
-    s << "first failure at run " << b.first_failure << "; " << b.failures << " in " << b.runs
+    s << "first failure after " << b.first_failure << " runs; " << b.failures << " in " << b.runs
       << ": p = " << Num(b.p, 3) << " [" << Num(b.p_lower, 3) << ", " << Num(b.p_upper, 3)
       << "], expected 1/p = " << 1.0 / b.p << " runs to a first failure (95 %: " << 1.0 / b.p_upper
       << " to " << 1.0 / b.p_lower << ")";
@@ -41,6 +41,7 @@ int Falsify(const FalsifyArgs& a) {
   opt.requirement = a.requirement;
   opt.budget = a.runs;
   opt.seed = a.seed;
+  opt.method = a.method;
   opt.top = a.top;
   opt.threads = a.threads;
   opt.progress = !a.quiet;
@@ -49,12 +50,13 @@ int Falsify(const FalsifyArgs& a) {
   const analysis::FalsifyResult r = analysis::Falsify(c, opt);
   std::cout << "falsify " << c.name << ", requirement " << a.requirement << ": " << r.requirement
             << "\n";
-  std::cout << "  search (CMA-ES, " << r.restarts.size() << " starts): " << r.evaluations
-            << " runs (" << r.flown << " flown, " << r.reused << " read back from the store); ";
+  std::cout << "  search (" << (a.method == "cem" ? "cross-entropy" : "CMA-ES") << ", "
+            << r.restarts.size() << " starts): " << r.evaluations << " runs (" << r.flown
+            << " flown, " << r.reused << " read back from the store); ";
   if (r.first_failure > 0) {
-    std::cout << "first failure at run " << r.first_failure << ", " << r.failures
-              << " failures; least margin " << Num(r.best_margin) << " (run " << r.best_run
-              << ")\n";
+    std::cout << "first failure after " << r.first_failure << " runs (run " << r.first_failure - 1
+              << "), " << r.failures << " failures; least margin " << Num(r.best_margin) << " (run "
+              << r.best_run << ")\n";
   } else {
     std::cout << "no failure; least margin " << Num(r.best_margin) << " (run " << r.best_run
               << ")\n";

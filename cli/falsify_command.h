@@ -10,7 +10,7 @@ namespace wingman::cli {
 
 struct FalsifyArgs {
   CLI::App* cmd{nullptr};
-  std::string campaign, out, baseline;
+  std::string campaign, out, baseline, method{"cmaes"};
   int requirement{0};
   long runs{0};
   std::uint64_t seed{1};

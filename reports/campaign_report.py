@@ -700,7 +700,7 @@ def falsify_plot(d, out):
 def falsify_section(d, r, png, wingman):
     """The search's counts beside random sampling's, and its top failures replayed."""
     h = ["<h2>Falsification</h2>"]
-    h.append("<p>%s: %s, %d runs (CMA-ES, %d starts, seed %s), first failure at run %s, "
+    h.append("<p>%s: %s, %d runs (CMA-ES, %d starts, seed %s), first failure after %s runs, "
              "%d failures; least margin %s (run %d).</p>" % (
                  html.escape(d), html.escape(r["requirement"]["text"]), r["evaluations"],
                  len(r["restarts"]), r["options"]["seed"], r["first_failure"] or "none",
@@ -708,7 +708,7 @@ def falsify_section(d, r, png, wingman):
     b = r.get("baseline")
     if b:
         if b["failures"]:
-            h.append("<p>Random sampling (%s): first failure at run %d; %d in %d, p = %s "
+            h.append("<p>Random sampling (%s): first failure after %d runs; %d in %d, p = %s "
                      "[%s, %s]: on average 1/p = %.0f runs to a first failure.</p>" % (
                          html.escape(b["source"]), b["first_failure"], b["failures"], b["runs"],
                          fmt(b["p"], 3), fmt(b["p_lower95"], 3), fmt(b["p_upper95"], 3),

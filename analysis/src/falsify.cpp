@@ -46,7 +46,8 @@ constexpr std::uint64_t kStreamFalsify = 0xFA151F00ULL;
 constexpr long kBaselineChunk = 256;
 /// What fixes the points (the store's `design_options`): the budget is not in it, since the
 /// points of a smaller budget are the first ones of a larger.
-constexpr const char* kAlgorithm = "cmaes-ipop/1";
+constexpr const char* kCmaes = "cmaes-ipop/1";
+constexpr const char* kCem = "cem/1";
 
 double Fitness(double margin) {
   if (std::isnan(margin)) return kMarginCap;
@@ -287,6 +288,95 @@ void RunCmaes(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restar
   }
 }
 
+/// The cross-entropy method for optimisation (Rubinstein & Kroese, "The Cross-Entropy
+/// Method", 2004, ch. 4; de Boer et al., "A tutorial on the cross-entropy method", 2005): an
+/// independent normal per coordinate (clipped to the box), refitted to the best kCemElite of
+/// each batch of kCemBatch with smoothing kCemSmooth. The first batch of a restart is uniform.
+/// Restarts as RunCmaes's: 5 batches after a failure, stagnation, or every sd below 1e-3.
+constexpr int kCemBatch = 50, kCemElite = 10;
+constexpr double kCemSmooth = 0.7;
+void RunCem(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>* restarts) {
+  const auto d = static_cast<std::size_t>(dims);
+  while (s->used_ < opt.budget) {
+    Restart R;
+    R.lambda = kCemBatch;
+    R.first_run = s->used_;
+    R.best_margin = std::numeric_limits<double>::infinity();
+    RandomStream rs(opt.seed, static_cast<std::uint64_t>(s->restart_), kStreamFalsify);
+    std::vector<double> mean(d, 0.5), sd(d, 0.0);
+    const long before_failures = static_cast<long>(s->failures_.size());
+    int since_best = 0, since_failure = -1;
+    for (int batch = 0;; ++batch) {
+      std::vector<std::vector<double>> pts(static_cast<std::size_t>(kCemBatch));
+      for (auto& x : pts) {
+        for (std::size_t j = 0; j < d; ++j) {
+          const double v = batch == 0 ? rs.UniformOpen() : mean[j] + sd[j] * rs.Normal();
+          x.push_back(std::clamp(v, kLo, kHi));
+        }
+      }
+      if (batch == 0) {
+        for (const auto& x : pts) s->random_log_density_.push_back(mc::DrawLogDensity(s->c_, x));
+      }
+      const long left = opt.budget - s->used_;
+      if (static_cast<long>(pts.size()) > left) pts.resize(static_cast<std::size_t>(left));
+      const long first = s->used_;
+      const std::vector<double> f = s->Evaluate(pts);
+      bool better = false;
+      for (std::size_t i = 0; i < f.size(); ++i) {
+        if (f[i] < R.best_margin) {
+          R.best_margin = f[i];
+          R.best_run = first + static_cast<long>(i);
+          better = true;
+        }
+      }
+      if (static_cast<int>(pts.size()) < kCemBatch || s->used_ >= opt.budget) {
+        R.stop = "budget";
+        break;
+      }
+      ++R.generations;
+      std::vector<std::size_t> order(pts.size());
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(),
+                       [&](std::size_t a, std::size_t b) { return f[a] < f[b]; });
+      double widest = 0;
+      for (std::size_t j = 0; j < d; ++j) {
+        double m = 0, v = 0;
+        for (int e = 0; e < kCemElite; ++e) m += pts[order[static_cast<std::size_t>(e)]][j];
+        m /= kCemElite;
+        for (int e = 0; e < kCemElite; ++e) {
+          const double dx = pts[order[static_cast<std::size_t>(e)]][j] - m;
+          v += dx * dx;
+        }
+        const double sdj = std::sqrt(v / kCemElite);
+        mean[j] = batch == 0 ? m : kCemSmooth * m + (1 - kCemSmooth) * mean[j];
+        sd[j] = batch == 0 ? sdj : kCemSmooth * sdj + (1 - kCemSmooth) * sd[j];
+        widest = std::max(widest, sd[j]);
+      }
+      since_best = better ? 0 : since_best + 1;
+      if (since_failure >= 0) {
+        ++since_failure;
+      } else if (static_cast<long>(s->failures_.size()) > before_failures) {
+        since_failure = 0;
+      }
+      if (since_failure >= kGenerationsAfterFailure) {
+        R.stop = "failure";
+        break;
+      }
+      if (since_best >= 10 + static_cast<int>(std::ceil(10.0 * dims / kCemBatch))) {
+        R.stop = "stagnation";
+        break;
+      }
+      if (widest < kConvergedSpread) {
+        R.stop = "converged";
+        break;
+      }
+    }
+    R.runs = s->used_ - R.first_run;
+    restarts->push_back(R);
+    ++s->restart_;
+  }
+}
+
 std::vector<Failure> TopDistinct(std::vector<Failure> all, int k) {
   std::stable_sort(all.begin(), all.end(), [](const Failure& a, const Failure& b) {
     if (a.log_density != b.log_density) return a.log_density > b.log_density;
@@ -479,6 +569,9 @@ FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
     throw FalsifyInputError("--runs: expected a budget of at least 1 run, got " +
                             std::to_string(opt.budget));
   }
+  if (opt.method != "cmaes" && opt.method != "cem") {
+    throw FalsifyInputError("--method: expected cmaes or cem, got '" + opt.method + "'");
+  }
   if (opt.top < 1) {
     throw FalsifyInputError("--top: expected at least 1, got " + std::to_string(opt.top));
   }
@@ -500,13 +593,18 @@ FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
   mc::PointStoreOptions po;
   po.path = (dir / "runs.db").string();
   po.kind = "falsify";
-  po.options = std::string(kAlgorithm) + " requirement=" + std::to_string(opt.requirement) +
+  const std::string algorithm = opt.method == "cem" ? kCem : kCmaes;
+  po.options = algorithm + " requirement=" + std::to_string(opt.requirement) +
                " seed=" + std::to_string(opt.seed);
   po.threads = opt.threads;
   po.progress = false;  // the search's own line
   mc::PointFlyer flyer(c, po);
   Search s(c, q, opt, &flyer);
-  RunCmaes(opt, dims, &s, &res.restarts);
+  if (opt.method == "cem") {
+    RunCem(opt, dims, &s, &res.restarts);
+  } else {
+    RunCmaes(opt, dims, &s, &res.restarts);
+  }
   s.Progress(true);
   res.evaluations = s.used_;
   res.flown = flyer.flown();
@@ -554,7 +652,7 @@ FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
   j["options"] = {{"runs", opt.budget},
                   {"seed", opt.seed},
                   {"top", opt.top},
-                  {"algorithm", kAlgorithm},
+                  {"algorithm", algorithm},
                   {"dims", dims}};
   j["store"] = "runs.db";
   j["evaluations"] = res.evaluations;

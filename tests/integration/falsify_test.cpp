@@ -91,6 +91,24 @@ TEST(Falsify, FindsDistinctLikelyFailuresTheSameAtOneAndTwoThreads) {
   EXPECT_EQ(mc::Rows(one + "/baseline.db").size(), static_cast<std::size_t>(a.baseline.runs));
 }
 
+// The cross-entropy method, the measured alternative: it finds the test campaign's rare
+// failures too, the same at 1 and 2 threads.
+TEST(Falsify, TheCrossEntropyMethodFindsThemTooTheSameAtAnyThreadCount) {
+  const mc::CampaignSpec c = mc::LoadCampaign(Campaign("cem"));
+  const std::string one = Fresh("one"), two = Fresh("two");
+  FalsifyOptions o = Options(one, 150, 1);
+  o.method = "cem";
+  o.fly_baseline = false;
+  const FalsifyResult a = Falsify(c, o);
+  o.out_dir = two;
+  o.threads = 2;
+  (void)Falsify(c, o);
+  EXPECT_GT(a.failures, 0);
+  EXPECT_EQ(a.restarts.front().lambda, 50);
+  mc::ExpectSameRows(mc::Rows(one + "/runs.db"), mc::Rows(two + "/runs.db"));
+  EXPECT_EQ(Slurp(one + "/result.json"), Slurp(two + "/result.json"));
+}
+
 // A failure's scenario file is the run: simulated from the file, it gives the stored row
 // exactly, and so does `wingman sim` of it for a store the program wrote; `wingman replay`
 // re-flies the stored row bit for bit. (The test binary and the program can differ in the last
@@ -180,6 +198,9 @@ TEST(Falsify, RefusesBadInputNamingThePlace) {
   EXPECT_EQ(run("--requirement 4 --runs 10"), 2);
   EXPECT_NE(Slurp(err).find("has no value per run"), std::string::npos) << Slurp(err);
   EXPECT_NE(Slurp(err).find("-campaign.yaml:24"), std::string::npos) << Slurp(err);
+  EXPECT_EQ(run("--requirement 1 --runs 10 --method annealing"), 2);
+  EXPECT_NE(Slurp(err).find("--method: expected cmaes or cem, got 'annealing'"), std::string::npos)
+      << Slurp(err);
   EXPECT_EQ(run("--requirement 1 --runs 0"), 2);
   EXPECT_NE(Slurp(err).find("--runs: expected a budget of at least 1"), std::string::npos);
   EXPECT_FALSE(fs::exists(out + "/runs.db")) << "nothing flies on bad input";

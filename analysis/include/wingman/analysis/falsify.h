@@ -22,15 +22,16 @@ class FalsifyInputError : public std::invalid_argument {
 };
 
 struct FalsifyOptions {
-  int requirement{0};          ///< 1-based, in the campaign's `requirements:` order
-  long budget{0};              ///< evaluations (runs) of the search, >= 1
-  std::uint64_t seed{1};       ///< of the search (the campaign's seed keys the runs)
-  int top{5};                  ///< distinct failures returned, >= 1
-  int threads{0};              ///< 0: OpenMP's default
-  bool progress{true};         ///< a line on stderr per generation, at most every 2 s
-  std::string out_dir;         ///< runs.db, baseline.db, failure-K.yaml, result.json
-  std::string baseline_store;  ///< a store of the campaign's runs; empty: fly them
-  bool fly_baseline{true};     ///< false: no baseline at all (tests)
+  int requirement{0};           ///< 1-based, in the campaign's `requirements:` order
+  long budget{0};               ///< evaluations (runs) of the search, >= 1
+  std::uint64_t seed{1};        ///< of the search (the campaign's seed keys the runs)
+  std::string method{"cmaes"};  ///< cmaes (CMA-ES, IPOP restarts) or cem (cross-entropy)
+  int top{5};                   ///< distinct failures returned, >= 1
+  int threads{0};               ///< 0: OpenMP's default
+  bool progress{true};          ///< a line on stderr per generation, at most every 2 s
+  std::string out_dir;          ///< runs.db, baseline.db, failure-K.yaml, result.json
+  std::string baseline_store;   ///< a store of the campaign's runs; empty: fly them
+  bool fly_baseline{true};      ///< false: no baseline at all (tests)
 };
 
 /// One failure the search found: a run of DIR/runs.db.
