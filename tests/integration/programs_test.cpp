@@ -147,6 +147,11 @@ TEST(Programs, EachHelperMapsItsOwnLibrariesOnly) {
   ASSERT_EQ(live.status, 0);
   EXPECT_FALSE(Matching(live, "^libcpp-httplib").empty());
   for (const std::string& p : {kMpi, kTuner, kStore}) EXPECT_TRUE(Matching(live, p).empty());
+  const Mapped analysis = RunAndReadMaps({Helper("wingman-analysis"), "--help"});
+  ASSERT_EQ(analysis.status, 0);
+  EXPECT_FALSE(Matching(analysis, "^libpagmo").empty());
+  for (const std::string& p : {kMpi, kLive}) EXPECT_TRUE(Matching(analysis, p).empty());
+  EXPECT_TRUE(Matching(analysis, "^lib(ceres|glog|nlopt)").empty());
 #ifdef WINGMAN_WITH_MPI_HELPER
   const Mapped mpi = RunAndReadMaps({Helper("wingman-mpi"), "--help"});
   ASSERT_EQ(mpi.status, 0);
