@@ -29,7 +29,6 @@ add_executable(wingman_integration_tests
   integration/cli_test.cpp
   integration/design_test.cpp
   integration/events_test.cpp
-  integration/falsify_test.cpp
   integration/law_variants_test.cpp
   integration/live_test.cpp
   integration/pid_formation_test.cpp
@@ -44,11 +43,21 @@ add_executable(wingman_integration_tests
   integration/tuner_test.cpp)
 target_include_directories(wingman_integration_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
 target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::montecarlo
-                      wingman::tuner wingman::analysis GTest::gtest_main nlohmann_json::nlohmann_json
+                      wingman::tuner GTest::gtest_main nlohmann_json::nlohmann_json
                       PkgConfig::HTTPLIB wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
 add_dependencies(wingman_integration_tests wingman ${WINGMAN_HELPERS})
+# wingman falsify's tests (docs/ANALYSIS.md) in a binary of their own: linked into
+# wingman_integration_tests, wingman::analysis changed the last bits of that process's runs
+# (Reference, Tuned and Store tests failed), though not the programs' (docs/ANALYSIS.md).
+add_executable(wingman_analysis_tests integration/falsify_test.cpp)
+target_include_directories(wingman_analysis_tests PRIVATE support)
+target_link_libraries(wingman_analysis_tests PRIVATE wingman::analysis GTest::gtest_main
+                      nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
+target_compile_definitions(wingman_analysis_tests PRIVATE
+  WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
+add_dependencies(wingman_analysis_tests wingman ${WINGMAN_HELPERS})
 find_package(MPI COMPONENTS CXX)
 if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(wingman_integration_tests PRIVATE WINGMAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
@@ -78,6 +87,8 @@ gtest_discover_tests(wingman_unit_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS unit)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "-${wingman_slow_filter}"
+                     PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
+gtest_discover_tests(wingman_analysis_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "${wingman_slow_filter}"
