@@ -48,9 +48,10 @@ target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::m
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
 add_dependencies(wingman_integration_tests wingman ${WINGMAN_HELPERS})
-# wingman falsify's tests (docs/ANALYSIS.md) in a binary of their own: linked into
-# wingman_integration_tests, wingman::analysis changed the last bits of that process's runs
-# (Reference, Tuned and Store tests failed), though not the programs' (docs/ANALYSIS.md).
+# wingman falsify's tests (docs/ANALYSIS.md) in a binary of their own: with wingman::analysis
+# in wingman_integration_tests, CMake orders Ceres's shared BLAS (libblas.so) before the core's
+# static libslicot/liblapack/libblas, SLICOT's dgemm_ binds to the shared one (nm: U dgemm_),
+# the LQR gains change in their last bits and the Reference, Tuned and Store bit tests fail.
 add_executable(wingman_analysis_tests integration/falsify_test.cpp)
 target_include_directories(wingman_analysis_tests PRIVATE support)
 target_link_libraries(wingman_analysis_tests PRIVATE wingman::analysis GTest::gtest_main
