@@ -53,7 +53,8 @@ wingman_program(wingman-tune PARTS TUNE SOURCES tune_command.cpp json_stats.cpp
 wingman_program(wingman-live PARTS LIVE SOURCES live.cpp ${CMAKE_CURRENT_BINARY_DIR}/live_page.cpp
                 LIBRARIES PkgConfig::HTTPLIB Threads::Threads)
 wingman_program(wingman-analysis PARTS ANALYSIS
-                SOURCES estimate_command.cpp sensitivity_command.cpp json_stats.cpp
+                SOURCES estimate_command.cpp falsify_command.cpp sensitivity_command.cpp
+                        json_stats.cpp
                 LIBRARIES wingman::analysis)
 set(WINGMAN_HELPERS wingman-mc wingman-tune wingman-live wingman-analysis)
 if(WINGMAN_WITH_MPI)

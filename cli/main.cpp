@@ -3,8 +3,8 @@
 //
 // The same source builds the front program `wingman` and its helpers (programs.h): each
 // parses the whole command line, runs the commands its libraries serve and hands the others
-// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE, _LIVE and _ANALYSIS (0 or 1) say which
-// parts this program holds; the core commands are in every one.
+// to the helper that runs them. WINGMAN_CLI_MC, _MPI, _TUNE, _LIVE and _ANALYSIS (0 or 1) say
+// which parts this program holds; the core commands are in every one.
 
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -20,6 +20,7 @@
 #include <optional>
 
 #include "estimate_command.h"
+#include "falsify_command.h"
 #include "json_out.h"
 #include "live.h"
 #include "mc_commands.h"
@@ -327,6 +328,8 @@ int main(int argc, char** argv) {
   wingman::cli::AddSensitivityCommand(app, &sensitivity);
   wingman::cli::EstimateArgs estimate;
   wingman::cli::AddEstimateCommand(app, &estimate);
+  wingman::cli::FalsifyArgs falsify;
+  wingman::cli::AddFalsifyCommand(app, &falsify);
   wingman::cli::LiveArgs live;
   wingman::cli::AddLiveCommand(app, &live);
   try {
@@ -370,12 +373,10 @@ int main(int argc, char** argv) {
     }
   } else if (*tune.cmd && !WINGMAN_CLI_TUNE) {
     helper = "wingman-tune";
-  } else if (*estimate.cmd && !WINGMAN_CLI_ANALYSIS) {
+  } else if ((*estimate.cmd || *falsify.cmd || *sensitivity.cmd) && !WINGMAN_CLI_ANALYSIS) {
     helper = "wingman-analysis";
   } else if (*live.cmd && !WINGMAN_CLI_LIVE) {
     helper = "wingman-live";
-  } else if (*sensitivity.cmd && !WINGMAN_CLI_ANALYSIS) {
-    helper = "wingman-analysis";
   }
   if (helper) return wingman::cli::ExecHelper(helper, argv);
   auto dispatch = [&]() -> int {
@@ -394,6 +395,7 @@ int main(int argc, char** argv) {
 #endif
 #if WINGMAN_CLI_ANALYSIS
       if (*sensitivity.cmd) return wingman::cli::RunSensitivity(sensitivity);
+      if (*falsify.cmd) return wingman::cli::RunFalsify(falsify);
 #endif
       if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
       if (*fld) return RunField(config, field_time, field_follower, field_out, json);

@@ -53,6 +53,17 @@ target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::m
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
 add_dependencies(wingman_integration_tests wingman ${WINGMAN_HELPERS})
+# wingman falsify's tests (docs/ANALYSIS.md) in a binary of their own: with wingman::analysis
+# in wingman_integration_tests, CMake orders Ceres's shared BLAS (libblas.so) before the core's
+# static libslicot/liblapack/libblas, SLICOT's dgemm_ binds to the shared one (nm: U dgemm_),
+# the LQR gains change in their last bits and the Reference, Tuned and Store bit tests fail.
+add_executable(wingman_analysis_tests integration/falsify_test.cpp)
+target_include_directories(wingman_analysis_tests PRIVATE support)
+target_link_libraries(wingman_analysis_tests PRIVATE wingman::analysis GTest::gtest_main
+                      nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
+target_compile_definitions(wingman_analysis_tests PRIVATE
+  WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
+add_dependencies(wingman_analysis_tests wingman ${WINGMAN_HELPERS})
 find_package(MPI COMPONENTS CXX)
 if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(wingman_integration_tests PRIVATE WINGMAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
@@ -82,6 +93,8 @@ gtest_discover_tests(wingman_unit_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS unit)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "-${wingman_slow_filter}"
+                     PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
+gtest_discover_tests(wingman_analysis_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "${wingman_slow_filter}"

@@ -148,6 +148,14 @@ TEST(Programs, EachHelperMapsItsOwnLibrariesOnly) {
   ASSERT_EQ(live.status, 0);
   EXPECT_FALSE(Matching(live, "^libcpp-httplib").empty());
   for (const std::string& p : {kMpi, kTuner, kStore}) EXPECT_TRUE(Matching(live, p).empty());
+  const Mapped analysis = RunAndReadMaps({Helper("wingman-analysis"), "--help"});
+  ASSERT_EQ(analysis.status, 0);
+  EXPECT_FALSE(Matching(analysis, "^libpagmo").empty());
+  EXPECT_FALSE(Matching(analysis, "^libOT").empty());
+  // OpenTURNS brings its own (libcurl's SSL and Brotli, NLopt, glog): no MPI, no httplib, no
+  // Ceres.
+  EXPECT_TRUE(Matching(analysis, kMpi).empty()) << List(Matching(analysis, kMpi));
+  EXPECT_TRUE(Matching(analysis, "^lib(cpp-httplib|ceres)").empty());
 #ifdef WINGMAN_WITH_MPI_HELPER
   const Mapped mpi = RunAndReadMaps({Helper("wingman-mpi"), "--help"});
   ASSERT_EQ(mpi.status, 0);
