@@ -129,8 +129,14 @@ else()
   set(WINGMAN_YAML_CPP yaml-cpp)
   set(WINGMAN_FORTRAN_RUNTIME ${GFORTRAN_LIBRARY})
 endif()
-set(WINGMAN_LQR_LIBRARIES ${SLICOT_STATIC_LIBRARY} ${REFERENCE_LAPACK} ${REFERENCE_BLAS}
-                          ${WINGMAN_FORTRAN_RUNTIME} m)
+# SLICOT with the reference LAPACK and BLAS, linked once into one object (`ld -r`, only the
+# members SB02MD needs) whose one global symbol is sb02md_ (objcopy): its LAPACK and BLAS calls
+# are bound inside it, so no link line can hand them to a shared libblas that comes earlier
+# (Ceres's and OpenTURNS's bring one; with the archives on the line, the order of two
+# libraries in a test binary's target_link_libraries changed the LQR gains' last bits). The
+# object is made beside the core library, whose archive it joins (lib/CMakeLists.txt); only
+# the Fortran runtime and libm stay to link.
+set(WINGMAN_LQR_LIBRARIES ${WINGMAN_FORTRAN_RUNTIME} m)
 
 include(GNUInstallDirs)  # before the targets: their install paths use it
 execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}

@@ -1,3 +1,16 @@
+# SLICOT with the reference LAPACK and BLAS, one object whose only global symbol is sb02md_
+# (why: the top-level CMakeLists.txt, at WINGMAN_LQR_LIBRARIES).
+set(WINGMAN_LQR_OBJECT ${CMAKE_CURRENT_BINARY_DIR}/wingman_lqr_slicot.o)
+add_custom_command(
+  OUTPUT ${WINGMAN_LQR_OBJECT}
+  COMMAND ${CMAKE_CXX_COMPILER} -r -nostdlib -Wl,-u,sb02md_ -o ${WINGMAN_LQR_OBJECT}.all
+          ${SLICOT_STATIC_LIBRARY} ${REFERENCE_LAPACK} ${REFERENCE_BLAS}
+  COMMAND ${CMAKE_OBJCOPY} --keep-global-symbol=sb02md_ ${WINGMAN_LQR_OBJECT}.all
+          ${WINGMAN_LQR_OBJECT}
+  DEPENDS ${SLICOT_STATIC_LIBRARY} ${REFERENCE_LAPACK} ${REFERENCE_BLAS}
+  COMMENT "SLICOT with its LAPACK and BLAS bound inside one object"
+  VERBATIM)
+
 add_library(wingman_core STATIC
   src/aircraft_step.cpp
   src/airframe.cpp
@@ -13,7 +26,8 @@ add_library(wingman_core STATIC
   src/lanes_avx512.cpp
   src/lanes_sse2.cpp
   src/sim.cpp
-  src/simd.cpp)
+  src/simd.cpp
+  ${WINGMAN_LQR_OBJECT})  # SLICOT, LAPACK and BLAS bound together (CMakeLists.txt)
 # The aircraft stage's kernels (docs/ARCHITECTURE.md, "The step in lanes"), one per SIMD path,
 # each built for its own instruction set and chosen at run time (simd.cpp). No FMA in our own
 # arithmetic on any path (no -mfma here, and -ffp-contract=off holds; FMA only inside SLEEF's

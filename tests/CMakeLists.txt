@@ -30,6 +30,7 @@ add_executable(wingman_integration_tests
   integration/design_test.cpp
   integration/estimate_test.cpp
   integration/events_test.cpp
+  integration/falsify_test.cpp
   integration/exposure_test.cpp
   integration/law_variants_test.cpp
   integration/live_test.cpp
@@ -45,25 +46,15 @@ add_executable(wingman_integration_tests
   integration/store_test.cpp
   integration/tuner_test.cpp)
 target_include_directories(wingman_integration_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
-# wingman::analysis before wingman::tuner: listed after it, the core's static reference LAPACK
-# (CMakeLists.txt, the LQR) lands after Ceres's shared liblapack, and the LQR rounds differently.
+# Any order: the LQR's LAPACK and BLAS are bound inside the core library (lib/CMakeLists.txt),
+# so a shared libblas of Ceres or OpenTURNS earlier on the line cannot take their calls (with
+# the archives on the line, analysis listed after tuner changed the LQR gains' last bits).
 target_link_libraries(wingman_integration_tests PRIVATE wingman::core wingman::montecarlo
-                      wingman::analysis wingman::tuner GTest::gtest_main nlohmann_json::nlohmann_json
+                      wingman::tuner wingman::analysis GTest::gtest_main nlohmann_json::nlohmann_json
                       PkgConfig::HTTPLIB wingman_warnings wingman_fp_policy)
 target_compile_definitions(wingman_integration_tests PRIVATE
   WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
 add_dependencies(wingman_integration_tests wingman ${WINGMAN_HELPERS})
-# wingman falsify's tests (docs/ANALYSIS.md) in a binary of their own: with wingman::analysis
-# in wingman_integration_tests, CMake orders Ceres's shared BLAS (libblas.so) before the core's
-# static libslicot/liblapack/libblas, SLICOT's dgemm_ binds to the shared one (nm: U dgemm_),
-# the LQR gains change in their last bits and the Reference, Tuned and Store bit tests fail.
-add_executable(wingman_analysis_tests integration/falsify_test.cpp)
-target_include_directories(wingman_analysis_tests PRIVATE support)
-target_link_libraries(wingman_analysis_tests PRIVATE wingman::analysis GTest::gtest_main
-                      nlohmann_json::nlohmann_json wingman_warnings wingman_fp_policy)
-target_compile_definitions(wingman_analysis_tests PRIVATE
-  WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" WINGMAN_BINARY="$<TARGET_FILE:wingman>")
-add_dependencies(wingman_analysis_tests wingman ${WINGMAN_HELPERS})
 find_package(MPI COMPONENTS CXX)
 if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(wingman_integration_tests PRIVATE WINGMAN_MPIEXEC="${MPIEXEC_EXECUTABLE}")
@@ -93,8 +84,6 @@ gtest_discover_tests(wingman_unit_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS unit)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "-${wingman_slow_filter}"
-                     PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
-gtest_discover_tests(wingman_analysis_tests DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT TEST_TMPDIR=${WINGMAN_TEST_TMPDIR} LABELS integration)
 gtest_discover_tests(wingman_integration_tests DISCOVERY_TIMEOUT 60
                      TEST_FILTER "${wingman_slow_filter}"

@@ -11,7 +11,12 @@ archive=$1
 libm='^(sin|cos|tan|sincos|exp|exp2|expm1|log|log2|log10|log1p|pow|hypot|atan|atan2|asin|acos|sinh|cosh|tanh|asinh|acosh|atanh|erf|erfc|cbrt|lgamma|tgamma)[fl]?$'
 status=0
 symbols=$(nm -C "$archive")
-calls=$(nm -A --undefined-only "$archive" | awk '{print $1, $NF}' | awk -v re="$libm" '$2 ~ re')
+# The LQR object (SLICOT with the reference LAPACK and BLAS, lib/CMakeLists.txt) is Netlib's
+# Fortran and keeps its own log, log10 and logf calls (scaling exponents in the LAPACK
+# routines SB02MD uses), as it did when the archives were linked apart: it is the one member
+# let through, by name.
+calls=$(nm -A --undefined-only "$archive" | awk '{print $1, $NF}' | awk -v re="$libm" '$2 ~ re' |
+        grep -v '^[^ ]*:wingman_lqr_slicot\.o: ' || true)
 if [ -n "$calls" ]; then
   echo "FAIL: the simulation library calls libm directly (use wingman/math.h):"
   echo "$calls"
