@@ -51,8 +51,9 @@ int Falsify(const FalsifyArgs& a) {
   std::cout << "falsify " << c.name << ", requirement " << a.requirement << ": " << r.requirement
             << "\n";
   std::cout << "  search (" << (a.method == "cem" ? "cross-entropy" : "CMA-ES") << ", "
-            << r.restarts.size() << " starts): " << r.evaluations << " runs (" << r.flown
-            << " flown, " << r.reused << " read back from the store); ";
+            << r.restarts.size() << (r.restarts.size() == 1 ? " start): " : " starts): ")
+            << r.evaluations << " runs (" << r.flown << " flown, " << r.reused
+            << " read back from the store); ";
   if (r.first_failure > 0) {
     std::cout << "first failure after " << r.first_failure << " runs (run " << r.first_failure - 1
               << "), " << r.failures << " failures; least margin " << Num(r.best_margin) << " (run "
