@@ -619,6 +619,199 @@ Source OverrideSource(const Override& o) {
   return o.file.empty() ? Source{o.origin, 0, o.path} : Source{o.file, o.line, o.key};
 }
 
+/// `dispersions:`, each path dispersed once.
+void ReadDispersions(Map& m, const YAML::Node& d, const std::string& file, CampaignSpec* out) {
+  CampaignSpec& c = *out;
+  if (!d.IsSequence()) m.Fail(d, "dispersions", "expected a list, got " + Describe(d));
+  // Two dispersions of one key (or of a key and a mapping holding it): the later draw
+  // would overwrite the earlier, whose value the record would still show.
+  std::map<std::string, std::size_t> paths;
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const std::string key = "dispersions[" + std::to_string(i) + "]";
+    c.dispersions.push_back(ReadDispersion(Map(file, d[i], key)));
+    const std::string p =
+        Canonical(ParsePath(c.dispersions.back().path, {file, LineOf(d[i]), key + ".path"}));
+    for (const auto& [q, k] : paths) {
+      if (Within(p, q) || Within(q, p)) {
+        throw ConfigError(file, LineOf(d[i]["path"]), key + ".path",
+                          "'" + c.dispersions.back().path + "' overlaps '" + q +
+                              "', already dispersed by dispersions[" + std::to_string(k) +
+                              "] (line " + std::to_string(c.dispersions[k].line) +
+                              "): one draw would overwrite the other");
+      }
+    }
+    paths.emplace(p, i);
+  }
+}
+
+/// `generators:`: obstacles, shapes, manoeuvres.
+void ReadGenerators(Map& g, CampaignSpec* out) {
+  CampaignSpec& c = *out;
+  if (auto o = g.Sub("obstacles")) {
+    ObstacleGenerator x;
+    x.line = LineOf(o->node());
+    ReadCount(*o, &x.count_min, &x.count_max);
+    x.north_m = ReadRange(*o, "north_m", {}, kPositionM);
+    x.east_m = ReadRange(*o, "east_m", {}, kPositionM);
+    x.altitude_m = ReadRange(*o, "altitude_m", {3048, 3048}, {0, 20000});
+    x.radius_m = ReadRange(*o, "radius_m", x.radius_m, kPositive);
+    x.tolerance_m = ReadRange(*o, "tolerance_m", x.tolerance_m, kPositive);
+    x.moving_probability = o->Number("moving_probability", 0, {0, 1});
+    x.speed_mps = ReadRange(*o, "speed_mps", x.speed_mps, kNonNegative);
+    x.course_deg = ReadRange(*o, "course_deg", x.course_deg, {-360, 360});
+    o->Finish();
+    c.obstacles = x;
+  }
+  if (auto s = g.Sub("shapes")) {
+    ShapeGenerator x;
+    x.line = LineOf(s->node());
+    ReadCount(*s, &x.count_min, &x.count_max);
+    x.time_s = ReadRange(*s, "time_s", {}, kNonNegative);
+    const YAML::Node names = s->Raw("names");
+    if (!names || !names.IsSequence() || names.size() == 0) {
+      s->Fail(names ? names : s->node(), s->Key("names"), "expected a non-empty list of shapes");
+    }
+    for (const auto& n : names) {
+      FormationShape tmp;
+      if (!n.IsScalar() || !MakeShape(n.Scalar(), 1, 1, &tmp)) {
+        s->Fail(n, s->Key("names"), "expected built-in shape names, got " + Describe(n));
+      }
+      x.shapes.push_back(n.Scalar());
+    }
+    s->Finish();
+    c.shapes = x;
+  }
+  if (auto mm = g.Sub("manoeuvres")) {
+    ManoeuvreGenerator x;
+    x.line = LineOf(mm->node());
+    ReadCount(*mm, &x.count_min, &x.count_max);
+    x.time_s = ReadRange(*mm, "time_s", {}, kNonNegative);
+    x.heading_change_deg = ReadRange(*mm, "heading_change_deg", x.heading_change_deg, {-360, 360});
+    x.vertical_speed_mps =
+        ReadRange(*mm, "vertical_speed_mps", x.vertical_speed_mps, {-5.08, 5.08});
+    mm->Finish();
+    c.manoeuvres = x;
+  }
+  g.Finish();
+}
+
+/// `overrides:`, a number per scenario key.
+void ReadOverrides(Map& m, const YAML::Node& ov, const std::string& file, CampaignSpec* out) {
+  CampaignSpec& c = *out;
+  if (!ov.IsMap()) {
+    m.Fail(ov, "overrides", "expected a mapping of scenario keys to numbers, got " + Describe(ov));
+  }
+  std::set<std::string> seen;
+  for (const auto& kv : ov) {
+    const std::string key = kv.first.Scalar();
+    if (!seen.insert(key).second) m.Fail(kv.first, "overrides." + key, "duplicate key");
+    const double v = m.ToNumber(kv.second, "overrides." + key, kAny);
+    const int line = LineOf(kv.second);
+    (void)ParsePath(key, {file, line, "overrides." + key});
+    c.overrides.push_back(
+        {key, v, file + ":" + std::to_string(line), file, line, "overrides." + key, ""});
+  }
+}
+
+/// A probability requirement's `estimate:` (docs/ANALYSIS.md).
+Requirement::Estimate ReadEstimate(Map& r, Map& e, const Requirement& q) {
+  const bool stat_ok = q.stat.rfind("probability", 0) == 0;
+  if (!IsProbability(q.metric) || !stat_ok) {
+    r.Fail(e.node(), r.Key("estimate"),
+           "expected on a probability requirement (an event class or failed, stat "
+           "probability, probability_lower95 or probability_upper95)");
+  }
+  Requirement::Estimate est;
+  est.method = e.OptString("method").value_or("subset");
+  if (est.method != "subset" && est.method != "crude") {
+    e.Fail(e.Raw("method"), e.Key("method"), "expected subset or crude, got '" + est.method + "'");
+  }
+  const bool subset = est.method == "subset";
+  const char* key = subset ? "runs_per_level" : "runs";
+  est.runs = e.Int(key, subset ? 1000 : 100000, subset ? 100 : 1, 100'000'000);
+  if (subset && est.runs % 10 != 0) {
+    e.Fail(e.Raw(key), e.Key(key),
+           "expected a multiple of 10 (p0 = 0.1 of the runs seed the chains)");
+  }
+  e.Finish();
+  return est;
+}
+
+/// One entry of `requirements:`.
+Requirement ReadRequirement(Map& r, const YAML::Node& node, const std::string& file) {
+  Requirement q;
+  q.origin = file + ":" + std::to_string(LineOf(node));
+  q.metric = r.OptString("metric").value_or("");
+  q.stat = r.OptString("stat").value_or("");
+  if (q.metric.empty()) r.Fail(node, r.Key("metric"), "missing; expected a metric or event");
+  if (q.stat.empty()) r.Fail(node, r.Key("stat"), "missing; expected a statistic");
+  q.min = r.OptNumber("min", kAny);
+  q.max = r.OptNumber("max", kAny);
+  if (!q.min && !q.max) r.Fail(node, r.Key("max"), "missing; give min, max or both");
+  EventSelector& sel = q.select;
+  sel.who = r.OptString("who").value_or("");
+  sel.pair = r.OptString("pair").value_or("");
+  sel.phase = r.OptString("phase").value_or("");
+  sel.object = r.OptString("object").value_or("");
+  if (const YAML::Node w = r.Raw("while")) {
+    if (w.IsScalar()) {
+      sel.while_.push_back(w.Scalar());
+    } else if (w.IsSequence()) {
+      for (const auto& x : w) {
+        if (!x.IsScalar()) r.Fail(x, r.Key("while"), "expected circumstance names");
+        sel.while_.push_back(x.Scalar());
+      }
+    } else {
+      r.Fail(w, r.Key("while"), "expected a circumstance or a list of them");
+    }
+  }
+  if (!sel.empty() && !FindEventClass(q.metric)) {
+    r.Fail(node, r.Key("metric"),
+           "'" + q.metric +
+               "' is not an event class; who, pair, phase, object and while select events "
+               "of collision, separation_below_threshold, nfz_incursion, obstacle_contact, "
+               "stalled, envelope_exit or non_finite");
+  }
+  if (auto e = r.Sub("estimate")) q.estimate = ReadEstimate(r, *e, q);
+  r.Finish();
+  return q;
+}
+
+/// `test_faults:` (TestFaults).
+void ReadTestFaults(Map& f, TestFaults* out) {
+  auto ids = [&](const std::string& k, std::set<long>* out) {
+    if (auto v = f.Raw(k)) {
+      if (!v.IsSequence()) f.Fail(v, f.Key(k), "expected a list of run ids");
+      for (const auto& x : v) out->insert(static_cast<long>(f.ToNumber(x, f.Key(k), {0, 1e12})));
+    }
+  };
+  ids("throw", &out->throw_runs);
+  ids("nan", &out->nan_runs);
+  ids("hang", &out->hang_runs);
+  ids("crash", &out->crash_runs);
+  f.Finish();
+}
+
+/// Generated schedule entries must fall inside the run (run 0 may not draw the last time; a
+/// dispersed duration is left to each run).
+void CheckGeneratedTimes(const CampaignSpec& c, const YAML::Node& root, const std::string& file,
+                         const ScenarioSpec& run0) {
+  bool duration_dispersed = false;
+  for (const Dispersion& d : c.dispersions) duration_dispersed |= d.path == "duration_s";
+  for (const char* g : {"shapes", "manoeuvres"}) {
+    if (duration_dispersed) break;
+    const Range* t = g[0] == 's' ? (c.shapes ? &c.shapes->time_s : nullptr)
+                                 : (c.manoeuvres ? &c.manoeuvres->time_s : nullptr);
+    if (t && t->max > run0.duration_s) {
+      const YAML::Node at = root["generators"][g]["time_s"];
+      throw ConfigError(file, LineOf(at ? at : root["generators"][g]),
+                        std::string("generators.") + g + ".time_s",
+                        "expected times within the scenario's duration_s (" + Num(run0.duration_s) +
+                            " s in run 0), got up to " + Num(t->max));
+    }
+  }
+}
+
 }  // namespace
 
 CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
@@ -643,77 +836,8 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   if (seed != std::floor(seed)) m.Fail(root["seed"], "seed", "expected a non-negative integer");
   c.seed = static_cast<std::uint64_t>(seed);
   c.latin_hypercube = m.Choice("sampling", "random", {"random", "latin_hypercube"}) != "random";
-  if (const YAML::Node d = m.Raw("dispersions")) {
-    if (!d.IsSequence()) m.Fail(d, "dispersions", "expected a list, got " + Describe(d));
-    // Two dispersions of one key (or of a key and a mapping holding it): the later draw
-    // would overwrite the earlier, whose value the record would still show.
-    std::map<std::string, std::size_t> paths;
-    for (std::size_t i = 0; i < d.size(); ++i) {
-      const std::string key = "dispersions[" + std::to_string(i) + "]";
-      c.dispersions.push_back(ReadDispersion(Map(file, d[i], key)));
-      const std::string p =
-          Canonical(ParsePath(c.dispersions.back().path, {file, LineOf(d[i]), key + ".path"}));
-      for (const auto& [q, k] : paths) {
-        if (Within(p, q) || Within(q, p)) {
-          throw ConfigError(file, LineOf(d[i]["path"]), key + ".path",
-                            "'" + c.dispersions.back().path + "' overlaps '" + q +
-                                "', already dispersed by dispersions[" + std::to_string(k) +
-                                "] (line " + std::to_string(c.dispersions[k].line) +
-                                "): one draw would overwrite the other");
-        }
-      }
-      paths.emplace(p, i);
-    }
-  }
-  if (auto g = m.Sub("generators")) {
-    if (auto o = g->Sub("obstacles")) {
-      ObstacleGenerator x;
-      x.line = LineOf(o->node());
-      ReadCount(*o, &x.count_min, &x.count_max);
-      x.north_m = ReadRange(*o, "north_m", {}, kPositionM);
-      x.east_m = ReadRange(*o, "east_m", {}, kPositionM);
-      x.altitude_m = ReadRange(*o, "altitude_m", {3048, 3048}, {0, 20000});
-      x.radius_m = ReadRange(*o, "radius_m", x.radius_m, kPositive);
-      x.tolerance_m = ReadRange(*o, "tolerance_m", x.tolerance_m, kPositive);
-      x.moving_probability = o->Number("moving_probability", 0, {0, 1});
-      x.speed_mps = ReadRange(*o, "speed_mps", x.speed_mps, kNonNegative);
-      x.course_deg = ReadRange(*o, "course_deg", x.course_deg, {-360, 360});
-      o->Finish();
-      c.obstacles = x;
-    }
-    if (auto s = g->Sub("shapes")) {
-      ShapeGenerator x;
-      x.line = LineOf(s->node());
-      ReadCount(*s, &x.count_min, &x.count_max);
-      x.time_s = ReadRange(*s, "time_s", {}, kNonNegative);
-      const YAML::Node names = s->Raw("names");
-      if (!names || !names.IsSequence() || names.size() == 0) {
-        s->Fail(names ? names : s->node(), s->Key("names"), "expected a non-empty list of shapes");
-      }
-      for (const auto& n : names) {
-        FormationShape tmp;
-        if (!n.IsScalar() || !MakeShape(n.Scalar(), 1, 1, &tmp)) {
-          s->Fail(n, s->Key("names"), "expected built-in shape names, got " + Describe(n));
-        }
-        x.shapes.push_back(n.Scalar());
-      }
-      s->Finish();
-      c.shapes = x;
-    }
-    if (auto mm = g->Sub("manoeuvres")) {
-      ManoeuvreGenerator x;
-      x.line = LineOf(mm->node());
-      ReadCount(*mm, &x.count_min, &x.count_max);
-      x.time_s = ReadRange(*mm, "time_s", {}, kNonNegative);
-      x.heading_change_deg =
-          ReadRange(*mm, "heading_change_deg", x.heading_change_deg, {-360, 360});
-      x.vertical_speed_mps =
-          ReadRange(*mm, "vertical_speed_mps", x.vertical_speed_mps, {-5.08, 5.08});
-      mm->Finish();
-      c.manoeuvres = x;
-    }
-    g->Finish();
-  }
+  if (const YAML::Node d = m.Raw("dispersions")) ReadDispersions(m, d, file, &c);
+  if (auto g = m.Sub("generators")) ReadGenerators(*g, &c);
   if (const YAML::Node d = m.Raw("disturbances")) {
     if (!d.IsMap()) m.Fail(d, "disturbances", "expected a mapping, got " + Describe(d));
     YAML::Emitter e;
@@ -726,86 +850,14 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
       }
     }
   }
-  if (const YAML::Node ov = m.Raw("overrides")) {
-    if (!ov.IsMap()) {
-      m.Fail(ov, "overrides",
-             "expected a mapping of scenario keys to numbers, got " + Describe(ov));
-    }
-    std::set<std::string> seen;
-    for (const auto& kv : ov) {
-      const std::string key = kv.first.Scalar();
-      if (!seen.insert(key).second) m.Fail(kv.first, "overrides." + key, "duplicate key");
-      const double v = m.ToNumber(kv.second, "overrides." + key, kAny);
-      const int line = LineOf(kv.second);
-      (void)ParsePath(key, {file, line, "overrides." + key});
-      c.overrides.push_back(
-          {key, v, file + ":" + std::to_string(line), file, line, "overrides." + key, ""});
-    }
-  }
+  if (const YAML::Node ov = m.Raw("overrides")) ReadOverrides(m, ov, file, &c);
   std::vector<int> selector_lines;
   if (const YAML::Node rq = m.Raw("requirements")) {
     if (!rq.IsSequence()) m.Fail(rq, "requirements", "expected a list, got " + Describe(rq));
     for (std::size_t i = 0; i < rq.size(); ++i) {
       Map r(file, rq[i], "requirements[" + std::to_string(i) + "]");
-      Requirement q;
-      q.origin = file + ":" + std::to_string(LineOf(rq[i]));
-      q.metric = r.OptString("metric").value_or("");
-      q.stat = r.OptString("stat").value_or("");
-      if (q.metric.empty()) r.Fail(rq[i], r.Key("metric"), "missing; expected a metric or event");
-      if (q.stat.empty()) r.Fail(rq[i], r.Key("stat"), "missing; expected a statistic");
-      q.min = r.OptNumber("min", kAny);
-      q.max = r.OptNumber("max", kAny);
-      if (!q.min && !q.max) r.Fail(rq[i], r.Key("max"), "missing; give min, max or both");
-      EventSelector& sel = q.select;
-      sel.who = r.OptString("who").value_or("");
-      sel.pair = r.OptString("pair").value_or("");
-      sel.phase = r.OptString("phase").value_or("");
-      sel.object = r.OptString("object").value_or("");
-      if (const YAML::Node w = r.Raw("while")) {
-        if (w.IsScalar()) {
-          sel.while_.push_back(w.Scalar());
-        } else if (w.IsSequence()) {
-          for (const auto& x : w) {
-            if (!x.IsScalar()) r.Fail(x, r.Key("while"), "expected circumstance names");
-            sel.while_.push_back(x.Scalar());
-          }
-        } else {
-          r.Fail(w, r.Key("while"), "expected a circumstance or a list of them");
-        }
-      }
-      if (!sel.empty() && !FindEventClass(q.metric)) {
-        r.Fail(rq[i], r.Key("metric"),
-               "'" + q.metric +
-                   "' is not an event class; who, pair, phase, object and while select events "
-                   "of collision, separation_below_threshold, nfz_incursion, obstacle_contact, "
-                   "stalled, envelope_exit or non_finite");
-      }
-      if (auto e = r.Sub("estimate")) {
-        const bool stat_ok = q.stat.rfind("probability", 0) == 0;
-        if (!IsProbability(q.metric) || !stat_ok) {
-          r.Fail(e->node(), r.Key("estimate"),
-                 "expected on a probability requirement (an event class or failed, stat "
-                 "probability, probability_lower95 or probability_upper95)");
-        }
-        Requirement::Estimate est;
-        est.method = e->OptString("method").value_or("subset");
-        if (est.method != "subset" && est.method != "crude") {
-          e->Fail(e->Raw("method"), e->Key("method"),
-                  "expected subset or crude, got '" + est.method + "'");
-        }
-        const bool subset = est.method == "subset";
-        const char* key = subset ? "runs_per_level" : "runs";
-        est.runs = e->Int(key, subset ? 1000 : 100000, subset ? 100 : 1, 100'000'000);
-        if (subset && est.runs % 10 != 0) {
-          e->Fail(e->Raw(key), e->Key(key),
-                  "expected a multiple of 10 (p0 = 0.1 of the runs seed the chains)");
-        }
-        e->Finish();
-        q.estimate = est;
-      }
-      r.Finish();
+      c.requirements.push_back(ReadRequirement(r, rq[i], file));
       selector_lines.push_back(LineOf(rq[i]));
-      c.requirements.push_back(q);
     }
   }
   if (auto st = m.Sub("statistics")) {
@@ -817,20 +869,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
     c.max_steps = b->Int("max_steps", 0, 0, 2'000'000'000);
     b->Finish();
   }
-  if (auto f = m.Sub("test_faults")) {
-    auto ids = [&](const std::string& k, std::set<long>* out) {
-      if (auto v = f->Raw(k)) {
-        if (!v.IsSequence()) f->Fail(v, f->Key(k), "expected a list of run ids");
-        for (const auto& x : v)
-          out->insert(static_cast<long>(f->ToNumber(x, f->Key(k), {0, 1e12})));
-      }
-    };
-    ids("throw", &c.faults.throw_runs);
-    ids("nan", &c.faults.nan_runs);
-    ids("hang", &c.faults.hang_runs);
-    ids("crash", &c.faults.crash_runs);
-    f->Finish();
-  }
+  if (auto tf = m.Sub("test_faults")) ReadTestFaults(*tf, &c.faults);
   m.Finish();
   if (c.latin_hypercube) {
     // One permutation of the run ids per continuous component, held in memory (4 bytes each).
@@ -849,22 +888,7 @@ CampaignSpec ParseCampaign(const std::string& text, const std::string& file,
   // located error at load time rather than thousands of failed runs.
   // (SampleRun's errors name the campaign's line that set the key.)
   const ScenarioSpec run0 = SampleRun(c, MakeLatinHypercube(c), 0).scenario;
-  // Generated schedule entries must fall inside the run (run 0 may not draw the last time;
-  // a dispersed duration is left to each run).
-  bool duration_dispersed = false;
-  for (const Dispersion& d : c.dispersions) duration_dispersed |= d.path == "duration_s";
-  for (const char* g : {"shapes", "manoeuvres"}) {
-    if (duration_dispersed) break;
-    const Range* t = g[0] == 's' ? (c.shapes ? &c.shapes->time_s : nullptr)
-                                 : (c.manoeuvres ? &c.manoeuvres->time_s : nullptr);
-    if (t && t->max > run0.duration_s) {
-      const YAML::Node at = root["generators"][g]["time_s"];
-      throw ConfigError(file, LineOf(at ? at : root["generators"][g]),
-                        std::string("generators.") + g + ".time_s",
-                        "expected times within the scenario's duration_s (" + Num(run0.duration_s) +
-                            " s in run 0), got up to " + Num(t->max));
-    }
-  }
+  CheckGeneratedTimes(c, root, file, run0);
   for (std::size_t i = 0; i < c.requirements.size(); ++i) {
     const Requirement& q = c.requirements[i];
     const std::string key = "requirements[" + std::to_string(i) + "]";
