@@ -453,9 +453,10 @@ void CheckRequirementNames(const Requirement& q, const std::string& file, int li
 /// generators (CheckSelector), by field.
 class SelectorCheck {
  public:
-  SelectorCheck(const EventClass& ec, const EventSelector& sel, const CampaignSpec& c,
-                const ScenarioSpec& s, const std::string& file, int line, const std::string& key)
-      : ec(ec), sel(sel), c(c), s(s), file_(file), line_(line), key_(key) {
+  SelectorCheck(const EventClass& event_class, const EventSelector& selector,
+                const CampaignSpec& campaign, const ScenarioSpec& run0, const std::string& file,
+                int line, const std::string& key)
+      : ec(event_class), sel(selector), c(campaign), s(run0), file_(file), line_(line), key_(key) {
     // Object names: the scenario's, and those the obstacle generator may add.
     for (const Obstacle& o : s.world.obstacles) obstacles.insert(o.name);
     for (const NoFlyZone& z : s.world.no_fly_zones) zones.insert(z.name);
@@ -778,17 +779,17 @@ Requirement ReadRequirement(Map& r, const YAML::Node& node, const std::string& f
 }
 
 /// `test_faults:` (TestFaults).
-void ReadTestFaults(Map& f, TestFaults* out) {
+void ReadTestFaults(Map& f, TestFaults* faults) {
   auto ids = [&](const std::string& k, std::set<long>* out) {
     if (auto v = f.Raw(k)) {
       if (!v.IsSequence()) f.Fail(v, f.Key(k), "expected a list of run ids");
       for (const auto& x : v) out->insert(static_cast<long>(f.ToNumber(x, f.Key(k), {0, 1e12})));
     }
   };
-  ids("throw", &out->throw_runs);
-  ids("nan", &out->nan_runs);
-  ids("hang", &out->hang_runs);
-  ids("crash", &out->crash_runs);
+  ids("throw", &faults->throw_runs);
+  ids("nan", &faults->nan_runs);
+  ids("hang", &faults->hang_runs);
+  ids("crash", &faults->crash_runs);
   f.Finish();
 }
 
@@ -1212,13 +1213,13 @@ struct Generated {
 /// thread's kept tree, or into a clone), the overrides, the generators, then the parse.
 class RunSampler {
  public:
-  RunSampler(const CampaignSpec& c, const LatinHypercube& lhs, long run,
-             const std::vector<Override>& overrides, std::span<const double> unit)
-      : c(c),
-        lhs(lhs),
-        run(run),
-        overrides(overrides),
-        unit(unit),
+  RunSampler(const CampaignSpec& campaign, const LatinHypercube& strata, long run_id,
+             const std::vector<Override>& call_overrides, std::span<const double> point)
+      : c(campaign),
+        lhs(strata),
+        run(run_id),
+        overrides(call_overrides),
+        unit(point),
         at_point(!unit.empty()),
         where(c.scenario_file + " (run " + std::to_string(run) + ")"),
         parsed(Parsed(c)),
