@@ -36,6 +36,25 @@ constexpr double kSigma0 = 0.3;
 /// A restart that found a failure goes on this many generations (its neighbourhood), then the
 /// search starts again elsewhere: the top failures should be distinct.
 constexpr int kGenerationsAfterFailure = 5;
+/// The stopping rule both methods share, kept per restart: `kGenerationsAfterFailure`
+/// generations after its first failure, or `stagnation` generations without a better margin.
+struct RestartClock {
+  long before_failures;  ///< failures stored when the restart began
+  int stagnation;
+  int since_best{0}, since_failure{-1};
+  /// After a generation: "failure", "stagnation", or nullptr to go on.
+  const char* Tick(bool better, long failures) {
+    since_best = better ? 0 : since_best + 1;
+    if (since_failure >= 0) {
+      ++since_failure;
+    } else if (failures > before_failures) {
+      since_failure = 0;
+    }
+    if (since_failure >= kGenerationsAfterFailure) return "failure";
+    if (since_best >= stagnation) return "stagnation";
+    return nullptr;
+  }
+};
 /// Converged: every coordinate of a generation within this of the others.
 constexpr double kConvergedSpread = 1e-3;
 /// The optimiser's value of a margin: finite (a failed run's -inf, a pair-less run's +inf).
@@ -219,8 +238,8 @@ void RunCmaes(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restar
       const auto algo_seed = static_cast<unsigned>(
           (opt.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(s->restart_)) >> 32);
       pagmo::cmaes algo(1u, -1, -1, -1, -1, kSigma0, 1e-6, 1e-6, true, true, algo_seed);
-      int since_best = 0, since_failure = -1;
-      if (static_cast<long>(s->failures_.size()) > before_failures) since_failure = 0;
+      RestartClock clock{before_failures, stagnation};
+      if (static_cast<long>(s->failures_.size()) > before_failures) clock.since_failure = 0;
       for (;;) {
         at->recording = true;
         at->asked.clear();
@@ -256,18 +275,8 @@ void RunCmaes(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restar
         at->next = 0;
         pop = algo.evolve(pop);
         ++R.generations;
-        since_best = better ? 0 : since_best + 1;
-        if (since_failure >= 0) {
-          ++since_failure;
-        } else if (static_cast<long>(s->failures_.size()) > before_failures) {
-          since_failure = 0;
-        }
-        if (since_failure >= kGenerationsAfterFailure) {
-          R.stop = "failure";
-          break;
-        }
-        if (since_best >= stagnation) {
-          R.stop = "stagnation";
+        if (const char* stop = clock.Tick(better, static_cast<long>(s->failures_.size()))) {
+          R.stop = stop;
           break;
         }
         if (spread < kConvergedSpread) {
@@ -305,7 +314,7 @@ void RunCem(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>
     RandomStream rs(opt.seed, static_cast<std::uint64_t>(s->restart_), kStreamFalsify);
     std::vector<double> mean(d, 0.5), sd(d, 0.0);
     const long before_failures = static_cast<long>(s->failures_.size());
-    int since_best = 0, since_failure = -1;
+    RestartClock clock{before_failures, 10 + static_cast<int>(std::ceil(10.0 * dims / kCemBatch))};
     for (int batch = 0;; ++batch) {
       std::vector<std::vector<double>> pts(static_cast<std::size_t>(kCemBatch));
       for (auto& x : pts) {
@@ -352,18 +361,8 @@ void RunCem(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>
         sd[j] = batch == 0 ? sdj : kCemSmooth * sdj + (1 - kCemSmooth) * sd[j];
         widest = std::max(widest, sd[j]);
       }
-      since_best = better ? 0 : since_best + 1;
-      if (since_failure >= 0) {
-        ++since_failure;
-      } else if (static_cast<long>(s->failures_.size()) > before_failures) {
-        since_failure = 0;
-      }
-      if (since_failure >= kGenerationsAfterFailure) {
-        R.stop = "failure";
-        break;
-      }
-      if (since_best >= 10 + static_cast<int>(std::ceil(10.0 * dims / kCemBatch))) {
-        R.stop = "stagnation";
+      if (const char* stop = clock.Tick(better, static_cast<long>(s->failures_.size()))) {
+        R.stop = stop;
         break;
       }
       if (widest < kConvergedSpread) {
