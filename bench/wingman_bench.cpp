@@ -3,7 +3,7 @@
 
 #include <benchmark/benchmark.h>
 
-#include "aircraft_stage.h"  // lib/src: the aircraft stage is private
+#include "lanes/aircraft_stage.h"  // lib/src: the aircraft stage is private
 #include "wingman/apf.h"
 #include "wingman/avoidance.h"
 #include "wingman/config.h"

@@ -11,40 +11,57 @@ add_custom_command(
   COMMENT "SLICOT with its LAPACK and BLAS bound inside one object"
   VERBATIM)
 
+# The YAML reader the config loaders share (wingman/detail/yaml_reader.h): internal, not
+# installed, as yaml-cpp is a private dependency of every library that reads YAML.
+add_library(wingman_yaml_reader INTERFACE)
+target_include_directories(wingman_yaml_reader INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/internal)
+
 add_library(wingman_core STATIC
-  src/aircraft_step.cpp
-  src/airframe.cpp
-  src/apf.cpp
-  src/avoidance.cpp
-  src/config.cpp
-  src/control.cpp
-  src/formation.cpp
-  src/handling.cpp
-  src/linalg.cpp
-  src/leader.cpp
-  src/lanes_avx2.cpp
-  src/lanes_avx512.cpp
-  src/lanes_sse2.cpp
-  src/sim.cpp
-  src/simd.cpp
+  # The model: the airframe, its LQR inner loops and autopilots, handling.
+  src/model/airframe.cpp
+  src/model/control.cpp
+  src/model/handling.cpp
+  src/model/linalg.cpp
+  # The guidance: the leader's pilot, the PID and APF formation laws, predictive avoidance.
+  src/guidance/apf.cpp
+  src/guidance/avoidance.cpp
+  src/guidance/formation.cpp
+  src/guidance/leader.cpp
+  # The config reader.
+  src/config/config.cpp
+  # The lanes engine: the stages in SIMD lanes, one kernel per path.
+  src/lanes/aircraft_step.cpp
+  src/lanes/lanes_avx2.cpp
+  src/lanes/lanes_avx512.cpp
+  src/lanes/lanes_sse2.cpp
+  src/lanes/simd.cpp
+  # The simulation: a flight's stages, events and world metrics, the driver, the trace.
+  src/sim/flight.cpp
+  src/sim/flight_events.cpp
+  src/sim/flight_world.cpp
+  src/sim/fly.cpp
+  src/sim/frames.cpp
+  src/sim/names.cpp
+  src/sim/trace_csv.cpp
   ${WINGMAN_LQR_OBJECT})  # SLICOT, LAPACK and BLAS bound together (CMakeLists.txt)
 # The aircraft stage's kernels (docs/ARCHITECTURE.md, "The step in lanes"), one per SIMD path,
 # each built for its own instruction set and chosen at run time (simd.cpp). No FMA in our own
 # arithmetic on any path (no -mfma here, and -ffp-contract=off holds; FMA only inside SLEEF's
 # deterministic `finz` functions, which every path calls): every path then executes the scalar
 # path's IEEE operations and gives its bits.
-set_source_files_properties(src/lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-set_source_files_properties(src/lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
+set_source_files_properties(src/lanes/lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(src/lanes/lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
 add_library(wingman::core ALIAS wingman_core)
 set_target_properties(wingman_core PROPERTIES EXPORT_NAME core OUTPUT_NAME wingman_core
                                               POSITION_INDEPENDENT_CODE ON)
 target_include_directories(wingman_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_features(wingman_core PUBLIC cxx_std_20)
 target_link_libraries(wingman_core
   PUBLIC Eigen3::Eigen PkgConfig::SLEEF
-  PRIVATE ${WINGMAN_YAML_CPP} ${WINGMAN_LQR_LIBRARIES} $<BUILD_INTERFACE:wingman_warnings>
+  PRIVATE ${WINGMAN_YAML_CPP} $<BUILD_INTERFACE:wingman_yaml_reader> ${WINGMAN_LQR_LIBRARIES} $<BUILD_INTERFACE:wingman_warnings>
           $<BUILD_INTERFACE:wingman_fp_policy>)
 
 install(TARGETS wingman_core EXPORT wingmanTargets

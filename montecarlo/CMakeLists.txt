@@ -16,7 +16,7 @@ target_include_directories(wingman_montecarlo PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(wingman_montecarlo
   PUBLIC wingman::core
-  PRIVATE SQLite::SQLite3 Boost::headers yaml-cpp
+  PRIVATE SQLite::SQLite3 Boost::headers yaml-cpp $<BUILD_INTERFACE:wingman_yaml_reader>
           nlohmann_json::nlohmann_json $<BUILD_INTERFACE:wingman_warnings>
           $<BUILD_INTERFACE:wingman_fp_policy>)
 wingman_link_openmp(wingman_montecarlo)

@@ -18,7 +18,7 @@ add_executable(wingman_unit_tests
   unit/linalg_test.cpp
   unit/trace_test.cpp)
 target_include_directories(wingman_unit_tests PRIVATE support ${PROJECT_SOURCE_DIR}/lib/src)
-target_link_libraries(wingman_unit_tests PRIVATE wingman::core GTest::gtest_main wingman_warnings
+target_link_libraries(wingman_unit_tests PRIVATE wingman::core GTest::gtest_main wingman_warnings wingman_yaml_reader
                       wingman_fp_policy)
 target_compile_definitions(wingman_unit_tests PRIVATE WINGMAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

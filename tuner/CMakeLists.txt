@@ -17,7 +17,7 @@ target_include_directories(wingman_tuner PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(wingman_tuner
   PUBLIC wingman::montecarlo
-  PRIVATE ${WINGMAN_NLOPT} Ceres::ceres Pagmo::pagmo yaml-cpp
+  PRIVATE ${WINGMAN_NLOPT} Ceres::ceres Pagmo::pagmo yaml-cpp $<BUILD_INTERFACE:wingman_yaml_reader>
           $<BUILD_INTERFACE:wingman_warnings> $<BUILD_INTERFACE:wingman_fp_policy>)
 wingman_link_openmp(wingman_tuner)
 

@@ -15,7 +15,8 @@
 #include <utility>
 #include <vector>
 
-#include "guidance_stage.h"  // lib/src: the guidance stage is private
+#include "lanes/guidance_stage.h"
+#include "lanes/near_stage.h"
 #include "wingman/config.h"
 #include "wingman/formation.h"
 #include "wingman/leader.h"

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstdint>
 
-#include "guidance_stage.h"
-#include "step_laws.h"
+#include "lanes/guidance_stage.h"
+#include "lanes/step_laws.h"
 
 namespace wingman {
 

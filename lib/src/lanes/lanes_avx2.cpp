@@ -2,7 +2,7 @@
 // instruction set (lib/CMakeLists.txt). It includes no Eigen and no other inline code that the
 // rest of the program also emits, so nothing built for avx2 can be linked into another path.
 #define WINGMAN_LANE_SIMD 1
-#include "step_kernel.h"
+#include "lanes/step_kernel.h"
 
 namespace wingman::lane {
 

@@ -2,7 +2,7 @@
 
 #include <array>
 
-#include "plant.h"
+#include "model/plant.h"
 #include "wingman/linalg.h"
 
 namespace wingman {

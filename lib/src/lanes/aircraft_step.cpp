@@ -10,10 +10,11 @@
 #include <memory>
 #include <vector>
 
-#include "aircraft_stage.h"
-#include "guidance_stage.h"
-#include "plant.h"
-#include "step_kernel.h"
+#include "lanes/aircraft_stage.h"
+#include "lanes/guidance_stage.h"
+#include "lanes/near_stage.h"
+#include "lanes/step_kernel.h"
+#include "model/plant.h"
 #include "wingman/sim.h"
 
 namespace wingman {

@@ -3,7 +3,7 @@
 /// step_laws.h with V = double, for the wrappers of airframe.h and control.h and for the
 /// aircraft stage's binding and scatter (aircraft_step.cpp).
 
-#include "step_laws.h"
+#include "lanes/step_laws.h"
 #include "wingman/airframe.h"
 #include "wingman/control.h"
 

@@ -10,7 +10,7 @@
 
 #include <limits>
 
-#include "lane.h"
+#include "lanes/lane.h"
 
 namespace wingman::laws {
 

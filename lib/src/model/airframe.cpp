@@ -1,6 +1,6 @@
 #include "wingman/airframe.h"
 
-#include "plant.h"
+#include "model/plant.h"
 #include "wingman/linalg.h"
 
 namespace wingman {

@@ -92,14 +92,11 @@ std::string Fmt(double v) {
   return o.str();
 }
 
-}  // namespace
+const std::vector<std::string> kLonNames = {"V", "alpha", "q", "theta", "int_theta", "int_V"};
+const std::vector<std::string> kLatNames = {"beta", "p", "r", "phi", "psi", "int_beta", "int_phi"};
 
-ModalAnalysis AnalyseModes(const AirframeParams& p, const InnerLoopGains& g, AircraftClass cls) {
-  ModalAnalysis out;
-  const std::vector<std::string> lon_names = {"V", "alpha", "q", "theta", "int_theta", "int_V"};
-  const std::vector<std::string> lat_names = {"beta", "p",        "r",      "phi",
-                                              "psi",  "int_beta", "int_phi"};
-  // Closed-loop longitudinal: [V, alpha, q, theta, int(theta), int(V)].
+/// The closed-loop longitudinal matrix: [V, alpha, q, theta, int(theta), int(V)].
+Eigen::MatrixXd ClosedLongitudinal(const AirframeParams& p, const InnerLoopGains& g) {
   Eigen::MatrixXd cl = Eigen::MatrixXd::Zero(6, 6);
   cl.topLeftCorner(4, 4) = p.a_lon;
   const Eigen::Vector4d be = p.b_lon.col(0), bt = p.b_lon.col(1);
@@ -115,7 +112,11 @@ ModalAnalysis AnalyseModes(const AirframeParams& p, const InnerLoopGains& g, Air
   }
   cl(4, 3) = 1.0;
   cl(5, 0) = 1.0;
-  // Closed-loop lateral: [beta, p, r, phi, psi, int(beta), int(phi)].
+  return cl;
+}
+
+/// The closed-loop lateral matrix: [beta, p, r, phi, psi, int(beta), int(phi)].
+Eigen::MatrixXd ClosedLateral(const AirframeParams& p, const InnerLoopGains& g) {
   Eigen::MatrixXd ll = Eigen::MatrixXd::Zero(7, 7);
   ll.topLeftCorner(5, 5) = p.a_lat;
   const int z_to_x[6] = {0, 1, 2, 3, 5, 6};  // LQR state index -> closed-loop state index
@@ -126,44 +127,38 @@ ModalAnalysis AnalyseModes(const AirframeParams& p, const InnerLoopGains& g, Air
   }
   ll(5, 0) = 1.0;
   ll(6, 3) = 1.0;
-  out.closed_lon_a = cl;
-  out.closed_lat_a = ll;
+  return ll;
+}
 
-  const Modal olon = Decompose(p.a_lon), olat = Decompose(p.a_lat);
-  const Modal clon = Decompose(cl), clat = Decompose(ll);
-  out.open_lon = olon.values;
-  out.open_lat = olat.values;
-  out.closed_lon = clon.values;
-  out.closed_lat = clat.values;
-
-  auto name_modes = [&](const Modal& lon, const Modal& lat, std::vector<Mode>* modes) {
-    std::set<int> ul, ua;
-    auto add = [&](const Modal& m, int i, const std::string& name,
-                   const std::vector<std::string>& names) {
-      if (i >= 0) modes->push_back(MakeMode(name, m.values[i], Dominant(m, i, names)));
-    };
-    // Heading (psi) is a pure integrator: named first so that it is never taken for spiral.
-    add(lat, Pick(lat, {4}, &ua, Prefer::kReal), "heading", lat_names);
-    add(lon, Pick(lon, {1, 2, 3}, &ul, Prefer::kOscillatory), "short_period", lon_names);
-    add(lon, Pick(lon, {0}, &ul, Prefer::kAny), "phugoid", lon_names);
-    add(lat, Pick(lat, {0, 2}, &ua, Prefer::kOscillatory), "dutch_roll", lat_names);
-    add(lat, Pick(lat, {1}, &ua, Prefer::kReal), "roll", lat_names);
-    add(lat, Pick(lat, {3, 6}, &ua, Prefer::kReal), "spiral", lat_names);
-    for (Eigen::Index i = 0; i < lon.values.size(); ++i) {
-      if (!ul.count(static_cast<int>(i)) && lon.values[i].imag() >= 0) {
-        add(lon, static_cast<int>(i), "other", lon_names);
-      }
-    }
-    for (Eigen::Index i = 0; i < lat.values.size(); ++i) {
-      if (!ua.count(static_cast<int>(i)) && lat.values[i].imag() >= 0) {
-        add(lat, static_cast<int>(i), "other", lat_names);
-      }
-    }
+/// The modes of a longitudinal and a lateral decomposition, by name, then the others.
+void NameModes(const Modal& lon, const Modal& lat, std::vector<Mode>* modes) {
+  std::set<int> ul, ua;
+  auto add = [&](const Modal& m, int i, const std::string& name,
+                 const std::vector<std::string>& names) {
+    if (i >= 0) modes->push_back(MakeMode(name, m.values[i], Dominant(m, i, names)));
   };
-  name_modes(olon, olat, &out.open_modes);
-  name_modes(clon, clat, &out.closed_modes);
+  // Heading (psi) is a pure integrator: named first so that it is never taken for spiral.
+  add(lat, Pick(lat, {4}, &ua, Prefer::kReal), "heading", kLatNames);
+  add(lon, Pick(lon, {1, 2, 3}, &ul, Prefer::kOscillatory), "short_period", kLonNames);
+  add(lon, Pick(lon, {0}, &ul, Prefer::kAny), "phugoid", kLonNames);
+  add(lat, Pick(lat, {0, 2}, &ua, Prefer::kOscillatory), "dutch_roll", kLatNames);
+  add(lat, Pick(lat, {1}, &ua, Prefer::kReal), "roll", kLatNames);
+  add(lat, Pick(lat, {3, 6}, &ua, Prefer::kReal), "spiral", kLatNames);
+  for (Eigen::Index i = 0; i < lon.values.size(); ++i) {
+    if (!ul.count(static_cast<int>(i)) && lon.values[i].imag() >= 0) {
+      add(lon, static_cast<int>(i), "other", kLonNames);
+    }
+  }
+  for (Eigen::Index i = 0; i < lat.values.size(); ++i) {
+    if (!ua.count(static_cast<int>(i)) && lat.values[i].imag() >= 0) {
+      add(lat, static_cast<int>(i), "other", kLatNames);
+    }
+  }
+}
 
-  // MIL-F-8785C Level 1, Category A (3.2.2.1.1-2, 3.2.1.2, 3.3.1.1-3).
+/// MIL-F-8785C Level 1, Category A (3.2.2.1.1-2, 3.2.1.2, 3.3.1.1-3), on out->closed_modes.
+void CheckLevel1(const AirframeParams& p, AircraftClass cls, ModalAnalysis* analysis) {
+  ModalAnalysis& out = *analysis;
   out.n_per_alpha = -p.trim.speed_mps * p.a_lon(1, 1) / kG0;
   const bool small = cls == AircraftClass::kI || cls == AircraftClass::kIV;
   auto find = [&](const std::string& name) -> const Mode* {
@@ -211,6 +206,23 @@ ModalAnalysis AnalyseModes(const AirframeParams& p, const InnerLoopGains& g, Air
   }
   out.level1 = !out.checks.empty();
   for (const LevelCheck& c : out.checks) out.level1 = out.level1 && c.pass;
+}
+
+}  // namespace
+
+ModalAnalysis AnalyseModes(const AirframeParams& p, const InnerLoopGains& g, AircraftClass cls) {
+  ModalAnalysis out;
+  out.closed_lon_a = ClosedLongitudinal(p, g);
+  out.closed_lat_a = ClosedLateral(p, g);
+  const Modal olon = Decompose(p.a_lon), olat = Decompose(p.a_lat);
+  const Modal clon = Decompose(out.closed_lon_a), clat = Decompose(out.closed_lat_a);
+  out.open_lon = olon.values;
+  out.open_lat = olat.values;
+  out.closed_lon = clon.values;
+  out.closed_lat = clat.values;
+  NameModes(olon, olat, &out.open_modes);
+  NameModes(clon, clat, &out.closed_modes);
+  CheckLevel1(p, cls, &out);
   return out;
 }
 

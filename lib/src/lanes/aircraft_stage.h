@@ -6,7 +6,7 @@
 #include <memory>
 #include <span>
 
-#include "step_kernel.h"
+#include "lanes/step_kernel.h"
 #include "wingman/formation.h"
 #include "wingman/sim.h"
 #include "wingman/simd.h"

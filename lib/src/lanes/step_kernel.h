@@ -10,7 +10,7 @@
 #include <limits>
 #include <utility>
 
-#include "step_laws.h"
+#include "lanes/step_laws.h"
 
 namespace wingman::lane {
 

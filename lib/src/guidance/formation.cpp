@@ -3,7 +3,7 @@
 #include <cmath>
 #include <limits>
 
-#include "plant.h"
+#include "model/plant.h"
 
 namespace wingman {
 
