@@ -51,6 +51,13 @@ add_library(wingman_core STATIC
 # path's IEEE operations and gives its bits.
 set_source_files_properties(src/lanes/lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 set_source_files_properties(src/lanes/lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f")
+# A flight's parts (lib/src/sim/flight*.cpp, fly.cpp, frames.cpp) are one translation unit, as
+# they were one file, with internal linkage (sim/flight.h): the driver's calls into a flight's
+# stages inline. Compiled apart with external linkage they cost 1.7-1.9 % more instructions a
+# scenario; together, 0.3-0.5 % fewer than the one file did (callgrind, docs/PERFORMANCE.md).
+set_source_files_properties(src/sim/flight.cpp src/sim/flight_events.cpp src/sim/flight_world.cpp
+                            src/sim/fly.cpp src/sim/frames.cpp PROPERTIES UNITY_GROUP flight)
+set_target_properties(wingman_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
 add_library(wingman::core ALIAS wingman_core)
 set_target_properties(wingman_core PROPERTIES EXPORT_NAME core OUTPUT_NAME wingman_core
                                               POSITION_INDEPENDENT_CODE ON)

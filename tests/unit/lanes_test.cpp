@@ -503,7 +503,7 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
   const std::vector<std::pair<int, int>> pairs = {{0, 1}, {0, 2}, {1, 2}};
   constexpr double kInf = std::numeric_limits<double>::infinity();
   struct Run {  // one run's state, as its WorldMetrics keeps it alone
-    double beyond2[kChecks], least[kChecks], when[kChecks], inside[kChecks];
+    double unchanged_sq[kChecks], least[kChecks], when[kChecks], inside[kChecks];
     double zone_least = kInf, zone_who = 0, zone_when = 0;
     laws::ZoneShape<double> zone;
     double sep;
@@ -520,7 +520,7 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
     for (int l = 0; l < kRuns; ++l) {
       Run& r = runs[l];
       for (int k = 0; k < kChecks; ++k) {
-        r.beyond2[k] = kInf, r.least[k] = kInf, r.when[k] = 0, r.inside[k] = 0;
+        r.unchanged_sq[k] = kInf, r.least[k] = kInf, r.when[k] = 0, r.inside[k] = 0;
       }
       r.zone = {1000.0 + 50 * l, -200.0 * l, 300.0 + 10 * l, -kInf, kInf};
       if (l == 5) r.zone.ceiling = 3000;  // the aircraft fly at 3 048 m and above
@@ -532,7 +532,7 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
       const double z[3] = {r.zone_least, r.zone_who, r.zone_when};
       for (int j = 0; j < 3; ++j) near.ZoneLeast(l, 0)[j * kRuns] = z[j];
       for (int k = 0; k < kChecks; ++k) {
-        near.Beyond2(l)[k * kRuns] = kInf, near.Least(l)[k * kRuns] = kInf;
+        near.UnchangedBeyondSq(l)[k * kRuns] = kInf, near.Least(l)[k * kRuns] = kInf;
         near.When(l)[k * kRuns] = 0, near.Inside(l)[k * kRuns] = 0;
       }
     }
@@ -561,12 +561,13 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
         auto pos = [&](int i) { return loops[i * kRuns + l].x.pos_ned_m; };
         for (int q = 0; q < kPairs; ++q) {
           const double d2 = (pos(pairs[q].first) - pos(pairs[q].second)).squaredNorm();
-          if (laws::PairCheck<double>(d2, r.sep, t, &r.least[q], &r.when[q], &r.beyond2[q])) {
+          if (laws::PairCheck<double>(d2, r.sep, t, &r.least[q], &r.when[q], &r.unchanged_sq[q])) {
             look |= std::uint64_t{1} << q;
             // The run's attend part: an event open while within the limit keeps the check's
-            // threshold at +inf (the stage must carry it), else Beyond2 of max(least, sep).
+            // threshold at +inf (the stage must carry it), else UnchangedBeyondSq of max(least,
+            // sep).
             const double reach = std::max(r.least[q], r.sep);
-            r.beyond2[q] = std::sqrt(d2) < r.sep ? kInf : reach * reach * (1 + 1e-9);
+            r.unchanged_sq[q] = std::sqrt(d2) < r.sep ? kInf : reach * reach * (1 + 1e-9);
           }
         }
         for (int i = 0; i < kCraft; ++i) {
@@ -575,7 +576,8 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
           bool near_check = false;
           const Vec3 p = pos(i);
           if (laws::ZoneCheck<double>(p.data(), r.zone, t, 0.01, step < 399, &r.least[k],
-                                      &r.when[k], &r.inside[k], &r.beyond2[k], &c, &near_check)) {
+                                      &r.when[k], &r.inside[k], &r.unchanged_sq[k], &c,
+                                      &near_check)) {
             look |= std::uint64_t{1} << k;
           }
           if (i > 0) {
@@ -588,13 +590,14 @@ TEST(Lanes, TheWorldStageRunsEachRunsOwnChecks) {
           EXPECT_TRUE(Same(near.When(l)[k * kRuns], r.when[k])) << step << " check " << k;
           EXPECT_TRUE(Same(near.Inside(l)[k * kRuns], r.inside[k])) << step << " check " << k;
           if (k < kPairs && (look >> k & 1)) {  // the attend part's threshold, as the run's
-            const double b = near.Beyond2(l)[k * kRuns];
-            near.Beyond2(l)[k * kRuns] = r.beyond2[k];
-            if (r.beyond2[k] != kInf) {
-              EXPECT_TRUE(Same(b, r.beyond2[k])) << step << " pair " << k;
+            const double b = near.UnchangedBeyondSq(l)[k * kRuns];
+            near.UnchangedBeyondSq(l)[k * kRuns] = r.unchanged_sq[k];
+            if (r.unchanged_sq[k] != kInf) {
+              EXPECT_TRUE(Same(b, r.unchanged_sq[k])) << step << " pair " << k;
             }
           } else {
-            EXPECT_TRUE(Same(near.Beyond2(l)[k * kRuns], r.beyond2[k])) << step << " check " << k;
+            EXPECT_TRUE(Same(near.UnchangedBeyondSq(l)[k * kRuns], r.unchanged_sq[k]))
+                << step << " check " << k;
           }
         }
         const double* z = near.ZoneLeast(l, 0);

@@ -306,7 +306,8 @@ void NearStage::Bind(int aircraft, std::span<const std::pair<int, int>> pairs, i
     pair_b_.push_back(b);
   }
   const std::size_t checks = pairs.size() + static_cast<std::size_t>(zones) * aircraft;
-  for (std::vector<Row>* rows : {&beyond2_, &least_, &when_, &inside_}) rows->assign(checks, Row{});
+  for (std::vector<Row>* rows : {&unchanged_sq_, &least_, &when_, &inside_})
+    rows->assign(checks, Row{});
   zone_.assign(5 * static_cast<std::size_t>(std::max(zones, 1)), Row{});
   zone_least_.assign(3 * static_cast<std::size_t>(std::max(zones, 1)), Row{});
 }
@@ -323,7 +324,7 @@ void NearStage::Run(const AircraftStage& stage, double t, double dt, bool interv
                          interval,
                          sep_.v,
                          zone_[0].v,
-                         beyond2_[0].v,
+                         unchanged_sq_[0].v,
                          least_[0].v,
                          when_[0].v,
                          inside_[0].v,

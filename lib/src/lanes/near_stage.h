@@ -33,7 +33,7 @@ class NearStage {
   }
   /// `pairs`: aircraft indices (a, b) of every run's pairs, in its order.
   void Bind(int aircraft, std::span<const std::pair<int, int>> pairs, int zones);
-  [[nodiscard]] double* Beyond2(int l) { return &beyond2_[0].v[l]; }
+  [[nodiscard]] double* UnchangedBeyondSq(int l) { return &unchanged_sq_[0].v[l]; }
   [[nodiscard]] double* Least(int l) { return &least_[0].v[l]; }
   [[nodiscard]] double* When(int l) { return &when_[0].v[l]; }
   [[nodiscard]] double* Inside(int l) { return &inside_[0].v[l]; }
@@ -53,8 +53,8 @@ class NearStage {
   static_assert(sizeof(Row) == kRuns * sizeof(double));  // the entries' stride
   int aircraft_ = 0, zones_ = 0;
   std::vector<int> pair_a_, pair_b_;
-  std::vector<Row> beyond2_, least_, when_, inside_;  // [check][run]
-  std::vector<Row> zone_, zone_least_;                // [5 z + j][run], [3 z + j][run]
+  std::vector<Row> unchanged_sq_, least_, when_, inside_;  // [check][run]
+  std::vector<Row> zone_, zone_least_;                     // [5 z + j][run], [3 z + j][run]
   Row sep_{};
   std::uint64_t look_[kRuns] = {};
 };

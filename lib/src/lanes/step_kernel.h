@@ -145,6 +145,118 @@ WINGMAN_HOT void FormationControl(const StageConstants& c, LaneData& d, int l, c
   for (const auto& [row, v] : put) Store<V>(d, row, l, Select(on, v, Load<V>(d, row, l)));
 }
 
+/// StepBlock's per-step metrics at t: the bank, saturation and the normal load factor under
+/// the command `u`; with the hypot called, `x`, `f`'s velocity and `u` are reloaded after it.
+template <class V>
+WINGMAN_HOT void LoadFactorBlock(const StageConstants& c, LaneData& d, int l,
+                                 const Mask<V>& saturated, laws::State<V>* state,
+                                 laws::Condition<V>* condition, laws::Command<V>* command) {
+  const laws::Plant& p = c.plant;
+  laws::State<V>& x = *state;
+  laws::Condition<V>& f = *condition;
+  laws::Command<V>& u = *command;
+  // Per-step metrics at t: the bank and the normal load factor under the command.
+  Store<V>(d, kOutBank, l, Abs(f.phi));
+  StoreMask<V>(d, kOutSaturated, l, saturated);
+  V lon_dot[4], lat_dot[5];
+  laws::Derivatives(p, x, u, lon_dot, lat_dot);
+  const V gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
+  const V chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
+  const V g0(laws::kGravity);
+  const V cg = f.cos_gamma;
+  const V across = f.speed * chi_dot * cg, up = f.speed * gamma_dot + g0 * cg;
+  // Surely below the floor: the squared sum (a few ulps off the exact one, as Hypot is) under
+  // the floor's square by a relative 1e-9. Such a lane reports NaN whatever its neighbours, and
+  // a block of such lanes skips the hypot.
+  const V floor_g = Load<V>(d, kLoadFloor, l) * g0;
+  const Mask<V> below =
+      V(0.0) < floor_g && across * across + up * up < floor_g * floor_g * V(1.0 - 1e-9);
+  const V none(std::numeric_limits<double>::quiet_NaN());
+  if (All(below)) {
+    Store<V>(d, kOutLoad, l, none);
+  } else {
+    // The state and the command the advance takes are reloaded after the hypot's call, not
+    // kept live across it.
+    Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
+    for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
+    for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
+    for (int i = 0; i < 3; ++i) x.pos[i] = Load<V>(d, kPos0 + i, l);
+    for (int i = 0; i < 3; ++i) f.vel[i] = Load<V>(d, kCond0 + 9 + i, l);
+    for (int i = 0; i < 4; ++i) u.u[i] = Load<V>(d, kU0 + i, l);
+  }
+}
+
+/// StepBlock's advance to t + dt from the state `x` and condition `f` at t under `u`.
+template <class V>
+WINGMAN_HOT void AdvanceBlock(const StageConstants& c, LaneData& d, int l,
+                              const laws::Command<V>& u, laws::State<V>* state,
+                              laws::Condition<V>* condition) {
+  const laws::Plant& p = c.plant;
+  const V dt(c.dt_s);
+  laws::State<V>& x = *state;
+  laws::Condition<V>& f = *condition;
+  V* fv[13] = {&f.speed,  &f.alpha,     &f.theta,  &f.gamma,  &f.phi,    &f.psi,     &f.beta,
+               &f.course, &f.cos_gamma, &f.vel[0], &f.vel[1], &f.vel[2], &f.altitude};
+
+  // Advance to t + dt (laws::AdvanceAirframe's parts: the ZOH step, the condition, navigation;
+  // the new state and angles stored before the condition's sincos and reloaded after, the
+  // position and velocity at t read from their rows after), drift with the wind, check the
+  // envelope.
+  {
+    const laws::State<V> s0 = x;
+    laws::ZohStep(p, s0, u, &x);
+  }
+  laws::ConditionAngles(p, x, &f);
+  for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
+  for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
+  for (int i = 0; i < 8; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // speed .. course
+  V sin_g, cos_g, sin_c, cos_c;
+  SinCos(f.gamma, &sin_g, &cos_g);
+  SinCos(f.course, &sin_c, &cos_c);
+  f.speed = Load<V>(d, kCond0, l);
+  laws::ConditionVelocity(sin_g, cos_g, sin_c, cos_c, &f);
+  {
+    V pos0[3], v0[3];
+    for (int i = 0; i < 3; ++i) pos0[i] = Load<V>(d, kPos0 + i, l);
+    for (int i = 0; i < 3; ++i) v0[i] = Load<V>(d, kCond0 + 9 + i, l);
+    laws::Navigate(p, pos0, v0, f.vel, x.pos);
+  }
+  for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
+  for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
+  for (int i = 0; i < 3; ++i) x.pos[i] = x.pos[i] + dt * Load<V>(d, kDrift0 + i, l);
+  f.altitude = Neg(x.pos[2]);
+  Mask<V> inside(true);
+  for (int i = 0; i < 4; ++i) inside = inside && Finite(x.lon[i]);
+  for (int i = 0; i < 5; ++i) inside = inside && Finite(x.lat[i]);
+  for (int i = 0; i < 3; ++i) inside = inside && Finite(x.pos[i]);
+  inside = inside && Abs(x.lon[0]) <= V(c.envelope_speed_mps) &&
+           Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
+           Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
+  StoreMask<V>(d, kOutInside, l, inside);
+  for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);
+  for (int i = 8; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // cos gamma .. altitude
+}
+
+/// StepBlock's last part: the leader frame's sines and cosines at t + dt, in the lanes that
+/// want them (leaders).
+template <class V>
+WINGMAN_HOT void LeaderFrameBlock(LaneData& d, int l) {
+  if (Any(LoadMask<V>(d, kFramePsi, l))) {
+    V sn, cs;
+    SinCos(Load<V>(d, kCond0 + 5, l), &sn, &cs);
+    Store<V>(d, kFrame0, l, sn);
+    Store<V>(d, kFrame0 + 1, l, cs);
+    if (Any(LoadMask<V>(d, kFrameAttitude, l))) {
+      SinCos(Load<V>(d, kCond0 + 2, l), &sn, &cs);
+      Store<V>(d, kFrame0 + 2, l, sn);
+      Store<V>(d, kFrame0 + 3, l, cs);
+      SinCos(Load<V>(d, kCond0 + 4, l), &sn, &cs);
+      Store<V>(d, kFrame0 + 4, l, sn);
+      Store<V>(d, kFrame0 + 5, l, cs);
+    }
+  }
+}
+
 /// One aircraft-step of lanes lane0 .. lane0 + W - 1 (StepAircraft, sim.h): the autopilots,
 /// the LQR inner loops and the per-step metrics from the state at t; then, when `advance`,
 /// the ZOH step with navigation, the drift and the envelope check. Rows are loaded after and
@@ -195,89 +307,10 @@ WINGMAN_HOT void StepBlock(const StageConstants& c, LaneData& d, int l, bool adv
   for (int i = 0; i < 4; ++i) Store<V>(d, kAp0 + i, l, apv[i]);
   for (int i = 0; i < 4; ++i) Store<V>(d, kU0 + i, l, u.u[i]);
 
-  // Per-step metrics at t: the bank and the normal load factor under the command.
-  Store<V>(d, kOutBank, l, Abs(f.phi));
-  StoreMask<V>(d, kOutSaturated, l, saturated);
-  V lon_dot[4], lat_dot[5];
-  laws::Derivatives(p, x, u, lon_dot, lat_dot);
-  const V gamma_dot = lon_dot[3] - lon_dot[1];  // theta_dot - alpha_dot
-  const V chi_dot = lat_dot[4] + lat_dot[0];    // r + beta_dot
-  const V g0(laws::kGravity);
-  const V cg = f.cos_gamma;
-  const V across = f.speed * chi_dot * cg, up = f.speed * gamma_dot + g0 * cg;
-  // Surely below the floor: the squared sum (a few ulps off the exact one, as Hypot is) under
-  // the floor's square by a relative 1e-9. Such a lane reports NaN whatever its neighbours, and
-  // a block of such lanes skips the hypot.
-  const V floor_g = Load<V>(d, kLoadFloor, l) * g0;
-  const Mask<V> below =
-      V(0.0) < floor_g && across * across + up * up < floor_g * floor_g * V(1.0 - 1e-9);
-  const V none(std::numeric_limits<double>::quiet_NaN());
-  if (All(below)) {
-    Store<V>(d, kOutLoad, l, none);
-  } else {
-    // The state and the command the advance takes are reloaded after the hypot's call, not
-    // kept live across it.
-    Store<V>(d, kOutLoad, l, Select(below, none, Hypot(across, up) / g0));
-    for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
-    for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
-    for (int i = 0; i < 3; ++i) x.pos[i] = Load<V>(d, kPos0 + i, l);
-    for (int i = 0; i < 3; ++i) f.vel[i] = Load<V>(d, kCond0 + 9 + i, l);
-    for (int i = 0; i < 4; ++i) u.u[i] = Load<V>(d, kU0 + i, l);
-  }
+  LoadFactorBlock<V>(c, d, l, saturated, &x, &f, &u);
   if (!advance) return;
-
-  // Advance to t + dt (laws::AdvanceAirframe's parts: the ZOH step, the condition, navigation;
-  // the new state and angles stored before the condition's sincos and reloaded after, the
-  // position and velocity at t read from their rows after), drift with the wind, check the
-  // envelope.
-  {
-    const laws::State<V> s0 = x;
-    laws::ZohStep(p, s0, u, &x);
-  }
-  laws::ConditionAngles(p, x, &f);
-  for (int i = 0; i < 4; ++i) Store<V>(d, kLon0 + i, l, x.lon[i]);
-  for (int i = 0; i < 5; ++i) Store<V>(d, kLat0 + i, l, x.lat[i]);
-  for (int i = 0; i < 8; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // speed .. course
-  V sin_g, cos_g, sin_c, cos_c;
-  SinCos(f.gamma, &sin_g, &cos_g);
-  SinCos(f.course, &sin_c, &cos_c);
-  f.speed = Load<V>(d, kCond0, l);
-  laws::ConditionVelocity(sin_g, cos_g, sin_c, cos_c, &f);
-  {
-    V pos0[3], v0[3];
-    for (int i = 0; i < 3; ++i) pos0[i] = Load<V>(d, kPos0 + i, l);
-    for (int i = 0; i < 3; ++i) v0[i] = Load<V>(d, kCond0 + 9 + i, l);
-    laws::Navigate(p, pos0, v0, f.vel, x.pos);
-  }
-  for (int i = 0; i < 4; ++i) x.lon[i] = Load<V>(d, kLon0 + i, l);
-  for (int i = 0; i < 5; ++i) x.lat[i] = Load<V>(d, kLat0 + i, l);
-  for (int i = 0; i < 3; ++i) x.pos[i] = x.pos[i] + dt * Load<V>(d, kDrift0 + i, l);
-  f.altitude = Neg(x.pos[2]);
-  Mask<V> inside(true);
-  for (int i = 0; i < 4; ++i) inside = inside && Finite(x.lon[i]);
-  for (int i = 0; i < 5; ++i) inside = inside && Finite(x.lat[i]);
-  for (int i = 0; i < 3; ++i) inside = inside && Finite(x.pos[i]);
-  inside = inside && Abs(x.lon[0]) <= V(c.envelope_speed_mps) &&
-           Abs(x.lon[1]) <= V(c.envelope_alpha_rad) && Abs(x.lat[3]) <= V(c.envelope_bank_rad) &&
-           Abs(x.lon[3]) <= V(c.envelope_pitch_rad);
-  StoreMask<V>(d, kOutInside, l, inside);
-  for (int i = 0; i < 3; ++i) Store<V>(d, kPos0 + i, l, x.pos[i]);
-  for (int i = 8; i < 13; ++i) Store<V>(d, kCond0 + i, l, *fv[i]);  // cos gamma .. altitude
-  // The leader frame's sines and cosines at t + dt, in the lanes that want them (leaders).
-  if (Any(LoadMask<V>(d, kFramePsi, l))) {
-    V sn, cs;
-    SinCos(Load<V>(d, kCond0 + 5, l), &sn, &cs);
-    Store<V>(d, kFrame0, l, sn);
-    Store<V>(d, kFrame0 + 1, l, cs);
-    if (Any(LoadMask<V>(d, kFrameAttitude, l))) {
-      SinCos(Load<V>(d, kCond0 + 2, l), &sn, &cs);
-      Store<V>(d, kFrame0 + 2, l, sn);
-      Store<V>(d, kFrame0 + 3, l, cs);
-      SinCos(Load<V>(d, kCond0 + 4, l), &sn, &cs);
-      Store<V>(d, kFrame0 + 4, l, sn);
-      Store<V>(d, kFrame0 + 5, l, cs);
-    }
-  }
+  AdvanceBlock<V>(c, d, l, u, &x, &f);
+  LeaderFrameBlock<V>(d, l);
 }
 
 /// Steps lanes 0 .. count - 1 of `d`, W at a time (a last, partial block steps lanes past
@@ -360,15 +393,15 @@ struct NearData {
   const int* pair_b;
   int pairs, zones, aircraft;
   double t, dt;
-  bool interval;        ///< the clearances hold over [t, t + dt)
-  const double* sep;    ///< run l's separation limit: sep[l]
-  const double* zone;   ///< zone z of run l: north, east, radius, floor, ceiling, [(5 z + j) 8 + l]
-  double* beyond2;      ///< check k of run l at [k * 8 + l], read and written: its threshold,
-  double* least;        ///< its least distance or clearance,
-  double* when;         ///< when it was reached,
-  double* inside;       ///< a zone check's time inside
-  double* zone_least;   ///< zone z's least over run l's followers, who, when: [(3 z + j) 8 + l]
-  std::uint64_t* look;  ///< written: run l's checks to look at, bit k of look[l] for check k
+  bool interval;       ///< the clearances hold over [t, t + dt)
+  const double* sep;   ///< run l's separation limit: sep[l]
+  const double* zone;  ///< zone z of run l: north, east, radius, floor, ceiling, [(5 z + j) 8 + l]
+  double* unchanged_sq;  ///< check k of run l at [k * 8 + l], read and written: its threshold,
+  double* least;         ///< its least distance or clearance,
+  double* when;          ///< when it was reached,
+  double* inside;        ///< a zone check's time inside
+  double* zone_least;    ///< zone z's least over run l's followers, who, when: [(3 z + j) 8 + l]
+  std::uint64_t* look;   ///< written: run l's checks to look at, bit k of look[l] for check k
 };
 
 template <class V>
@@ -412,11 +445,11 @@ inline void NearLanes(const NearData& d) {
       const V dy = Load<V>(a, kPos0 + 1, l) - Load<V>(b, kPos0 + 1, l);
       const V dz = Load<V>(a, kPos0 + 2, l) - Load<V>(b, kPos0 + 2, l);
       V least = LoadAt<V>(at(d.least, k)), when = LoadAt<V>(at(d.when, k));
-      V beyond2 = LoadAt<V>(at(d.beyond2, k));
-      mark(k, laws::PairCheck(dx * dx + dy * dy + dz * dz, sep, t, &least, &when, &beyond2));
+      V unchanged_sq = LoadAt<V>(at(d.unchanged_sq, k));
+      mark(k, laws::PairCheck(dx * dx + dy * dy + dz * dz, sep, t, &least, &when, &unchanged_sq));
       StoreAt<V>(at(d.least, k), least);
       StoreAt<V>(at(d.when, k), when);
-      StoreAt<V>(at(d.beyond2, k), beyond2);
+      StoreAt<V>(at(d.unchanged_sq, k), unchanged_sq);
     }
     for (int z = 0; z < d.zones; ++z) {
       const double* g = d.zone + 5 * z * kMaxLanes + l;
@@ -430,15 +463,15 @@ inline void NearLanes(const NearData& d) {
         const V pos[3] = {Load<V>(d.blocks[i], kPos0, l), Load<V>(d.blocks[i], kPos0 + 1, l),
                           Load<V>(d.blocks[i], kPos0 + 2, l)};
         V least = LoadAt<V>(at(d.least, k)), when = LoadAt<V>(at(d.when, k));
-        V inside = LoadAt<V>(at(d.inside, k)), beyond2 = LoadAt<V>(at(d.beyond2, k));
+        V inside = LoadAt<V>(at(d.inside, k)), unchanged_sq = LoadAt<V>(at(d.unchanged_sq, k));
         V c(0.0);
         Mask<V> near(false);
-        mark(k, laws::ZoneCheck(pos, shape, t, dt, interval, &least, &when, &inside, &beyond2, &c,
-                                &near));
+        mark(k, laws::ZoneCheck(pos, shape, t, dt, interval, &least, &when, &inside, &unchanged_sq,
+                                &c, &near));
         StoreAt<V>(at(d.least, k), least);
         StoreAt<V>(at(d.when, k), when);
         StoreAt<V>(at(d.inside, k), inside);
-        StoreAt<V>(at(d.beyond2, k), beyond2);
+        StoreAt<V>(at(d.unchanged_sq, k), unchanged_sq);
         // The run's metrics are the followers' (the manned leader avoids nothing).
         if (i > 0) laws::LeastOf(near, c, V(static_cast<double>(i)), t, &zl, &zwho, &zwhen);
       }

@@ -313,34 +313,35 @@ WINGMAN_HOT void ApfControl(const Pid<V>* gains, bool planar, const V& dt,
 }
 
 // ---- the world metrics' checks (Flight::WorldMetrics; NearStage runs eight runs' at once) ----
-// A check changes its metrics only when its distance is not beyond its threshold, `*beyond2`:
-// Beyond2 of its reach (the squared reach with a relative 1e-9 above the rounding, +inf with an
-// open event), which its last change left. Each check updates its least and when, and returns
-// the lanes whose events the run must look at (Flight's attend part: Track, then the threshold
-// again with the event's state): those with a threshold of +inf (an open event, or the first
-// check) and those under the event's limit.
+// A check changes its metrics only when its distance is not beyond its threshold, `*unchanged_sq`:
+// UnchangedBeyondSq of its reach (the squared reach with a relative 1e-9 above the rounding, +inf
+// with an open event), which its last change left. Each check updates its least and when, and
+// returns the lanes whose events the run must look at (Flight's attend part: Track, then the
+// threshold again with the event's state): those with a threshold of +inf (an open event, or the
+// first check) and those under the event's limit.
 
 /// The threshold of a check whose metrics change only below `reach` and that has no open event:
 /// the squared reach with a relative 1e-9 above the rounding (NaN for a NaN reach, which no
 /// squared distance is above).
 template <class V>
-WINGMAN_HOT V Beyond2(const V& reach) {
+WINGMAN_HOT V UnchangedBeyondSq(const V& reach) {
   return reach * reach * V(1 + 1e-9);
 }
 
 /// A pair's separation at t from its squared distance `d2`; `sep` the separation event's limit.
 template <class V>
 WINGMAN_HOT Mask<V> PairCheck(const V& d2, const V& sep, const V& t, V* least, V* when,
-                              V* beyond2) {
-  const Mask<V> near = Not(d2 > *beyond2);
+                              V* unchanged_sq) {
+  const Mask<V> near = Not(d2 > *unchanged_sq);
   if (!lane::Any(near)) return near;  // nothing changes
   const V d = lane::Sqrt(d2);         // Eigen's norm()
   const Mask<V> lower = near && d < *least;
   *least = Select(lower, d, *least);
   *when = Select(lower, t, *when);
-  const Mask<V> look = near && (d < sep || *beyond2 == V(std::numeric_limits<double>::infinity()));
+  const Mask<V> look =
+      near && (d < sep || *unchanged_sq == V(std::numeric_limits<double>::infinity()));
   const V reach = Select(*least < sep, sep, *least);  // std::max(least, sep)
-  *beyond2 = Select(near, Beyond2(reach), *beyond2);
+  *unchanged_sq = Select(near, UnchangedBeyondSq(reach), *unchanged_sq);
   return look;
 }
 
@@ -369,10 +370,11 @@ WINGMAN_HOT V ZoneClearance(const V* pos, const ZoneShape<V>& z, const Mask<V>& 
 /// threshold (the others' clearance is not used). Looked at: inside, or +inf.
 template <class V>
 WINGMAN_HOT Mask<V> ZoneCheck(const V* pos, const ZoneShape<V>& z, const V& t, const V& dt,
-                              const Mask<V>& interval, V* least, V* when, V* inside, V* beyond2,
-                              V* clearance, Mask<V>* near_out) {
+                              const Mask<V>& interval, V* least, V* when, V* inside,
+                              V* unchanged_sq, V* clearance, Mask<V>* near_out) {
   const V dx = pos[0] - z.north, dy = pos[1] - z.east, dz = pos[2] - pos[2];
-  const Mask<V> near = Not(dx * dx + dy * dy + dz * dz > *beyond2);  // the centre at the height
+  const Mask<V> near =
+      Not(dx * dx + dy * dy + dz * dz > *unchanged_sq);  // the centre at the height
   *near_out = near;
   if (!lane::Any(near)) return near;  // nothing changes (`*clearance` is not used)
   const V c = ZoneClearance(pos, z, near);
@@ -381,9 +383,9 @@ WINGMAN_HOT Mask<V> ZoneCheck(const V* pos, const ZoneShape<V>& z, const V& t, c
   *when = Select(lower, t, *when);
   *inside = Select(near && c < V(0.0) && interval, *inside + dt, *inside);
   const Mask<V> look =
-      near && (c < V(0.0) || *beyond2 == V(std::numeric_limits<double>::infinity()));
+      near && (c < V(0.0) || *unchanged_sq == V(std::numeric_limits<double>::infinity()));
   const V reach = Select(*least < V(0.0), V(0.0), *least) + z.radius;  // max(least, 0) + r
-  *beyond2 = Select(near, Beyond2(reach), *beyond2);
+  *unchanged_sq = Select(near, UnchangedBeyondSq(reach), *unchanged_sq);
   *clearance = c;
   return look;
 }

@@ -17,9 +17,8 @@
 #include "wingman/avoidance.h"
 #include "wingman/math.h"
 
-namespace wingman::detail {
-
-namespace {
+namespace wingman {
+namespace {  // one translation unit with fly.cpp (lib/CMakeLists.txt: UNITY_GROUP flight)
 
 /// Now plus `s` seconds, or the clock's end when that is past it (no budget overflows).
 std::chrono::steady_clock::time_point DeadlineAfter(double s) {
@@ -30,8 +29,6 @@ std::chrono::steady_clock::time_point DeadlineAfter(double s) {
   }
   return now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
-
-}  // namespace
 
 FlightModel::FlightModel(const ScenarioSpec& s, const SimOptions& opt, int batch)
     : aircraft(s.followers + 1),
@@ -100,7 +97,7 @@ Flight::Flight(const ScenarioSpec& spec, const SimOptions& options, const TraceS
   formation_autopilot.heading.out_max = scenario.formation_pid.bank_limit_rad;
   metrics.obstacle_clearance.resize(scenario.world.obstacles.size());
   metrics.no_fly_clearance.resize(scenario.world.no_fly_zones.size());
-  book.pair_beyond2.assign(metrics.pairs.size(), std::numeric_limits<double>::infinity());
+  book.pair_unchanged_sq.assign(metrics.pairs.size(), std::numeric_limits<double>::infinity());
   book.collision.Grow(metrics.pairs.size());
   book.separation.Grow(metrics.pairs.size());
   GrowObjects();
@@ -132,7 +129,7 @@ void Flight::Start(std::vector<PilotLane>* pilots) {
   Sense(pilots);
 }
 
-bool Flight::Before() {
+bool Flight::BeforeGuidance() {
   if (Probe()) return false;
   if (!LinkTick()) return false;
   if (now.step == exposure.next_sample_step) {
@@ -144,7 +141,7 @@ bool Flight::Before() {
   return true;
 }
 
-bool Flight::After() {
+bool Flight::AfterAircraft() {
   WorldMetrics();
   AircraftMetrics();
   if (now.tracing) trace(now.t, samples);
@@ -709,4 +706,5 @@ RunResult Flight::Finish() {
   return std::move(result);
 }
 
-}  // namespace wingman::detail
+}  // namespace
+}  // namespace wingman

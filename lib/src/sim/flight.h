@@ -1,7 +1,9 @@
 #pragma once
 /// Private to wingman_core (lib/src/sim): one run in flight, which Simulate and SimulateBatch
 /// fly (fly.cpp). Its stages are in flight.cpp, its events and exposure in flight_events.cpp,
-/// its world metrics in flight_world.cpp.
+/// its world metrics in flight_world.cpp. The four files are one translation unit (CMake's
+/// unity group `flight`, lib/CMakeLists.txt) and everything here has internal linkage, so that
+/// the driver's calls into a flight's stages inline as they did when the flight was one file.
 
 #include <algorithm>
 #include <array>
@@ -29,7 +31,8 @@
 #include "wingman/random.h"
 #include "wingman/sim.h"
 
-namespace wingman::detail {
+namespace wingman {
+namespace {  // one translation unit with fly.cpp (lib/CMakeLists.txt: UNITY_GROUP flight)
 
 struct Craft {
   // What every step reads or writes first, together (a few cache lines a step).
@@ -171,12 +174,12 @@ struct Link {
 struct EventBook {
   EventBook(std::size_t obstacles, int aircraft, std::size_t pairs)
       : touched(obstacles * aircraft, 0),
-        pair_beyond2(pairs, std::numeric_limits<double>::infinity()) {}
+        pair_unchanged_sq(pairs, std::numeric_limits<double>::infinity()) {}
   OpenEvents collision, separation, object;
   std::vector<char> touched;  ///< [obstacle * n + i]: an obstacle contact of aircraft i
   std::vector<AircraftClearance> clearance;  ///< [q * n + i]
-  // Each pair's and clearance's Beyond2, as its metrics and events were last left.
-  std::vector<double> pair_beyond2, object_beyond2;
+  // Each pair's and clearance's UnchangedBeyondSq, as its metrics and events were last left.
+  std::vector<double> pair_unchanged_sq, object_unchanged_sq;
   // Each APF follower's first detection of each obstacle (follower-major, obstacles as
   // indexed): when (NaN: not yet) and whether the box could then have avoided it.
   std::vector<double> first_sensed_s;
@@ -219,13 +222,13 @@ class Flight {
   void Start(std::vector<PilotLane>* pilots);
   /// Probe, link tick, gusts, budget; false when the run ends here (a probe, a stall, the
   /// budget), before any world metric of the step.
-  bool Before();
+  bool BeforeGuidance();
   /// Guidance: the step's flags, every aircraft's targets or (APF followers in formation) its
   /// formation control's inputs, and its lane's inputs.
   void Guidance();
   /// After the aircraft stage; false when the run ends at this step.
-  bool After();
-  /// The run's result, once Before or After has returned false.
+  bool AfterAircraft();
+  /// The run's result, once BeforeGuidance or AfterAircraft has returned false.
   RunResult Finish();
   [[nodiscard]] const ScenarioSpec& spec() const { return scenario; }
   [[nodiscard]] bool advance() const { return now.advance; }
@@ -261,6 +264,13 @@ class Flight {
   void Gusts();
   bool OverBudget();  ///< true when the step or wall-clock budget ends the run
   void WorldMetrics();
+  // Its parts: the pairs', the zones' (true when a follower is inside one) and the obstacles'
+  // checks, each on the stage's marks `look` when one ran them; a check to look at.
+  void PairMetrics(std::uint64_t look);
+  bool ZoneMetrics(std::uint64_t look, bool interval);
+  void ObstacleMetrics(bool interval);
+  void AttendPair(std::size_t q, double least, double* unchanged_sq);
+  bool AttendZone(int z, int i, double c, double least, double* unchanged_sq);
   void AircraftMetrics();
   void EnvelopeExit();
   // Entries and events.
@@ -341,4 +351,5 @@ class Flight {
   std::vector<AircraftLane> own_lanes = std::vector<AircraftLane>(model.aircraft);
 };
 
-}  // namespace wingman::detail
+}  // namespace
+}  // namespace wingman

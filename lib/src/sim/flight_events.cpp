@@ -17,7 +17,8 @@
 #include "wingman/avoidance.h"
 #include "wingman/math.h"
 
-namespace wingman::detail {
+namespace wingman {
+namespace {  // one translation unit with fly.cpp (lib/CMakeLists.txt: UNITY_GROUP flight)
 
 void Flight::GrowObjects() {
   const int objects = model.zones + static_cast<int>(scenario.world.obstacles.size());
@@ -28,7 +29,7 @@ void Flight::GrowObjects() {
       ac.zone = q < model.zones;
       ac.object = ac.zone ? q : q - model.zones;
       book.clearance.push_back(ac);
-      book.object_beyond2.push_back(std::numeric_limits<double>::infinity());
+      book.object_unchanged_sq.push_back(std::numeric_limits<double>::infinity());
       book.object.Grow(1);
     }
   }
@@ -170,7 +171,6 @@ bool Flight::InsideAnyZone(const Vec3& pos) const {
   return false;
 }
 
-namespace {
 constexpr std::uint16_t Bit(Exposed k) {
   return static_cast<std::uint16_t>(1u << static_cast<int>(k));
 }
@@ -183,7 +183,6 @@ constexpr std::uint16_t Bit(Phase airframe) {
 constexpr std::uint16_t kPhaseBits = Bit(Phase::kAvoidance) | Bit(Phase::kShapeChange) |
                                      Bit(Phase::kJoinUp) | Bit(Phase::kLeaderTurn) |
                                      Bit(Phase::kSteady);
-}  // namespace
 
 // Every aircraft's flags as an event of it alone starting at t would have them (StartEvent, from
 // the same state: the link's as this tick left it), and every pair's as one of the pair's: either
@@ -264,4 +263,5 @@ void Flight::CloseFormationWindow() {
   peaks.reach_open = false;
 }
 
-}  // namespace wingman::detail
+}  // namespace
+}  // namespace wingman
