@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "json_out.h"
+#include "store_fault.h"
 #include "wingman/analysis/estimate.h"
 #include "wingman/config.h"
 #include "wingman/mc/design.h"
@@ -217,12 +218,8 @@ int RunEstimate(const EstimateArgs& a) {
   } catch (const std::invalid_argument& e) {
     std::cerr << "wingman estimate: " << e.what() << "\n";
     return 2;
-  } catch (const mc::StoreWriteError& e) {
-    std::cerr << "wingman estimate: " << e.what() << "\n";
-    return mc::kExitStoreFault;
   } catch (const mc::StoreError& e) {
-    std::cerr << "wingman estimate: " << e.what() << "\n";
-    return 2;
+    return ReportStoreFault("wingman estimate", e);
   } catch (const std::runtime_error& e) {
     std::cerr << "wingman estimate: " << e.what() << "\n";
     return 2;

@@ -5,6 +5,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "store_fault.h"
 #include "wingman/analysis/falsify.h"
 #include "wingman/config.h"
 #include "wingman/mc/store.h"
@@ -99,12 +100,8 @@ int RunFalsify(const FalsifyArgs& a) {
   } catch (const analysis::FalsifyInputError& e) {
     std::cerr << "wingman falsify: " << e.what() << "\n";
     return 2;
-  } catch (const mc::StoreWriteError& e) {
-    std::cerr << "wingman falsify: " << e.what() << "\n";
-    return mc::kExitStoreFault;
   } catch (const mc::StoreError& e) {
-    std::cerr << "wingman falsify: " << e.what() << "\n";
-    return 2;
+    return ReportStoreFault("wingman falsify", e);
   }
 }
 

@@ -21,6 +21,7 @@
 #include <sstream>
 #include <variant>
 
+#include "store_fault.h"
 #include "wingman/config.h"
 #include "wingman/mc/runner.h"
 #ifdef WINGMAN_HAVE_MPI
@@ -604,12 +605,8 @@ int RunMcCommands(const McCommands& cmds) {
   } catch (const ConfigError& e) {
     std::cerr << e.what() << "\n";
     return kBadInput;
-  } catch (const mc::StoreWriteError& e) {
-    std::cerr << "wingman: " << e.what() << "\n";
-    return mc::kExitStoreFault;
   } catch (const mc::StoreError& e) {
-    std::cerr << "wingman: " << e.what() << "\n";
-    return kBadInput;
+    return ReportStoreFault("wingman", e);
   }
   return -1;
 }

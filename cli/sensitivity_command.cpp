@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "store_fault.h"
 #include "wingman/analysis/sensitivity.h"
 #include "wingman/mc/store.h"
 
@@ -29,8 +30,7 @@ int RunSensitivity(const SensitivityArgs& a) {
     const mc::CampaignSpec c = mc::LoadCampaign(a.campaign);
     result = analysis::RunSensitivity(c, o);
   } catch (const mc::StoreWriteError& e) {
-    std::cerr << "wingman sensitivity: " << e.what() << "\n";
-    return mc::kExitStoreFault;
+    return ReportStoreFault("wingman sensitivity", e);
   } catch (const std::invalid_argument& e) {
     std::cerr << "wingman sensitivity: " << e.what() << "\n";
     return 2;
@@ -45,10 +45,7 @@ int RunSensitivity(const SensitivityArgs& a) {
     std::ofstream f(tmp, std::ios::trunc);
     f << result.dump(1) << "\n";
     f.close();
-    if (!f) {
-      std::cerr << "wingman sensitivity: " << mc::OutputFault(tmp.string(), errno).what() << "\n";
-      return mc::kExitStoreFault;
-    }
+    if (!f) return ReportStoreFault("wingman sensitivity", mc::OutputFault(tmp.string(), errno));
   }
   fs::rename(tmp, path);
   std::printf("Sobol indices of %s over %zu inputs: N = %ld, %ld runs; %s 95 %% intervals\n",
