@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -13,6 +14,7 @@
 
 #include "json_out.h"
 #include "json_stats.h"
+#include "store_fault.h"
 #include "wingman/tune/tuner.h"
 
 namespace wingman::cli {
@@ -82,98 +84,75 @@ nlohmann::json SelectionJson(const tune::TuneResult& r) {
   return out;
 }
 
-int Tune(const TuneArgs& a) {
-  tune::TuningJob job = tune::LoadTuningJob(a.job);
-  if (a.max_evaluations > 0) job.optimizer.max_evaluations = a.max_evaluations;
-  if (a.max_runs > 0) job.optimizer.max_runs = a.max_runs;
-  const std::filesystem::path dir(a.out);
-  std::filesystem::create_directories(dir);
-  // One tuner per directory: a second would interleave the journal (or, with --fresh, delete
-  // the first one's journal and certification store).
-  const mc::WriterLock journal_lock((dir / "journal.tsv").string());
-  const std::vector<tune::RunSet> sets = tune::RunSets(job);
-  if (!tune::Disjoint(sets)) {  // LoadTuningJob's checks make this impossible
-    throw std::logic_error("training, validation and certification runs overlap");
+/// --fresh: the journal, the certification store and the selection's campaigns and stores
+/// (selection-<evaluation>.yaml, .db and its files) of an earlier tuning in `dir`.
+void RemoveEarlierTuning(const std::filesystem::path& dir) {
+  for (const char* f : {"journal.tsv", "certification.db", "certification.db-wal",
+                        "certification.db-shm", "certification.db-journal"}) {
+    std::filesystem::remove(dir / f);
   }
-  if (a.fresh) {
-    for (const char* f : {"journal.tsv", "certification.db", "certification.db-wal",
-                          "certification.db-shm", "certification.db-journal"}) {
-      std::filesystem::remove(dir / f);
-    }
-    // The selection's campaigns and stores (selection-<evaluation>.yaml, .db and its files).
-    for (const auto& e : std::filesystem::directory_iterator(dir)) {
-      if (e.path().filename().string().rfind("selection-", 0) == 0) std::filesystem::remove(e);
-    }
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().filename().string().rfind("selection-", 0) == 0) std::filesystem::remove(e);
   }
+}
 
-  tune::TuneOptions opt;
-  opt.threads = a.threads;
-  opt.journal_path = (dir / "journal.tsv").string();
-  opt.selection_dir = dir.string();
-  if (!a.quiet) opt.note = [](const std::string& line) { std::cerr << line << "\n"; };
-  if (!a.quiet) {
-    // One line an evaluation: its objective and requirements, the runs flown in all, the best
-    // candidate that met every requirement so far, and the time left to the job's budgets
-    // (evaluations, runs) at the pace so far.
-    struct Tally {
-      long runs{0};
-      double best_feasible{std::numeric_limits<double>::infinity()};
-      int best_feasible_eval{0};
-    };
-    auto tally = std::make_shared<Tally>();
-    const int max_evals = job.optimizer.max_evaluations;
-    const long max_runs = job.optimizer.max_runs;
-    opt.progress = [tally, max_evals, max_runs](const tune::HistoryEntry& h, double best) {
-      Tally& t = *tally;
-      t.runs += h.runs;
-      if (h.feasible && h.objective < t.best_feasible) {
-        t.best_feasible = h.objective;
-        t.best_feasible_eval = h.evaluation;
+/// One line an evaluation: its objective and requirements, the runs flown in all, the best
+/// candidate that met every requirement so far, and the time left to the job's budgets
+/// (evaluations, runs) at the pace so far.
+std::function<void(const tune::HistoryEntry&, double)> ProgressLine(const tune::TuningJob& job) {
+  struct Tally {
+    long runs{0};
+    double best_feasible{std::numeric_limits<double>::infinity()};
+    int best_feasible_eval{0};
+  };
+  auto tally = std::make_shared<Tally>();
+  const int max_evals = job.optimizer.max_evaluations;
+  const long max_runs = job.optimizer.max_runs;
+  return [tally, max_evals, max_runs](const tune::HistoryEntry& h, double best) {
+    Tally& t = *tally;
+    t.runs += h.runs;
+    if (h.feasible && h.objective < t.best_feasible) {
+      t.best_feasible = h.objective;
+      t.best_feasible_eval = h.evaluation;
+    }
+    std::ostringstream line;
+    line << std::setprecision(4) << "eval " << std::setw(4) << h.evaluation << "/" << max_evals
+         << "  J " << std::setw(9) << h.objective << "  best " << std::setw(9) << best;
+    if (!h.constraints.empty()) {
+      int met = 0;
+      for (const tune::ConstraintState& c : h.constraints) met += c.verdict > 0;
+      line << "  " << met << "/" << h.constraints.size() << " met on " << h.runs << " runs";
+      line << "  best feasible ";
+      if (t.best_feasible_eval > 0) {
+        line << t.best_feasible << " (eval " << t.best_feasible_eval << ")";
+      } else {
+        line << "none yet";
       }
-      std::ostringstream line;
-      line << std::setprecision(4) << "eval " << std::setw(4) << h.evaluation << "/" << max_evals
-           << "  J " << std::setw(9) << h.objective << "  best " << std::setw(9) << best;
-      if (!h.constraints.empty()) {
-        int met = 0;
-        for (const tune::ConstraintState& c : h.constraints) met += c.verdict > 0;
-        line << "  " << met << "/" << h.constraints.size() << " met on " << h.runs << " runs";
-        line << "  best feasible ";
-        if (t.best_feasible_eval > 0) {
-          line << t.best_feasible << " (eval " << t.best_feasible_eval << ")";
-        } else {
-          line << "none yet";
-        }
+    }
+    line << "  " << t.runs << (max_runs > 0 ? "/" + std::to_string(max_runs) : "") << " runs  "
+         << std::fixed << std::setprecision(0) << h.wall_s << " s";
+    // The time to the nearer budget at this pace (an upper bound: the optimiser may stop on
+    // its tolerances first). Journal lines have no pace of this process.
+    if (!h.resumed && h.evaluation > 0 && h.wall_s > 0) {
+      double left = (max_evals - h.evaluation) * h.wall_s / h.evaluation;
+      if (max_runs > 0 && t.runs > 0) {
+        left = std::min(left, (max_runs - t.runs) * h.wall_s / static_cast<double>(t.runs));
       }
-      line << "  " << t.runs << (max_runs > 0 ? "/" + std::to_string(max_runs) : "") << " runs  "
-           << std::fixed << std::setprecision(0) << h.wall_s << " s";
-      // The time to the nearer budget at this pace (an upper bound: the optimiser may stop on
-      // its tolerances first). Journal lines have no pace of this process.
-      if (!h.resumed && h.evaluation > 0 && h.wall_s > 0) {
-        double left = (max_evals - h.evaluation) * h.wall_s / h.evaluation;
-        if (max_runs > 0 && t.runs > 0) {
-          left = std::min(left, (max_runs - t.runs) * h.wall_s / static_cast<double>(t.runs));
-        }
-        line << ", at most " << std::max(0.0, left / 60.0) << " min left";
-      }
-      std::cerr << line.str() << (h.resumed ? " (journal)" : "") << "\n";
-    };
-  }
-  std::cerr << "tuning " << job.name << ": " << job.parameters.size() << " parameters, "
-            << job.training_runs << " training runs and " << job.validation_runs
-            << " validation runs of " << job.campaign.name << ", "
-            << MethodName(job.optimizer.method) << "\n";
-  const tune::TuneResult r = tune::Tune(job, opt);
-  if (r.resumed_evaluations > 0) {
-    std::cerr << "resumed: " << r.resumed_evaluations << " evaluations read from "
-              << opt.journal_path << "\n";
-  }
-  std::optional<tune::Certification> cert;
-  if (job.certification.runs > 0 && !a.no_certify) {
-    std::cerr << "certifying on " << job.certification.runs << " fresh runs (seed "
-              << job.certification.seed << ") into " << (dir / "certification.db").string() << "\n";
-    cert = tune::Certify(job, r.best_training.values, dir.string(), a.threads);
-  }
+      line << ", at most " << std::max(0.0, left / 60.0) << " min left";
+    }
+    std::cerr << line.str() << (h.resumed ? " (journal)" : "") << "\n";
+  };
+}
 
+/// The feasibility and constraint states of evaluation `h` into `out`, when the job races
+/// constraints.
+void AddConstraints(const tune::TuningJob& job, const tune::HistoryEntry& h, nlohmann::json& out) {
+  if (h.constraints.empty()) return;
+  out["feasible"] = h.feasible;
+  out["constraints"] = ConstraintsJson(job, h);
+}
+
+nlohmann::json ParametersJson(const tune::TuningJob& job, const tune::TuneResult& r) {
   nlohmann::json params = nlohmann::json::array();
   for (std::size_t i = 0; i < job.parameters.size(); ++i) {
     const tune::Parameter& p = job.parameters[i];
@@ -184,6 +163,10 @@ int Tune(const TuneArgs& a) {
                       {"initial", p.initial},
                       {"best", r.best_training.values[i]}});
   }
+  return params;
+}
+
+nlohmann::json HistoryJson(const tune::TuningJob& job, const tune::TuneResult& r) {
   nlohmann::json history = nlohmann::json::array();
   for (const tune::HistoryEntry& h : r.history) {
     nlohmann::json e = {{"evaluation", h.evaluation},
@@ -193,48 +176,51 @@ int Tune(const TuneArgs& a) {
                         {"performance", JsonNumber(h.performance)},
                         {"values", h.values},
                         {"runs", h.runs}};
-    if (!h.constraints.empty()) {
-      e["feasible"] = h.feasible;
-      e["constraints"] = ConstraintsJson(job, h);
-    }
+    AddConstraints(job, h, e);
     history.push_back(e);
   }
-  // nsga2: the front, each member with its objectives and every requirement's margin.
-  nlohmann::json front = nullptr;
-  if (!r.front.empty()) {
-    front = nlohmann::json::array();
-    for (int e : r.front) {
-      const tune::HistoryEntry& h = r.history[static_cast<std::size_t>(e - 1)];
-      nlohmann::json m = {{"evaluation", e},
-                          {"safety", JsonNumber(h.safety)},
-                          {"performance", JsonNumber(h.performance)},
-                          {"values", h.values},
-                          {"chosen", e == r.best_evaluation}};
-      if (!h.constraints.empty()) {
-        m["feasible"] = h.feasible;
-        m["constraints"] = ConstraintsJson(job, h);
-      }
-      front.push_back(m);
-    }
+  return history;
+}
+
+/// nsga2: the front, each member with its objectives and every requirement's margin.
+nlohmann::json FrontJson(const tune::TuningJob& job, const tune::TuneResult& r) {
+  if (r.front.empty()) return nullptr;
+  nlohmann::json front = nlohmann::json::array();
+  for (int e : r.front) {
+    const tune::HistoryEntry& h = r.history[static_cast<std::size_t>(e - 1)];
+    nlohmann::json m = {{"evaluation", e},
+                        {"safety", JsonNumber(h.safety)},
+                        {"performance", JsonNumber(h.performance)},
+                        {"values", h.values},
+                        {"chosen", e == r.best_evaluation}};
+    AddConstraints(job, h, m);
+    front.push_back(m);
   }
+  return front;
+}
+
+nlohmann::json RunSetsJson(const std::vector<tune::RunSet>& sets, bool certified) {
   nlohmann::json run_sets = nlohmann::json::array();
   for (const tune::RunSet& x : sets) {
     run_sets.push_back({{"name", x.name},
                         {"seed", x.seed},
                         {"first", x.first},
                         {"count", x.count},
-                        {"flown", x.name != "certification" || cert.has_value()}});
+                        {"flown", x.name != "certification" || certified}});
   }
+  return run_sets;
+}
+
+double EvaluationsPerMinute(const tune::TuneResult& r) {
+  return r.wall_s > 0 ? 60.0 * r.evaluations / r.wall_s : 0.0;
+}
+
+/// tuning.json: the job, its run sets, the search and its result, the selection, the
+/// certification and every evaluation.
+nlohmann::json TuningJson(const tune::TuningJob& job, const std::vector<tune::RunSet>& sets,
+                          const tune::TuneResult& r,
+                          const std::optional<tune::Certification>& cert) {
   nlohmann::json certification = nullptr;
-  for (const tune::SelectionEntry& e : r.selection) {
-    std::cout << "  selection: evaluation " << e.evaluation << " (training objective "
-              << e.objective << ") on " << job.selection.runs << " fresh runs (seed "
-              << job.selection.seed << "): " << (e.pass ? "PASS" : "FAIL")
-              << (e.evaluation == r.best_evaluation ? ", chosen" : "") << "\n";
-    for (const mc::GateResult& g : e.gate) {
-      if (!g.pass) std::cout << "    selection: " << g.text << "\n";
-    }
-  }
   if (cert) {
     certification = {{"campaign", "certification-campaign.yaml"},
                      {"store", "certification.db"},
@@ -249,8 +235,7 @@ int Tune(const TuneArgs& a) {
                    {"stages", job.constraints.stages},
                    {"feasible_found", r.feasible_found}};
   }
-  const double per_minute = r.wall_s > 0 ? 60.0 * r.evaluations / r.wall_s : 0.0;
-  const nlohmann::json out = {
+  return {
       {"job", job.name},
       {"job_file", job.file},
       {"campaign", job.campaign.name},
@@ -258,8 +243,8 @@ int Tune(const TuneArgs& a) {
       {"campaign_hash", job.campaign.hash},
       {"training_runs", {{"first", 0}, {"count", job.training_runs}}},
       {"validation_runs", {{"first", tune::ValidationFirst(job)}, {"count", job.validation_runs}}},
-      {"run_sets", run_sets},
-      {"run_sets_disjoint", true},  // checked above: no (seed, run id) in two sets
+      {"run_sets", RunSetsJson(sets, cert.has_value())},
+      {"run_sets_disjoint", true},  // checked by Tune: no (seed, run id) in two sets
       {"constraints", constraints},
       {"method", r.method},
       {"converged", r.converged},
@@ -269,8 +254,8 @@ int Tune(const TuneArgs& a) {
       {"best_evaluation", r.best_evaluation},
       {"runs_executed", r.runs_executed},
       {"wall_s", r.wall_s},
-      {"evaluations_per_minute", per_minute},
-      {"parameters", params},
+      {"evaluations_per_minute", EvaluationsPerMinute(r)},
+      {"parameters", ParametersJson(job, r)},
       {"initial",
        {{"training", AssessmentJson(r.initial_training)},
         {"validation", AssessmentJson(r.initial_validation)}}},
@@ -279,11 +264,15 @@ int Tune(const TuneArgs& a) {
         {"validation", AssessmentJson(r.best_validation)}}},
       {"choice", r.choice},
       {"selection", SelectionJson(r)},
-      {"front", front},
+      {"front", FrontJson(job, r)},
       {"certification", certification},
-      {"history", history}};
-  WriteFile(dir / "tuning.json", out.dump(1) + "\n");
+      {"history", HistoryJson(job, r)}};
+}
 
+/// history.csv, tuned.yaml and tuned-campaign.yaml: every evaluation's values, and the best
+/// values as scenario keys and as a campaign.
+void WriteTunedFiles(const std::filesystem::path& dir, const tune::TuningJob& job,
+                     const tune::TuneResult& r) {
   std::ostringstream csv;
   csv << std::setprecision(17) << "evaluation,wall_s,objective";
   for (const tune::Parameter& p : job.parameters) csv << ',' << p.path;
@@ -305,10 +294,23 @@ int Tune(const TuneArgs& a) {
   }
   WriteFile(dir / "tuned.yaml", yaml.str());
   WriteFile(dir / "tuned-campaign.yaml", tune::TunedCampaignYaml(job, r.best_training.values));
+}
 
-  std::cout << std::setprecision(5) << "tuned " << job.name << " with " << r.method << ": "
-            << r.evaluations << " evaluations (" << r.runs_executed << " runs) in " << r.wall_s
-            << " s, " << per_minute << " evaluations/min; " << r.stop_reason << "\n";
+void PrintSelection(const tune::TuningJob& job, const tune::TuneResult& r) {
+  for (const tune::SelectionEntry& e : r.selection) {
+    std::cout << "  selection: evaluation " << e.evaluation << " (training objective "
+              << e.objective << ") on " << job.selection.runs << " fresh runs (seed "
+              << job.selection.seed << "): " << (e.pass ? "PASS" : "FAIL")
+              << (e.evaluation == r.best_evaluation ? ", chosen" : "") << "\n";
+    for (const mc::GateResult& g : e.gate) {
+      if (!g.pass) std::cout << "    selection: " << g.text << "\n";
+    }
+  }
+}
+
+/// Each parameter's initial and best value, and the objective and requirements met on the
+/// training and validation runs, initial against best.
+void PrintComparison(const tune::TuningJob& job, const tune::TuneResult& r) {
   std::size_t width = 9;
   for (const tune::Parameter& p : job.parameters) width = std::max(width, p.path.size());
   std::cout << "  " << std::left << std::setw(static_cast<int>(width)) << "parameter" << std::right
@@ -334,6 +336,14 @@ int Tune(const TuneArgs& a) {
       std::cout << "    validation, best: " << g.text << "\n";
     }
   }
+}
+
+void PrintSummary(const std::filesystem::path& dir, const tune::TuningJob& job,
+                  const tune::TuneResult& r, const std::optional<tune::Certification>& cert) {
+  std::cout << std::setprecision(5) << "tuned " << job.name << " with " << r.method << ": "
+            << r.evaluations << " evaluations (" << r.runs_executed << " runs) in " << r.wall_s
+            << " s, " << EvaluationsPerMinute(r) << " evaluations/min; " << r.stop_reason << "\n";
+  PrintComparison(job, r);
   if (!job.constraints.requirements.empty()) {
     std::cout << "  constraints (the campaign's requirements, raced on up to "
               << job.constraints.stages.back() << " training runs): "
@@ -351,6 +361,50 @@ int Tune(const TuneArgs& a) {
   std::cout << "  wrote " << (dir / "tuning.json").string()
             << ", history.csv, tuned.yaml, tuned-campaign.yaml"
             << (cert ? ", certification-campaign.yaml, certification.db" : "") << "\n";
+}
+
+int Tune(const TuneArgs& a) {
+  tune::TuningJob job = tune::LoadTuningJob(a.job);
+  if (a.max_evaluations > 0) job.optimizer.max_evaluations = a.max_evaluations;
+  if (a.max_runs > 0) job.optimizer.max_runs = a.max_runs;
+  const std::filesystem::path dir(a.out);
+  std::filesystem::create_directories(dir);
+  // One tuner per directory: a second would interleave the journal (or, with --fresh, delete
+  // the first one's journal and certification store).
+  const mc::WriterLock journal_lock((dir / "journal.tsv").string());
+  const std::vector<tune::RunSet> sets = tune::RunSets(job);
+  if (!tune::Disjoint(sets)) {  // LoadTuningJob's checks make this impossible
+    throw std::logic_error("training, validation and certification runs overlap");
+  }
+  if (a.fresh) RemoveEarlierTuning(dir);
+
+  tune::TuneOptions opt;
+  opt.threads = a.threads;
+  opt.journal_path = (dir / "journal.tsv").string();
+  opt.selection_dir = dir.string();
+  if (!a.quiet) {
+    opt.note = [](const std::string& line) { std::cerr << line << "\n"; };
+    opt.progress = ProgressLine(job);
+  }
+  std::cerr << "tuning " << job.name << ": " << job.parameters.size() << " parameters, "
+            << job.training_runs << " training runs and " << job.validation_runs
+            << " validation runs of " << job.campaign.name << ", "
+            << MethodName(job.optimizer.method) << "\n";
+  const tune::TuneResult r = tune::Tune(job, opt);
+  if (r.resumed_evaluations > 0) {
+    std::cerr << "resumed: " << r.resumed_evaluations << " evaluations read from "
+              << opt.journal_path << "\n";
+  }
+  std::optional<tune::Certification> cert;
+  if (job.certification.runs > 0 && !a.no_certify) {
+    std::cerr << "certifying on " << job.certification.runs << " fresh runs (seed "
+              << job.certification.seed << ") into " << (dir / "certification.db").string() << "\n";
+    cert = tune::Certify(job, r.best_training.values, dir.string(), a.threads);
+  }
+  PrintSelection(job, r);
+  WriteFile(dir / "tuning.json", TuningJson(job, sets, r, cert).dump(1) + "\n");
+  WriteTunedFiles(dir, job, r);
+  PrintSummary(dir, job, r, cert);
   return a.gate && cert && !cert->pass ? 1 : 0;
 }
 
@@ -360,8 +414,7 @@ int RunTune(const TuneArgs& a) {
   try {
     return Tune(a);
   } catch (const mc::StoreWriteError& e) {  // the journal or the certification store
-    std::cerr << "wingman tune: " << e.what() << "\n";
-    return mc::kExitStoreFault;
+    return ReportStoreFault("wingman tune", e);
   }
 }
 
