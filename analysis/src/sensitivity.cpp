@@ -246,10 +246,164 @@ std::string Undefined(const mc::RunRecord& r, double v) {
   return "";
 }
 
+/// The output of one run that the indices explain: a metric column, or a requirement's margin.
+struct SobolOutput {
+  std::optional<mc::Requirement> q;  ///< the requirement whose margin, or none: a metric
+  std::size_t col = mc::kMetricColumns.size();
+  std::string metric;
+  std::string what;  ///< "margin of ..." or the metric's name
+
+  /// Run `r`'s output; a censored metric that the run never reached is infinite.
+  double ValueOf(const ScenarioSpec& base, const mc::RunRecord& r) const {
+    if (q) return mc::Margin(*q, base, r);
+    double value = r.metrics[col];
+    if (mc::IsCensored(metric)) {
+      const double commanded = r.metrics[mc::MetricIndex("formations_commanded")];
+      if (commanded > 0 && r.metrics[mc::MetricIndex("formations_reached")] < commanded) {
+        value = std::numeric_limits<double>::infinity();  // censored: no value
+      }
+    }
+    return value;
+  }
+};
+
+/// --requirement K: the campaign's K-th requirement (counted from 1) or an event class.
+mc::Requirement RequirementOf(const mc::CampaignSpec& c, const std::string& k) {
+  if (k.find_first_not_of("0123456789") == std::string::npos) {
+    const unsigned long i = k.size() > 9 ? 0 : std::stoul(k);
+    if (i < 1 || i > c.requirements.size()) {
+      throw std::invalid_argument("--requirement " + k + ": " + c.file + " has " +
+                                  std::to_string(c.requirements.size()) +
+                                  " requirements (K counts them from 1)");
+    }
+    return c.requirements[i - 1];
+  }
+  try {
+    mc::Requirement q = mc::EventRequirement(k);
+    q.origin = "--requirement " + k;
+    return q;
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument(
+        "--requirement: expected a requirement's number in " + c.file +
+        " (from 1) or an event class (collision, separation_below_threshold, nfz_incursion, "
+        "obstacle_contact, stalled, envelope_exit, non_finite, formation_unreached, "
+        "failed), got '" +
+        k + "'");
+  }
+}
+
+SobolOutput OutputOf(const mc::CampaignSpec& c, const SensitivityOptions& o) {
+  SobolOutput out;
+  if (!o.requirement.empty()) {
+    out.q = RequirementOf(c, o.requirement);
+    out.what = "margin of " + out.q->origin;
+    (void)mc::Violates(*out.q, {}, mc::RunRecord{});  // a requirement with no value per run throws
+    return out;
+  }
+  out.col = mc::MetricIndex(o.metric);
+  if (out.col == mc::kMetricColumns.size()) {
+    std::string all;
+    for (const char* m : mc::kMetricColumns) all += (all.empty() ? "" : ", ") + std::string(m);
+    throw std::invalid_argument("--metric: expected a metric column (" + all + "), got '" +
+                                o.metric + "'");
+  }
+  out.metric = o.metric;
+  out.what = o.metric;
+  return out;
+}
+
+/// The design flown: A and B in runs.db (run ids 0..N-1 and N..2N-1), AB_i in ab-<i>.db at
+/// the run ids of its disturbances (a_j = j, or b_j = N + j): a store holds each run id once.
+/// Each row's output in design order, the rows without one counted by why.
+class DesignFlights {
+ public:
+  DesignFlights(const mc::CampaignSpec& c, const SensitivityOptions& o, const SobolOutput& output,
+                const SaltelliDesign& design)
+      : c_(c),
+        o_(o),
+        output_(output),
+        design_(design),
+        key_("seed " + std::to_string(o.seed) + " N " + std::to_string(o.n) + " inputs " +
+             std::to_string(design.inputs.size())),
+        t0_(std::chrono::steady_clock::now()) {
+    y.reserve(static_cast<std::size_t>(design.Runs()));
+  }
+
+  /// Flies every matrix of the design; throws UndefinedOutput when a row has no output.
+  void FlyAll() {
+    std::vector<std::vector<double>> ab = design_.a;
+    ab.insert(ab.end(), design_.b.begin(), design_.b.end());
+    Fly("runs.db", "A B", 0, ab);
+    for (std::size_t i = 0; i < design_.inputs.size(); ++i) {
+      std::vector<std::vector<double>> pts;
+      for (long j = 0; j < o_.n; ++j) pts.push_back(design_.Mixed(i, j));
+      const std::string store = "ab-" + std::to_string(i + 1) + ".db";
+      Fly(store, "AB_" + std::to_string(i + 1) + " (" + design_.inputs[i].name + ")",
+          design_.MixedRun(i, 0), pts);
+      stores.push_back(store);
+    }
+    ThrowIfUndefined();
+  }
+
+  std::vector<double> y;
+  nlohmann::json stores = nlohmann::json::array();  ///< the AB_i stores
+  long flown{0}, reused{0};
+
+ private:
+  void Fly(const std::string& store, const std::string& matrix, long first,
+           const std::vector<std::vector<double>>& pts) {
+    mc::PointFlyer f(c_, {(std::filesystem::path(o_.out) / store).string(), "sensitivity",
+                          key_ + " " + matrix, o_.threads, o_.progress});
+    const std::vector<mc::RunRecord> recs = f.Fly(first, pts, "sensitivity " + matrix);
+    for (const mc::RunRecord& r : recs) {
+      const double value = output_.ValueOf(f.context().base, r);
+      const std::string why = Undefined(r, value);
+      if (!why.empty()) {
+        if (undefined_.empty()) first_undefined_ = store + " run " + std::to_string(r.run_id);
+        ++undefined_[why];
+      }
+      y.push_back(value);
+    }
+    flown += f.flown();
+    reused += f.reused();
+    if (o_.progress) {
+      const double s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+      std::fprintf(stderr, "sensitivity: %zu/%ld runs of the design (%ld read back), %.0f s\n",
+                   y.size(), design_.Runs(), reused, s);
+    }
+  }
+
+  void ThrowIfUndefined() const {
+    if (undefined_.empty()) return;
+    long bad = 0;
+    std::string why;
+    for (const auto& [w, k] : undefined_) {
+      bad += k;
+      why += (why.empty() ? "" : ", ") + std::to_string(k) + " " + w;
+    }
+    throw UndefinedOutput(
+        "sensitivity: " + output_.what + " is undefined for " + std::to_string(bad) + " of " +
+        std::to_string(design_.Runs()) + " runs of the design (" + why +
+        "; the first: " + first_undefined_ + " in " + o_.out +
+        "). A Sobol output needs a value on every row, and a row left out breaks the design: "
+        "choose a metric every run has, or --requirement K (a requirement's margin). The runs "
+        "stay stored: another --metric on the same --out flies nothing again.");
+  }
+
+  const mc::CampaignSpec& c_;
+  const SensitivityOptions& o_;
+  const SobolOutput& output_;
+  const SaltelliDesign& design_;
+  const std::string key_;  ///< what every store of the design holds runs of
+  const std::chrono::steady_clock::time_point t0_;
+  std::map<std::string, long> undefined_;  // why -> rows
+  std::string first_undefined_;
+};
+
 }  // namespace
 
 nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOptions& o) {
-  namespace fs = std::filesystem;
   if (o.metric.empty() == o.requirement.empty()) {
     throw std::invalid_argument("give one of --metric M (a metric column) and --requirement K");
   }
@@ -259,128 +413,24 @@ nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOption
         "flies N (d + 2)), got " +
         std::to_string(o.n));
   }
-  // The output of one run: a metric column, or a requirement's margin.
-  std::optional<mc::Requirement> q;
-  std::size_t col = mc::kMetricColumns.size();
-  std::string what;
-  if (!o.requirement.empty()) {
-    const std::string& k = o.requirement;
-    if (k.find_first_not_of("0123456789") == std::string::npos) {
-      const unsigned long i = k.size() > 9 ? 0 : std::stoul(k);
-      if (i < 1 || i > c.requirements.size()) {
-        throw std::invalid_argument("--requirement " + k + ": " + c.file + " has " +
-                                    std::to_string(c.requirements.size()) +
-                                    " requirements (K counts them from 1)");
-      }
-      q = c.requirements[i - 1];
-    } else {
-      try {
-        q = mc::EventRequirement(k);
-        q->origin = "--requirement " + k;
-      } catch (const std::invalid_argument&) {
-        throw std::invalid_argument(
-            "--requirement: expected a requirement's number in " + c.file +
-            " (from 1) or an event class (collision, separation_below_threshold, nfz_incursion, "
-            "obstacle_contact, stalled, envelope_exit, non_finite, formation_unreached, "
-            "failed), got '" +
-            k + "'");
-      }
-    }
-    what = "margin of " + q->origin;
-    (void)mc::Violates(*q, {}, mc::RunRecord{});  // a requirement with no value per run throws
-  } else {
-    col = mc::MetricIndex(o.metric);
-    if (col == mc::kMetricColumns.size()) {
-      std::string all;
-      for (const char* m : mc::kMetricColumns) all += (all.empty() ? "" : ", ") + std::string(m);
-      throw std::invalid_argument("--metric: expected a metric column (" + all + "), got '" +
-                                  o.metric + "'");
-    }
-    what = o.metric;
-  }
+  const SobolOutput output = OutputOf(c, o);
   const mc::UnitCube cube = mc::UnitCubeOf(c);
   const SaltelliDesign design = MakeSaltelliDesign(o.n, cube.dims, SobolInputsOf(cube), o.seed);
   std::vector<std::string> names;
   for (const SobolInput& i : design.inputs) names.push_back(i.name);
-  fs::create_directories(o.out);
-
-  // The stores: A and B in runs.db (run ids 0..N-1 and N..2N-1), AB_i in ab-<i>.db at the run
-  // ids of its disturbances (a_j = j, or b_j = N + j): a store holds each run id once.
-  const std::string fixed = "seed " + std::to_string(o.seed) + " N " + std::to_string(o.n) +
-                            " inputs " + std::to_string(design.inputs.size());
-  std::vector<double> y;
-  y.reserve(static_cast<std::size_t>(design.Runs()));
-  std::map<std::string, long> undefined;  // why -> rows
-  std::string first_undefined;
-  long flown = 0, reused = 0;
-  const auto t0 = std::chrono::steady_clock::now();
-  auto fly = [&](const std::string& store, const std::string& matrix, long first,
-                 const std::vector<std::vector<double>>& pts) {
-    mc::PointFlyer f(c, {(fs::path(o.out) / store).string(), "sensitivity", fixed + " " + matrix,
-                         o.threads, o.progress});
-    const std::vector<mc::RunRecord> recs = f.Fly(first, pts, "sensitivity " + matrix);
-    for (const mc::RunRecord& r : recs) {
-      const double v = q ? mc::Margin(*q, f.context().base, r) : r.metrics[col];
-      double value = v;
-      if (!q && mc::IsCensored(o.metric)) {
-        const double commanded = r.metrics[mc::MetricIndex("formations_commanded")];
-        if (commanded > 0 && r.metrics[mc::MetricIndex("formations_reached")] < commanded) {
-          value = std::numeric_limits<double>::infinity();  // censored: no value
-        }
-      }
-      const std::string why = Undefined(r, value);
-      if (!why.empty()) {
-        if (undefined.empty()) first_undefined = store + " run " + std::to_string(r.run_id);
-        ++undefined[why];
-      }
-      y.push_back(value);
-    }
-    flown += f.flown();
-    reused += f.reused();
-    if (o.progress) {
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::fprintf(stderr, "sensitivity: %zu/%ld runs of the design (%ld read back), %.0f s\n",
-                   y.size(), design.Runs(), reused, s);
-    }
-  };
-  {
-    std::vector<std::vector<double>> ab = design.a;
-    ab.insert(ab.end(), design.b.begin(), design.b.end());
-    fly("runs.db", "A B", 0, ab);
-  }
-  nlohmann::json stores = nlohmann::json::array();
-  for (std::size_t i = 0; i < design.inputs.size(); ++i) {
-    std::vector<std::vector<double>> pts;
-    for (long j = 0; j < o.n; ++j) pts.push_back(design.Mixed(i, j));
-    const std::string store = "ab-" + std::to_string(i + 1) + ".db";
-    fly(store, "AB_" + std::to_string(i + 1) + " (" + design.inputs[i].name + ")",
-        design.MixedRun(i, 0), pts);
-    stores.push_back(store);
-  }
-  if (!undefined.empty()) {
-    long bad = 0;
-    std::string why;
-    for (const auto& [w, k] : undefined) {
-      bad += k;
-      why += (why.empty() ? "" : ", ") + std::to_string(k) + " " + w;
-    }
-    throw UndefinedOutput(
-        "sensitivity: " + what + " is undefined for " + std::to_string(bad) + " of " +
-        std::to_string(design.Runs()) + " runs of the design (" + why +
-        "; the first: " + first_undefined + " in " + o.out +
-        "). A Sobol output needs a value on every row, and a row left out breaks the design: "
-        "choose a metric every run has, or --requirement K (a requirement's margin). The runs "
-        "stay stored: another --metric on the same --out flies nothing again.");
-  }
+  std::filesystem::create_directories(o.out);
+  DesignFlights flights(c, o, output, design);
+  flights.FlyAll();
   SobolOptions so = o.sobol;
   so.seed = o.seed;
-  const SobolEstimate est = EstimateSobol(y, o.n, names, so);
+  const SobolEstimate est = EstimateSobol(flights.y, o.n, names, so);
   double sum_first = 0;
   for (const SobolIndex& x : est.indices) sum_first += x.first;
   nlohmann::json by = nlohmann::json::object();
   for (SobolEstimator e : kEstimators) {
     by[EstimatorName(e)] = IndicesJson(est.by_estimator[static_cast<std::size_t>(e)], nullptr);
   }
+  const std::optional<mc::Requirement>& q = output.q;
   nlohmann::json out = {
       {"command", "sensitivity"},
       {"campaign", c.name},
@@ -389,7 +439,7 @@ nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOption
       {"output",
        q ? nlohmann::json{{"kind", "margin"}, {"requirement", q->origin}, {"metric", q->metric}}
          : nlohmann::json{{"kind", "metric"}, {"metric", o.metric}}},
-      {"what", what},
+      {"what", output.what},
       {"n", o.n},
       {"runs", design.Runs()},
       {"seed", o.seed},
@@ -401,11 +451,11 @@ nlohmann::json RunSensitivity(const mc::CampaignSpec& c, const SensitivityOption
       {"sum_first", sum_first},
       {"inputs", IndicesJson(est.indices, &design.inputs)},
       {"by_estimator", by},
-      {"stores", {{"A", "runs.db"}, {"B", "runs.db"}, {"AB", stores}}},
+      {"stores", {{"A", "runs.db"}, {"B", "runs.db"}, {"AB", flights.stores}}},
   };
   if (o.progress) {
-    std::fprintf(stderr, "sensitivity: %ld runs flown, %ld read back from %s\n", flown, reused,
-                 o.out.c_str());
+    std::fprintf(stderr, "sensitivity: %ld runs flown, %ld read back from %s\n", flights.flown,
+                 flights.reused, o.out.c_str());
   }
   return out;
 }
