@@ -32,7 +32,6 @@
 #include <csignal>
 #include <deque>
 #include <fstream>
-#include <functional>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -726,16 +725,102 @@ class Session {
   json result_;
 };
 
+/// What a stream has sent so far.
+struct StreamCursor {
+  bool hello{false};
+  long frame{0}, field{0};
+  std::size_t events{0}, commands{0};
+  Clock::time_point last_write{Clock::now()};
+};
+
+/// What is new for a stream since its cursor, taken under the mutex: the frame and the field
+/// as pointers to the events the simulator built, so that the bytes are formatted after.
+struct StreamNews {
+  std::vector<std::string> commands;
+  std::size_t first_command{0};
+  std::vector<LogLine> events;
+  std::shared_ptr<const std::string> frame, field;
+  bool done{false};  ///< the server is closing: the last chunk
+};
+
+/// Waits up to 250 ms for something new and takes it, moving the cursor past it.
+StreamNews TakeNews(Shared& sh, StreamCursor& cur) {
+  StreamNews news;
+  std::unique_lock lk(sh.mu);
+  sh.frame_cv.wait_for(lk, std::chrono::milliseconds(250), [&] {
+    return sh.closing || sh.frame_seq != cur.frame || sh.field_seq != cur.field ||
+           sh.events.size() != cur.events || sh.recorded.size() != cur.commands;
+  });
+  news.first_command = cur.commands;
+  news.commands.assign(sh.recorded.begin() + static_cast<std::ptrdiff_t>(cur.commands),
+                       sh.recorded.end());
+  cur.commands = sh.recorded.size();
+  news.events.assign(sh.events.begin() + static_cast<std::ptrdiff_t>(cur.events), sh.events.end());
+  cur.events = sh.events.size();
+  if (sh.field_seq != cur.field && sh.field) {
+    news.field = sh.field;
+    cur.field = sh.field_seq;
+  }
+  if (sh.frame_seq != cur.frame && sh.frame) {
+    news.frame = sh.frame;
+    cur.frame = sh.frame_seq;
+  }
+  news.done = sh.closing;
+  return news;
+}
+
+/// The SSE events of `news`: commands, log lines, the field, the frame.
+std::string EventStreamText(const StreamNews& news) {
+  std::string out;
+  for (std::size_t i = 0; i < news.commands.size(); ++i) {
+    out += "event: command\ndata: " +
+           json({{"n", news.first_command + i + 1}, {"line", news.commands[i]}}).dump() + "\n\n";
+  }
+  for (const LogLine& e : news.events) {
+    out += "event: event\ndata: " +
+           json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}, {"warn", e.warn}})
+               .dump(-1, ' ', false, json::error_handler_t::replace) +
+           "\n\n";
+  }
+  if (news.field) out += *news.field;
+  if (news.frame) out += *news.frame;
+  return out;
+}
+
+/// One chunk of a stream: `hello` first, then what is new (or a keep-alive every 2 s). False
+/// when the write fails: the stream ends.
+bool WriteStreamChunk(Shared& sh, const std::string& hello, StreamCursor& cur,
+                      httplib::DataSink& sink) {
+  std::string out;
+  if (!cur.hello) {
+    out += "event: hello\ndata: " + hello + "\n\n";
+    cur.hello = true;
+  }
+  const StreamNews news = TakeNews(sh, cur);
+  out += EventStreamText(news);
+  const auto now = Clock::now();
+  if (out.empty() && now - cur.last_write > std::chrono::seconds(2)) {
+    out = ": keep-alive\n\n";  // a dead page shows up as a failed write
+  }
+  // A client that stopped reading blocks here, in its own thread and without the
+  // mutex, until the write timeout fails the write and ends its stream.
+  if (!out.empty()) {
+    if (!sink.write(out.data(), out.size())) return false;
+    cur.last_write = now;
+  }
+  if (news.done) {
+    sink.done();
+    return true;
+  }
+  // A cap on the rate whatever the simulator does (it publishes every kFramePeriod).
+  std::this_thread::sleep_until(now + kWriterMinPeriod);
+  return true;
+}
+
 /// Server-Sent Events: `hello` once, then `frame` (the latest, at most ~30 per second),
 /// `field` (the heat map), `event` and `command` (every log line, each once, in order).
 /// At most `max_streams` at once: one more gets 503 with Retry-After at once.
 void ServeEvents(Shared& sh, int max_streams, const std::string& hello, httplib::Response& res) {
-  struct Cursor {
-    bool hello{false};
-    long frame{0}, field{0};
-    std::size_t events{0}, commands{0};
-    Clock::time_point last_write{Clock::now()};
-  };
   bool admitted = false;
   {
     std::lock_guard lk(sh.mu);
@@ -756,76 +841,13 @@ void ServeEvents(Shared& sh, int max_streams, const std::string& hello, httplib:
     return;
   }
   sh.sim_cv.notify_all();
-  auto cur = std::make_shared<Cursor>();
+  auto cur = std::make_shared<StreamCursor>();
   res.set_header("Cache-Control", "no-store");
   res.set_header("X-Accel-Buffering", "no");
   res.set_chunked_content_provider(
       "text/event-stream",
       [&sh, hello, cur](std::size_t, httplib::DataSink& sink) {
-        std::string out;
-        if (!cur->hello) {
-          out += "event: hello\ndata: " + hello + "\n\n";
-          cur->hello = true;
-        }
-        // Under the mutex only what is new is taken (the frame and the field as pointers to
-        // the events the simulator built); the bytes are formatted and written after.
-        std::vector<std::string> commands;
-        std::vector<LogLine> events;
-        std::shared_ptr<const std::string> frame, field;
-        std::size_t first_command = 0;
-        bool done = false;
-        {
-          std::unique_lock lk(sh.mu);
-          sh.frame_cv.wait_for(lk, std::chrono::milliseconds(250), [&] {
-            return sh.closing || sh.frame_seq != cur->frame || sh.field_seq != cur->field ||
-                   sh.events.size() != cur->events || sh.recorded.size() != cur->commands;
-          });
-          first_command = cur->commands;
-          commands.assign(sh.recorded.begin() + static_cast<std::ptrdiff_t>(cur->commands),
-                          sh.recorded.end());
-          cur->commands = sh.recorded.size();
-          events.assign(sh.events.begin() + static_cast<std::ptrdiff_t>(cur->events),
-                        sh.events.end());
-          cur->events = sh.events.size();
-          if (sh.field_seq != cur->field && sh.field) {
-            field = sh.field;
-            cur->field = sh.field_seq;
-          }
-          if (sh.frame_seq != cur->frame && sh.frame) {
-            frame = sh.frame;
-            cur->frame = sh.frame_seq;
-          }
-          done = sh.closing;
-        }
-        for (std::size_t i = 0; i < commands.size(); ++i) {
-          out += "event: command\ndata: " +
-                 json({{"n", first_command + i + 1}, {"line", commands[i]}}).dump() + "\n\n";
-        }
-        for (const LogLine& e : events) {
-          out += "event: event\ndata: " +
-                 json({{"t_s", e.t_s}, {"kind", e.kind}, {"text", e.text}, {"warn", e.warn}})
-                     .dump(-1, ' ', false, json::error_handler_t::replace) +
-                 "\n\n";
-        }
-        if (field) out += *field;
-        if (frame) out += *frame;
-        const auto now = Clock::now();
-        if (out.empty() && now - cur->last_write > std::chrono::seconds(2)) {
-          out = ": keep-alive\n\n";  // a dead page shows up as a failed write
-        }
-        // A client that stopped reading blocks here, in its own thread and without the
-        // mutex, until the write timeout fails the write and ends its stream.
-        if (!out.empty()) {
-          if (!sink.write(out.data(), out.size())) return false;
-          cur->last_write = now;
-        }
-        if (done) {
-          sink.done();
-          return true;
-        }
-        // A cap on the rate whatever the simulator does (it publishes every kFramePeriod).
-        std::this_thread::sleep_until(now + kWriterMinPeriod);
-        return true;
+        return WriteStreamChunk(sh, hello, *cur, sink);
       },
       [&sh](bool) {
         std::lock_guard lk(sh.mu);
@@ -890,29 +912,11 @@ bool Loopback(const std::string& host) {
   return host == "127.0.0.1" || host == "localhost" || host == "::1";
 }
 
-}  // namespace
-
-int RunLive(const LiveArgs& a) {
-  const ScenarioSpec spec = LoadScenarioFile(a.config);
-  const PreparedPlant plant = Prepare(spec);
-  std::ofstream record;
-  if (!a.record.empty()) {
-    record.open(a.record, std::ios::trunc);  // opened now: a bad path is known before flying
-    if (!record) {
-      std::cerr << "wingman live: --record: cannot write " << a.record << "\n";
-      return kExitBadInput;
-    }
-  }
-  Shared sh;
-  sh.time_scale = a.time_scale;
-  sh.paused = a.paused;
-  const std::string hello =
-      Hello(spec, a.config).dump(-1, ' ', false, json::error_handler_t::replace);
-
-  LiveServer svr;
+/// The server's threads, payload limit, write timeout and socket options.
+void ConfigureServer(LiveServer& svr, int max_streams) {
   // A thread for every admitted stream, and for the rest (a stream holds its thread for its
   // life; a connection waiting for a thread would wait for a stream to end).
-  svr.new_task_queue = [n = kThreadsPerStream * a.max_streams + kSpareThreads] {
+  svr.new_task_queue = [n = kThreadsPerStream * max_streams + kSpareThreads] {
     return new httplib::ThreadPool(static_cast<std::size_t>(n));
   };
   svr.set_payload_max_length(16 * 1024);
@@ -928,27 +932,31 @@ int RunLive(const LiveArgs& a) {
     const int bytes = kSendBufferBytes;  // set on the listening socket, inherited by accept
     setsockopt(sock, SOL_SOCKET, SO_SNDBUF, &bytes, sizeof bytes);
   });
-  int port = 0;
+}
+
+/// The page, its event stream and its posts. A page on another site must not drive this one
+/// (DNS rebinding, cross-site posts): with a loopback address only loopback Host names (at
+/// `port`, known once bound) are served, and posts from another origin are refused.
+void Route(LiveServer& svr, const ScenarioSpec& spec, Shared& sh, const LiveArgs& a,
+           const std::string& hello, const int& port) {
   const bool loopback = Loopback(a.host);
-  // A page on another site must not drive this one (DNS rebinding, cross-site posts): with a
-  // loopback address only loopback Host names are served, and posts from another origin are
-  // refused.
-  svr.set_pre_routing_handler([&](const httplib::Request& req, httplib::Response& res) {
-    const std::string host = req.get_header_value("Host");
-    const std::string p = ":" + std::to_string(port);
-    if (loopback && host != "127.0.0.1" + p && host != "localhost" + p && host != "[::1]" + p) {
-      res.status = 403;
-      res.set_content("wingman live: unexpected Host header\n", "text/plain");
-      return httplib::Server::HandlerResponse::Handled;
-    }
-    if (req.method == "POST" && req.has_header("Origin") &&
-        req.get_header_value("Origin") != "http://" + host) {
-      res.status = 403;
-      res.set_content("wingman live: cross-origin posts are refused\n", "text/plain");
-      return httplib::Server::HandlerResponse::Handled;
-    }
-    return httplib::Server::HandlerResponse::Unhandled;
-  });
+  svr.set_pre_routing_handler(
+      [&port, loopback](const httplib::Request& req, httplib::Response& res) {
+        const std::string host = req.get_header_value("Host");
+        const std::string p = ":" + std::to_string(port);
+        if (loopback && host != "127.0.0.1" + p && host != "localhost" + p && host != "[::1]" + p) {
+          res.status = 403;
+          res.set_content("wingman live: unexpected Host header\n", "text/plain");
+          return httplib::Server::HandlerResponse::Handled;
+        }
+        if (req.method == "POST" && req.has_header("Origin") &&
+            req.get_header_value("Origin") != "http://" + host) {
+          res.status = 403;
+          res.set_content("wingman live: cross-origin posts are refused\n", "text/plain");
+          return httplib::Server::HandlerResponse::Handled;
+        }
+        return httplib::Server::HandlerResponse::Unhandled;
+      });
   svr.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_header("Cache-Control", "no-store");
     res.set_header("Content-Security-Policy",
@@ -956,10 +964,11 @@ int RunLive(const LiveArgs& a) {
                    "connect-src 'self'; img-src data: blob:");
     res.set_content(std::string(kLivePage), "text/html; charset=utf-8");
   });
-  svr.Get("/events", [&](const httplib::Request&, httplib::Response& res) {
-    ServeEvents(sh, a.max_streams, hello, res);
+  svr.Get("/events", [&sh, &hello, max_streams = a.max_streams](const httplib::Request&,
+                                                                httplib::Response& res) {
+    ServeEvents(sh, max_streams, hello, res);
   });
-  svr.Post("/command", [&](const httplib::Request& req, httplib::Response& res) {
+  svr.Post("/command", [&spec, &sh](const httplib::Request& req, httplib::Response& res) {
     std::optional<std::string> err;
     {
       std::lock_guard lk(sh.mu);
@@ -968,56 +977,45 @@ int RunLive(const LiveArgs& a) {
     res.status = err ? 400 : 200;
     res.set_content(err ? *err + "\n" : "ok\n", "text/plain; charset=utf-8");
   });
-  svr.Post("/control", [&](const httplib::Request& req, httplib::Response& res) {
+  svr.Post("/control", [&spec, &sh](const httplib::Request& req, httplib::Response& res) {
     const std::optional<std::string> err = Control(spec, sh, req.body);
     res.status = err ? 400 : 200;
     res.set_content(err ? *err + "\n" : "ok\n", "text/plain; charset=utf-8");
   });
+}
 
-  if (a.port == 0) {
-    port = svr.bind_to_any_port(a.host);
-  } else {
-    port = svr.bind_to_port(a.host, a.port) ? a.port : -1;
-  }
-  if (port <= 0) {
-    std::cerr << "wingman live: cannot listen on " << a.host << ":" << a.port
-              << " (in use? try --port 0)\n";
-    return kExitBadInput;
-  }
-  svr.SetBacklog(SOMAXCONN);  // a burst of pages connects at once
-  std::thread server([&] { svr.listen_after_bind(); });
-  // However the session ends (an exception included), the streams close and the server
-  // thread is joined: a joinable std::thread at exit would abort the program.
-  auto shutdown = [&] {
+/// The port bound (an ephemeral one for --port 0), or -1.
+int Bind(LiveServer& svr, const LiveArgs& a) {
+  if (a.port == 0) return svr.bind_to_any_port(a.host);
+  return svr.bind_to_port(a.host, a.port) ? a.port : -1;
+}
+
+/// The server's thread. However the session ends (an exception included), the streams close
+/// and the thread is joined: a joinable std::thread at exit would abort the program.
+class ServerThread {
+ public:
+  ServerThread(LiveServer& server, Shared& shared)
+      : svr_(server), sh_(shared), thread_([&server] { server.listen_after_bind(); }) {}
+  ~ServerThread() {
     {
-      std::lock_guard lk(sh.mu);
-      sh.closing = true;
+      std::lock_guard lk(sh_.mu);
+      sh_.closing = true;
     }
-    sh.frame_cv.notify_all();
+    sh_.frame_cv.notify_all();
     std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the streams' last chunk
-    svr.stop();
-    if (server.joinable()) server.join();
-  };
-  struct Guard {
-    std::function<void()> f;
-    ~Guard() { f(); }
-  } guard{shutdown};
-  InstallSignals();
-  const std::string shown = a.host.find(':') != std::string::npos ? "[" + a.host + "]" : a.host;
-  std::cerr << "wingman live: " << spec.name << " (" << spec.duration_s << " s) at " << a.time_scale
-            << "x; open http://" << shown << ":" << port << "/\n"
-            << (a.no_wait ? "" : "wingman live: the clock starts when the page connects\n")
-            << std::flush;
+    svr_.stop();
+    if (thread_.joinable()) thread_.join();
+  }
 
-  Session session(spec, sh, a);
-  SimOptions opt;
-  opt.trace_every = 1;  // the sink paces and publishes; it sees every step
-  session.Observe(&opt.observer);
-  const RunResult r = Simulate(
-      spec, plant, opt, [&](double t, const std::vector<TraceSample>& x) { session.Sink(t, x); },
-      [&] { return session.Poll(); });
-  session.Finish(r);
+ private:
+  LiveServer& svr_;
+  Shared& sh_;
+  std::thread thread_;
+};
 
+/// After the flight: the session written to --record, the result, and what was recorded.
+void ReportSession(const LiveArgs& a, const ScenarioSpec& spec, const RunResult& r, Shared& sh,
+                   std::ofstream& record) {
   std::vector<std::string> lines;
   {
     std::lock_guard lk(sh.mu);
@@ -1040,6 +1038,55 @@ int RunLive(const LiveArgs& a) {
               << a.record;
   }
   std::cerr << "\n" << std::flush;
+}
+
+}  // namespace
+
+int RunLive(const LiveArgs& a) {
+  const ScenarioSpec spec = LoadScenarioFile(a.config);
+  const PreparedPlant plant = Prepare(spec);
+  std::ofstream record;
+  if (!a.record.empty()) {
+    record.open(a.record, std::ios::trunc);  // opened now: a bad path is known before flying
+    if (!record) {
+      std::cerr << "wingman live: --record: cannot write " << a.record << "\n";
+      return kExitBadInput;
+    }
+  }
+  Shared sh;
+  sh.time_scale = a.time_scale;
+  sh.paused = a.paused;
+  const std::string hello =
+      Hello(spec, a.config).dump(-1, ' ', false, json::error_handler_t::replace);
+
+  LiveServer svr;
+  ConfigureServer(svr, a.max_streams);
+  int port = 0;
+  Route(svr, spec, sh, a, hello, port);
+  port = Bind(svr, a);
+  if (port <= 0) {
+    std::cerr << "wingman live: cannot listen on " << a.host << ":" << a.port
+              << " (in use? try --port 0)\n";
+    return kExitBadInput;
+  }
+  svr.SetBacklog(SOMAXCONN);  // a burst of pages connects at once
+  const ServerThread server(svr, sh);
+  InstallSignals();
+  const std::string shown = a.host.find(':') != std::string::npos ? "[" + a.host + "]" : a.host;
+  std::cerr << "wingman live: " << spec.name << " (" << spec.duration_s << " s) at " << a.time_scale
+            << "x; open http://" << shown << ":" << port << "/\n"
+            << (a.no_wait ? "" : "wingman live: the clock starts when the page connects\n")
+            << std::flush;
+
+  Session session(spec, sh, a);
+  SimOptions opt;
+  opt.trace_every = 1;  // the sink paces and publishes; it sees every step
+  session.Observe(&opt.observer);
+  const RunResult r = Simulate(
+      spec, plant, opt, [&](double t, const std::vector<TraceSample>& x) { session.Sink(t, x); },
+      [&] { return session.Poll(); });
+  session.Finish(r);
+  ReportSession(a, spec, r, sh, record);
   if (a.stay) {
     std::cerr << "wingman live: serving the final state; Ctrl-C to stop\n" << std::flush;
     while (!Interrupted()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -1047,7 +1094,7 @@ int RunLive(const LiveArgs& a) {
     // The pages get the final frame before the streams close.
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
   }
-  return r.status == RunStatus::kOk ? 0 : kExitRunFailed;  // the guard shuts the server down
+  return r.status == RunStatus::kOk ? 0 : kExitRunFailed;  // `server` shuts the server down
 }
 
 }  // namespace wingman::cli
