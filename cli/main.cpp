@@ -18,6 +18,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
 
 #include "estimate_command.h"
 #include "falsify_command.h"
@@ -134,21 +135,96 @@ int RunAirframe(const std::string& config, bool json, const std::string& cls_nam
   return strict && !a.level1 ? kExitRunFailed : 0;
 }
 
+/// Why `wingman field` cannot probe (follower, time_s) in `spec`, or empty.
+std::string FieldRequestError(const std::string& config, const wingman::ScenarioSpec& spec,
+                              double time_s, int follower) {
+  std::ostringstream why;
+  if (spec.law != wingman::FormationLaw::kApf) {
+    why << config << ": formation_law: the field command needs formation_law: apf";
+  } else if (follower < 1 || follower > spec.followers) {
+    why << "wingman field: --follower: expected 1.." << spec.followers << ", got " << follower;
+  } else if (!(time_s >= 0 && time_s <= spec.duration_s)) {
+    why << "wingman field: --time: expected a time in [0, " << spec.duration_s << "] s, got "
+        << time_s;
+  }
+  return why.str();
+}
+
+/// The probe's summary: the follower, the leader frame's force and the commands (eq 22, 23).
+nlohmann::json FieldSummary(const wingman::ScenarioSpec& spec, int follower, double t,
+                            const wingman::Field& f, const wingman::ApfCommand& c,
+                            const wingman::Vec3& pos) {
+  const wingman::Vec3 x = f.rotation.transpose() * (pos - f.origin_ned_m);
+  const wingman::GridSize n = wingman::SizeOf(spec.apf.grid);
+  auto vec = [](const wingman::Vec3& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
+  return {
+      {"scenario", spec.name},
+      {"time_s", t},
+      {"follower", "F" + std::to_string(follower)},
+      {"grid", {{"nx", n.nx}, {"ny", n.ny}, {"nz", n.nz}, {"spacing_m", spec.apf.grid.spacing_m}}},
+      {"leader_ned_m", vec(f.origin_ned_m)},
+      {"follower_ned_m", vec(pos)},
+      {"follower_leader_frame_m", vec(x)},
+      {"goal_ned_m", vec(f.goal_ned_m)},
+      {"nearest_grid_index", {c.grid_index.x(), c.grid_index.y(), c.grid_index.z()}},
+      {"force_leader_frame", vec(c.force_leader)},
+      {"descent_direction_follower_frame", vec(c.direction_follower)},
+      {"velocity_commands_mps",
+       {{"forward", c.forward_mps}, {"lateral", c.lateral_mps}, {"up", c.up_mps}}},
+      {"repulsors", f.repulsors.size()}};
+}
+
+/// Every grid point's position and potentials, one CSV row each, in shortest round-trip
+/// numbers: the file is for machines.
+void WriteFullField(std::ostream& out, const wingman::ScenarioSpec& spec, const wingman::Field& f) {
+  const wingman::GridSize n = wingman::SizeOf(spec.apf.grid);
+  const wingman::FullField full = wingman::EvaluateFullField(f, spec.apf.grid);
+  out << "x_leader_m,y_leader_m,z_leader_m,north_m,east_m,altitude_m,total,attraction,"
+         "vehicles,obstacles,no_fly\n";
+  std::string row;
+  auto put = [&row](double v, char end) {
+    char buf[32];
+    row.append(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+    row += end;
+  };
+  for (int k = 0; k < n.nz; ++k) {
+    for (int j = 0; j < n.ny; ++j) {
+      for (int i = 0; i < n.nx; ++i) {
+        const wingman::Vec3 g = wingman::GridPoint(spec.apf.grid, n, i, j, k);
+        const wingman::Vec3 gx = f.planar ? wingman::Vec3(g.x(), g.y(), 0.0) : g;
+        const wingman::Vec3 ned = f.origin_ned_m + f.rotation * gx;
+        const long at = full.Index(i, j, k);
+        const wingman::PotentialParts& pp = full.parts[at];
+        row.clear();
+        for (const double v : {g.x(), g.y(), g.z(), ned.x(), ned.y(), -ned.z(), full.total[at],
+                               pp.attraction, pp.vehicles, pp.obstacles}) {
+          put(v, ',');
+        }
+        put(pp.no_fly, '\n');
+        out << row;
+      }
+    }
+  }
+}
+
+void PrintFieldSummary(const nlohmann::json& summary, const std::string& out_path) {
+  std::cout << "field of " << summary["follower"].get<std::string>()
+            << " at t = " << summary["time_s"].get<double>() << " s ("
+            << summary["repulsors"].get<int>() << " repulsors sensed)\n"
+            << "  follower, leader frame  " << summary["follower_leader_frame_m"].dump() << " m\n"
+            << "  force, leader frame     " << summary["force_leader_frame"].dump() << "\n"
+            << "  descent direction (eq 22, follower frame) "
+            << summary["descent_direction_follower_frame"].dump() << "\n"
+            << "  velocity commands (eq 23) " << summary["velocity_commands_mps"].dump()
+            << " m/s\n";
+  if (!out_path.empty()) std::cout << "  field            " << out_path << "\n";
+}
+
 int RunField(const std::string& config, double time_s, int follower, const std::string& out_path,
              bool json) {
   wingman::ScenarioSpec spec = wingman::LoadScenarioFile(config);
-  if (spec.law != wingman::FormationLaw::kApf) {
-    std::cerr << config << ": formation_law: the field command needs formation_law: apf\n";
-    return kExitBadInput;
-  }
-  if (follower < 1 || follower > spec.followers) {
-    std::cerr << "wingman field: --follower: expected 1.." << spec.followers << ", got " << follower
-              << "\n";
-    return kExitBadInput;
-  }
-  if (!(time_s >= 0 && time_s <= spec.duration_s)) {
-    std::cerr << "wingman field: --time: expected a time in [0, " << spec.duration_s << "] s, got "
-              << time_s << "\n";
+  if (const std::string why = FieldRequestError(config, spec, time_s, follower); !why.empty()) {
+    std::cerr << why << "\n";
     return kExitBadInput;
   }
   std::ofstream out;
@@ -162,60 +238,13 @@ int RunField(const std::string& config, double time_s, int follower, const std::
   wingman::SimOptions opt;
   bool got = false;
   nlohmann::json summary;
-  opt.probe = wingman::FieldProbe{
-      time_s, follower,
-      [&](double t, const wingman::Field& f, const wingman::ApfCommand& c,
-          const wingman::Vec3& pos) {
-        got = true;
-        const wingman::Vec3 x = f.rotation.transpose() * (pos - f.origin_ned_m);
-        const wingman::GridSize n = wingman::SizeOf(spec.apf.grid);
-        auto vec = [](const wingman::Vec3& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
-        summary = {
-            {"scenario", spec.name},
-            {"time_s", t},
-            {"follower", "F" + std::to_string(follower)},
-            {"grid",
-             {{"nx", n.nx}, {"ny", n.ny}, {"nz", n.nz}, {"spacing_m", spec.apf.grid.spacing_m}}},
-            {"leader_ned_m", vec(f.origin_ned_m)},
-            {"follower_ned_m", vec(pos)},
-            {"follower_leader_frame_m", vec(x)},
-            {"goal_ned_m", vec(f.goal_ned_m)},
-            {"nearest_grid_index", {c.grid_index.x(), c.grid_index.y(), c.grid_index.z()}},
-            {"force_leader_frame", vec(c.force_leader)},
-            {"descent_direction_follower_frame", vec(c.direction_follower)},
-            {"velocity_commands_mps",
-             {{"forward", c.forward_mps}, {"lateral", c.lateral_mps}, {"up", c.up_mps}}},
-            {"repulsors", f.repulsors.size()}};
-        if (out.is_open()) {
-          const wingman::FullField full = wingman::EvaluateFullField(f, spec.apf.grid);
-          out << "x_leader_m,y_leader_m,z_leader_m,north_m,east_m,altitude_m,total,attraction,"
-                 "vehicles,obstacles,no_fly\n";
-          std::string row;  // shortest round-trip numbers: the file is for machines
-          auto put = [&row](double v, char end) {
-            char buf[32];
-            row.append(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
-            row += end;
-          };
-          for (int k = 0; k < n.nz; ++k) {
-            for (int j = 0; j < n.ny; ++j) {
-              for (int i = 0; i < n.nx; ++i) {
-                const wingman::Vec3 g = wingman::GridPoint(spec.apf.grid, n, i, j, k);
-                const wingman::Vec3 gx = f.planar ? wingman::Vec3(g.x(), g.y(), 0.0) : g;
-                const wingman::Vec3 ned = f.origin_ned_m + f.rotation * gx;
-                const long at = full.Index(i, j, k);
-                const wingman::PotentialParts& pp = full.parts[at];
-                row.clear();
-                for (const double v : {g.x(), g.y(), g.z(), ned.x(), ned.y(), -ned.z(),
-                                       full.total[at], pp.attraction, pp.vehicles, pp.obstacles}) {
-                  put(v, ',');
-                }
-                put(pp.no_fly, '\n');
-                out << row;
-              }
-            }
-          }
-        }
-      }};
+  opt.probe = wingman::FieldProbe{time_s, follower,
+                                  [&](double t, const wingman::Field& f,
+                                      const wingman::ApfCommand& c, const wingman::Vec3& pos) {
+                                    got = true;
+                                    summary = FieldSummary(spec, follower, t, f, c, pos);
+                                    if (out.is_open()) WriteFullField(out, spec, f);
+                                  }};
   const wingman::RunResult r = wingman::Simulate(spec, wingman::Prepare(spec), opt);
   if (!got) {
     std::cerr << "wingman field: the run ended (" << wingman::RunStatusName(r.status) << ": "
@@ -233,16 +262,7 @@ int RunField(const std::string& config, double time_s, int follower, const std::
   if (json) {
     std::cout << summary.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   } else {
-    std::cout << "field of " << summary["follower"].get<std::string>()
-              << " at t = " << summary["time_s"].get<double>() << " s ("
-              << summary["repulsors"].get<int>() << " repulsors sensed)\n"
-              << "  follower, leader frame  " << summary["follower_leader_frame_m"].dump() << " m\n"
-              << "  force, leader frame     " << summary["force_leader_frame"].dump() << "\n"
-              << "  descent direction (eq 22, follower frame) "
-              << summary["descent_direction_follower_frame"].dump() << "\n"
-              << "  velocity commands (eq 23) " << summary["velocity_commands_mps"].dump()
-              << " m/s\n";
-    if (out.is_open() || !out_path.empty()) std::cout << "  field            " << out_path << "\n";
+    PrintFieldSummary(summary, out_path);
   }
   return 0;
 }
@@ -266,153 +286,156 @@ int RunValidate(const std::vector<std::string>& files) {
   return status;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"wingman: formation-flight simulation, evaluation and tuning"};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("wingman ") + "0.1.0");
-
-  std::string config, trace_path, commands, cls = "I";
-  int trace_every = 10;
+/// Every command's options, as CLI11 binds them.
+struct Args {
+  std::string config, trace_path, commands, cls = "I", simd, guidance, field_out;
+  int trace_every = 10, field_follower = 1;
   bool json = false, strict = false;
+  double field_time = 0;
   std::vector<std::string> files;
-  std::string simd;
-  app.add_option("--simd", simd,
+  wingman::cli::TuneArgs tune;
+  wingman::cli::SensitivityArgs sensitivity;
+  wingman::cli::EstimateArgs estimate;
+  wingman::cli::FalsifyArgs falsify;
+  wingman::cli::LiveArgs live;
+};
+
+/// The commands every program runs itself, and the Monte-Carlo ones.
+struct Commands {
+  CLI::App *sim, *air, *fld, *val;
+  wingman::cli::McCommands mc;
+};
+
+/// The commands and their options, in the order `wingman --help` lists them.
+Commands AddCommands(CLI::App& app, Args& a) {
+  Commands c{};
+  app.add_option("--simd", a.simd,
                  "SIMD path of the aircraft stage: scalar, sse2, avx2 or avx512 (default: the "
                  "widest this CPU runs, or WINGMAN_SIMD); every path gives the same bits");
 
-  CLI::App* sim = app.add_subcommand("sim", "Simulate one scenario and print its metrics");
-  sim->add_option("config", config, "Scenario YAML file")->required();
-  sim->add_option("--trace", trace_path, "Write the trace (CSV) to this file");
-  sim->add_option("--trace-every", trace_every, "Trace every N dynamics steps")
+  c.sim = app.add_subcommand("sim", "Simulate one scenario and print its metrics");
+  c.sim->add_option("config", a.config, "Scenario YAML file")->required();
+  c.sim->add_option("--trace", a.trace_path, "Write the trace (CSV) to this file");
+  c.sim->add_option("--trace-every", a.trace_every, "Trace every N dynamics steps")
       ->check(CLI::Range(1, 1000000));
-  sim->add_flag("--json", json, "Print the metrics as one JSON object");
-  sim->add_option("--commands", commands,
-                  "Read run-time commands from this file, one per line ('-' = standard input; "
-                  "a session file that wingman live recorded replays it)");
-
-  CLI::App* air = app.add_subcommand(
-      "airframe", "Print eigenvalues, modes, LQR gains and MIL-F-8785C Level 1 checks");
-  air->add_option("--config", config,
-                  "Scenario YAML whose airframe to analyse (default model "
-                  "when absent)");
-  air->add_flag("--json", json, "Print as one JSON object");
-  air->add_option("--class", cls, "MIL-F-8785C aircraft class")
-      ->check(CLI::IsMember({"I", "II", "III", "IV"}));
-  air->add_flag("--strict", strict, "Exit 1 when any Level 1 limit is missed");
-
-  double field_time = 0;
-  int field_follower = 1;
-  std::string field_out;
-  CLI::App* fld = app.add_subcommand(
-      "field", "Write one follower's potential field at one time (APF scenarios)");
-  fld->add_option("config", config, "Scenario YAML file")->required();
-  fld->add_option("--time", field_time, "Simulated time, s")->required();
-  fld->add_option("--follower", field_follower, "Follower number, 1..N")->required();
-  fld->add_option("--out", field_out, "Write every grid point's potentials here (CSV)");
-  fld->add_flag("--json", json, "Print the summary as JSON");
-
-  std::string guidance;
-  sim->add_option("--guidance", guidance,
-                  "Override the APF gradient solver: stencil, full_grid or analytic")
+  c.sim->add_flag("--json", a.json, "Print the metrics as one JSON object");
+  c.sim->add_option("--commands", a.commands,
+                    "Read run-time commands from this file, one per line ('-' = standard input; "
+                    "a session file that wingman live recorded replays it)");
+  c.sim
+      ->add_option("--guidance", a.guidance,
+                   "Override the APF gradient solver: stencil, full_grid or analytic")
       ->check(CLI::IsMember({"stencil", "full_grid", "analytic"}));
 
-  CLI::App* val = app.add_subcommand("validate", "Check scenario files without running them");
-  val->add_option("files", files, "Scenario YAML files")->required();
+  c.air = app.add_subcommand("airframe",
+                             "Print eigenvalues, modes, LQR gains and MIL-F-8785C Level 1 checks");
+  c.air->add_option("--config", a.config,
+                    "Scenario YAML whose airframe to analyse (default model "
+                    "when absent)");
+  c.air->add_flag("--json", a.json, "Print as one JSON object");
+  c.air->add_option("--class", a.cls, "MIL-F-8785C aircraft class")
+      ->check(CLI::IsMember({"I", "II", "III", "IV"}));
+  c.air->add_flag("--strict", a.strict, "Exit 1 when any Level 1 limit is missed");
 
-  wingman::cli::McCommands mc = wingman::cli::AddMcCommands(app);
-  wingman::cli::TuneArgs tune;
-  wingman::cli::AddTuneCommand(app, &tune);
-  wingman::cli::SensitivityArgs sensitivity;
-  wingman::cli::AddSensitivityCommand(app, &sensitivity);
-  wingman::cli::EstimateArgs estimate;
-  wingman::cli::AddEstimateCommand(app, &estimate);
-  wingman::cli::FalsifyArgs falsify;
-  wingman::cli::AddFalsifyCommand(app, &falsify);
-  wingman::cli::LiveArgs live;
-  wingman::cli::AddLiveCommand(app, &live);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : kExitBadInput;
-  }
+  c.fld = app.add_subcommand("field",
+                             "Write one follower's potential field at one time (APF scenarios)");
+  c.fld->add_option("config", a.config, "Scenario YAML file")->required();
+  c.fld->add_option("--time", a.field_time, "Simulated time, s")->required();
+  c.fld->add_option("--follower", a.field_follower, "Follower number, 1..N")->required();
+  c.fld->add_option("--out", a.field_out, "Write every grid point's potentials here (CSV)");
+  c.fld->add_flag("--json", a.json, "Print the summary as JSON");
+
+  c.val = app.add_subcommand("validate", "Check scenario files without running them");
+  c.val->add_option("files", a.files, "Scenario YAML files")->required();
+
+  c.mc = wingman::cli::AddMcCommands(app);
+  wingman::cli::AddTuneCommand(app, &a.tune);
+  wingman::cli::AddSensitivityCommand(app, &a.sensitivity);
+  wingman::cli::AddEstimateCommand(app, &a.estimate);
+  wingman::cli::AddFalsifyCommand(app, &a.falsify);
+  wingman::cli::AddLiveCommand(app, &a.live);
+  return c;
+}
+
+/// Whether this CPU computes as the simulator needs and runs the SIMD path asked for (--simd
+/// or WINGMAN_SIMD), which it then sets; says why not otherwise.
+bool SetUpArithmetic(const std::string& simd) {
   if (const std::string cpu = wingman::ArithmeticError(); !cpu.empty()) {
     std::cerr << "wingman: " << cpu << "\n";
-    return kExitBadInput;
+    return false;
   }
-  if (!simd.empty()) {
-    const std::optional<wingman::SimdPath> path = wingman::ParseSimdPath(simd);
-    if (!path) {
-      std::cerr << "wingman: --simd: expected scalar, sse2, avx2 or avx512, got '" << simd << "'\n";
-      return kExitBadInput;
-    }
-    if (!wingman::SimdPathSupported(*path)) {
-      std::cerr << "wingman: --simd " << simd << ": this CPU cannot run it\n";
-      return kExitBadInput;
-    }
-    wingman::SetSimdPath(*path);
-  } else if (const std::string bad = wingman::SimdEnvironmentError(); !bad.empty()) {
-    std::cerr << "wingman: " << bad << "\n";
-    return kExitBadInput;
+  if (simd.empty()) {
+    const std::string bad = wingman::SimdEnvironmentError();
+    if (!bad.empty()) std::cerr << "wingman: " << bad << "\n";
+    return bad.empty();
   }
-  // Which program runs the command: this one, or a helper with the libraries it needs.
-  const char* helper = nullptr;
-  if (mc.Given()) {
-    const bool mpi = *mc.mc && wingman::cli::McArguments().mpi;
-    if (mpi && !WINGMAN_CLI_MPI) {
-#if WINGMAN_CLI_HAVE_MPI
-      helper = "wingman-mpi";
-#else
-      std::cerr << "wingman mc: --mpi: this wingman was built without MPI\n";
-      return kExitBadInput;
-#endif
-    } else if (!mpi && !WINGMAN_CLI_MC && !WINGMAN_CLI_MPI) {
-      helper = "wingman-mc";
-    }
-  } else if (*tune.cmd && !WINGMAN_CLI_TUNE) {
-    helper = "wingman-tune";
-  } else if ((*estimate.cmd || *falsify.cmd || *sensitivity.cmd) && !WINGMAN_CLI_ANALYSIS) {
-    helper = "wingman-analysis";
-  } else if (*live.cmd && !WINGMAN_CLI_LIVE) {
-    helper = "wingman-live";
+  const std::optional<wingman::SimdPath> path = wingman::ParseSimdPath(simd);
+  if (!path) {
+    std::cerr << "wingman: --simd: expected scalar, sse2, avx2 or avx512, got '" << simd << "'\n";
+    return false;
   }
-  if (helper) return wingman::cli::ExecHelper(helper, argv);
-  auto dispatch = [&]() -> int {
-    try {
+  if (!wingman::SimdPathSupported(*path)) {
+    std::cerr << "wingman: --simd " << simd << ": this CPU cannot run it\n";
+    return false;
+  }
+  wingman::SetSimdPath(*path);
+  return true;
+}
+
+/// The helper program that runs the command parsed, or null when this program runs it.
+const char* HelperFor(const Commands& c, const Args& a) {
+  if (c.mc.Given()) {
+    const bool mpi = *c.mc.mc && wingman::cli::McArguments().mpi;
+    if (mpi && !WINGMAN_CLI_MPI) return "wingman-mpi";
+    if (!mpi && !WINGMAN_CLI_MC && !WINGMAN_CLI_MPI) return "wingman-mc";
+    return nullptr;
+  }
+  if (*a.tune.cmd && !WINGMAN_CLI_TUNE) return "wingman-tune";
+  if ((*a.estimate.cmd || *a.falsify.cmd || *a.sensitivity.cmd) && !WINGMAN_CLI_ANALYSIS) {
+    return "wingman-analysis";
+  }
+  if (*a.live.cmd && !WINGMAN_CLI_LIVE) return "wingman-live";
+  return nullptr;
+}
+
+/// Runs the command parsed, here; bad input that escaped a command exits 2.
+int Dispatch(const Commands& c, const Args& a) {
+  try {
 #if WINGMAN_CLI_MC || WINGMAN_CLI_MPI
-      if (const int rc = wingman::cli::RunMcCommands(mc); rc >= 0) return rc;
+    if (const int rc = wingman::cli::RunMcCommands(c.mc); rc >= 0) return rc;
 #endif
 #if WINGMAN_CLI_TUNE
-      if (*tune.cmd) return wingman::cli::RunTune(tune);
+    if (*a.tune.cmd) return wingman::cli::RunTune(a.tune);
 #endif
 #if WINGMAN_CLI_ANALYSIS
-      if (*estimate.cmd) return wingman::cli::RunEstimate(estimate);
+    if (*a.estimate.cmd) return wingman::cli::RunEstimate(a.estimate);
 #endif
 #if WINGMAN_CLI_LIVE
-      if (*live.cmd) return wingman::cli::RunLive(live);
+    if (*a.live.cmd) return wingman::cli::RunLive(a.live);
 #endif
 #if WINGMAN_CLI_ANALYSIS
-      if (*sensitivity.cmd) return wingman::cli::RunSensitivity(sensitivity);
-      if (*falsify.cmd) return wingman::cli::RunFalsify(falsify);
+    if (*a.sensitivity.cmd) return wingman::cli::RunSensitivity(a.sensitivity);
+    if (*a.falsify.cmd) return wingman::cli::RunFalsify(a.falsify);
 #endif
-      if (*sim) return RunSim(config, trace_path, trace_every, json, commands, guidance);
-      if (*fld) return RunField(config, field_time, field_follower, field_out, json);
-      if (*air) return RunAirframe(config, json, cls, strict);
-      if (*val) return RunValidate(files);
-    } catch (const ConfigError& e) {
-      std::cerr << e.what() << "\n";
-      return kExitBadInput;
-    } catch (const std::exception& e) {
-      std::cerr << "wingman: " << e.what() << "\n";
-      return kExitBadInput;
+    if (*c.sim) {
+      return RunSim(a.config, a.trace_path, a.trace_every, a.json, a.commands, a.guidance);
     }
-    return 0;
-  };
-  const int rc = dispatch();
-  // What a command printed must all have been written: a full disk under `> FILE` otherwise
-  // leaves a cut file and exit 0.
+    if (*c.fld) return RunField(a.config, a.field_time, a.field_follower, a.field_out, a.json);
+    if (*c.air) return RunAirframe(a.config, a.json, a.cls, a.strict);
+    if (*c.val) return RunValidate(a.files);
+  } catch (const ConfigError& e) {
+    std::cerr << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "wingman: " << e.what() << "\n";
+    return kExitBadInput;
+  }
+  return 0;
+}
+
+/// `rc`, unless what a command printed could not all be written: a full disk under `> FILE`
+/// otherwise leaves a cut file and exit 0.
+int StandardOutputWritten(int rc) {
   std::cout.flush();
   if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
     // The write that failed is past (errno is another call's by now): the file system says.
@@ -423,4 +446,33 @@ int main(int argc, char** argv) {
     return kExitStoreFault;
   }
   return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"wingman: formation-flight simulation, evaluation and tuning"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("wingman ") + "0.1.0");
+  Args args;
+  const Commands commands = AddCommands(app, args);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : kExitBadInput;
+  }
+  if (!SetUpArithmetic(args.simd)) return kExitBadInput;
+#if !WINGMAN_CLI_HAVE_MPI
+  if (commands.mc.Given() && *commands.mc.mc && wingman::cli::McArguments().mpi &&
+      !WINGMAN_CLI_MPI) {
+    std::cerr << "wingman mc: --mpi: this wingman was built without MPI\n";
+    return kExitBadInput;
+  }
+#endif
+  // Which program runs the command: this one, or a helper with the libraries it needs.
+  if (const char* helper = HelperFor(commands, args)) {
+    return wingman::cli::ExecHelper(helper, argv);
+  }
+  return StandardOutputWritten(Dispatch(commands, args));
 }
