@@ -254,6 +254,145 @@ std::string ShapeTimeMetric(const std::string& shape) {
   return "time_to_formation_s[" + shape + "]";
 }
 
+namespace {
+
+/// Whether run `r` is among those event class `ec` counts: the runs that ordered a shape, or
+/// every run simulated.
+bool CountsFor(const EventClass& ec, const RunRecord& r) {
+  return ec.of_ordering_runs ? OrderedAShape(r) : std::isfinite(r.metrics[MetricIndex("steps")]);
+}
+
+/// The runs with an event of `ec` that `sel` selects, among the runs the class counts.
+EventStat SelectEvents(const std::vector<RunRecord>& rows, const EventClass& ec,
+                       const EventSelector& sel) {
+  EventStat e;
+  e.name = ec.metric;
+  e.selector = sel.Text();
+  for (const RunRecord& r : rows) {
+    if (!CountsFor(ec, r)) continue;
+    ++e.n;
+    long here = 0;
+    for (const EventRow& ev : r.events) here += Matches(ec, sel, ev);
+    e.count += here;
+    e.events += here > 0;
+  }
+  e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
+  ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
+  return e;
+}
+
+/// The share of runs (kRunShares) whose status is not ok.
+EventStat FailedShare(const std::vector<RunRecord>& rows) {
+  EventStat e;
+  e.name = kRunShares[0];
+  for (const RunRecord& r : rows) {
+    ++e.n;
+    if (r.status != "ok") ++e.events, ++e.count;
+  }
+  e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
+  ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
+  return e;
+}
+
+/// `ec` against exposure: the class's own events (the followers' for theirs) over the runs it
+/// counts, and the exposure of what has them.
+ClassExposure ExposureOf(const std::vector<RunRecord>& rows, const EventClass& ec) {
+  const EventSelector own = Effective(ec, {});
+  ClassExposure x;
+  x.name = ec.metric;
+  const bool followers = !ec.pair && own.who == "followers";
+  x.unit = ec.pair ? "pair_s" : followers ? "follower_s" : "aircraft_s";
+  std::array<long, kExposedCount> with{};
+  std::array<double, kExposedCount> held{};
+  for (const RunRecord& r : rows) {  // run-id order
+    if (!CountsFor(ec, r)) continue;
+    for (const EventRow& ev : r.events) {
+      if (!Matches(ec, own, ev)) continue;
+      ++x.events;
+      for (int k = 0; k < kExposedCount; ++k) with[k] += Had(ev, static_cast<Exposed>(k));
+    }
+    for (const ExposureRow& u : r.exposure) {
+      if (ec.pair ? u.b < 0 : (u.b >= 0 || (followers && u.a == 0))) continue;
+      x.exposure_s += u.flown_s;
+      for (int k = 0; k < kExposedCount; ++k) held[k] += u.*kExposedSeconds[k];
+    }
+  }
+  for (int k = 0; k < kExposedCount; ++k) {
+    ExposureStat e;
+    e.circumstance = ExposedName(static_cast<Exposed>(k));
+    e.events = with[k];
+    e.exposure_s = held[k];
+    e.event_share = x.events ? static_cast<double>(with[k]) / x.events : 0.0;
+    e.exposure_share = x.exposure_s > 0 ? held[k] / x.exposure_s : 0.0;
+    e.ratio = ExposureRateRatio(with[k], x.events, held[k], x.exposure_s);
+    x.rows.push_back(e);
+  }
+  return x;
+}
+
+/// Breakdowns of `ec`: every value seen of every dimension (who or pair, phase, while), each
+/// a selection of its own; then its exposure. None when the class has no event.
+void AddBreakdownsAndExposure(const std::vector<RunRecord>& rows, const EventClass& ec,
+                              CampaignStats* s) {
+  std::set<std::string> who, pair_names, phases;
+  bool any = false;
+  for (const RunRecord& r : rows) {
+    for (const EventRow& ev : r.events) {
+      if (ev.kind != ec.kind) continue;
+      any = true;
+      if (ec.pair) {
+        pair_names.insert(WhoLabel(ev.a, ev.b));
+      } else {
+        who.insert(AircraftLabel(ev.a));
+      }
+      phases.insert(ev.phase_object.empty() ? ev.phase : ev.phase + ":" + ev.phase_object);
+    }
+  }
+  if (!any) return;
+  std::vector<EventSelector> sels;
+  auto dimension = [&](const std::string& by) {
+    EventBreakdown b;
+    b.name = ec.metric;
+    b.by = by;
+    // Along phase and circumstance, the class's own (followers') events: the leader's are
+    // in its own row of the `who` dimension and its own headline figure.
+    for (const EventSelector& sel : sels) {
+      b.rows.push_back(SelectEvents(rows, ec, by == "who" ? sel : Effective(ec, sel)));
+    }
+    s->breakdown.push_back(b);
+    sels.clear();
+  };
+  auto add = [&](std::string EventSelector::*field, const std::string& value) {
+    EventSelector sel;
+    sel.*field = value;
+    sels.push_back(sel);
+  };
+  if (ec.pair) {
+    for (const char* pc : {"leader-follower", "follower-follower"}) add(&EventSelector::pair, pc);
+    for (const std::string& p : pair_names) add(&EventSelector::pair, p);
+    dimension("pair");
+  } else {
+    for (const std::string& w : who) add(&EventSelector::who, w);
+    dimension("who");
+  }
+  for (const std::string& p : phases) add(&EventSelector::phase, p);
+  dimension("phase");
+  for (const char* w :
+       {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
+        "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated", "leader_turning",
+        "leader_straight", "avoidable", "sensed_too_late"}) {
+    const bool contact_split = std::string(w) == "avoidable" || std::string(w) == "sensed_too_late";
+    if (contact_split && std::string(ec.kind) != "obstacle_contact") continue;
+    EventSelector sel;
+    sel.while_ = {w};
+    sels.push_back(sel);
+  }
+  dimension("while");
+  s->exposure.push_back(ExposureOf(rows, ec));
+}
+
+}  // namespace
+
 CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
                            const std::vector<Requirement>& requirements) {
   CampaignStats s;
@@ -261,146 +400,20 @@ CampaignStats ComputeStats(const std::vector<RunRecord>& rows,
   for (const RunRecord& r : rows) ++s.statuses[r.status];
   MetricColumns(rows, &s);
   ShapeTimes(rows, &s);
-  auto simulated = [&](const RunRecord& r) {
-    return std::isfinite(r.metrics[MetricIndex("steps")]);
-  };
-  auto select = [&](const EventClass& ec, const EventSelector& sel) {
-    EventStat e;
-    e.name = ec.metric;
-    e.selector = sel.Text();
-    for (const RunRecord& r : rows) {
-      if (ec.of_ordering_runs ? !OrderedAShape(r) : !simulated(r)) continue;
-      ++e.n;
-      long here = 0;
-      for (const EventRow& ev : r.events) here += Matches(ec, sel, ev);
-      e.count += here;
-      e.events += here > 0;
-    }
-    e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
-    ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
-    return e;
-  };
   for (const EventClass& ec : kEventClasses) {
-    s.events.push_back(select(ec, Effective(ec, {})));
+    s.events.push_back(SelectEvents(rows, ec, Effective(ec, {})));
     if (!ec.pair && std::string(ec.default_who) == "followers" &&
         ec.metric != std::string("stalled") && !ec.of_ordering_runs) {
       EventSelector leader;
       leader.who = "leader";
-      s.events.push_back(select(ec, leader));  // the leader's own, apart
+      s.events.push_back(SelectEvents(rows, ec, leader));  // the leader's own, apart
     }
   }
-  // The shares of runs (kRunShares): `counted(r)` whether run r is among those the share is
-  // of, `in(r)` whether it is in the share.
-  auto share = [&](const char* name, auto counted, auto in) {
-    EventStat e;
-    e.name = name;
-    for (const RunRecord& r : rows) {
-      if (!counted(r)) continue;
-      ++e.n;
-      if (in(r)) ++e.events, ++e.count;
-    }
-    e.probability = e.n ? static_cast<double>(e.events) / e.n : 0.0;
-    ClopperPearson(e.events, e.n, &e.lower95, &e.upper95);
-    s.events.push_back(e);
-  };
-  share(
-      kRunShares[0], [](const RunRecord&) { return true; },
-      [](const RunRecord& r) { return r.status != "ok"; });
-  // Breakdowns: every value seen of every dimension, each a selection of its own.
-  for (const EventClass& ec : kEventClasses) {
-    std::set<std::string> who, pair_names, phases;
-    bool any = false;
-    for (const RunRecord& r : rows) {
-      for (const EventRow& ev : r.events) {
-        if (ev.kind != ec.kind) continue;
-        any = true;
-        if (ec.pair) {
-          pair_names.insert(WhoLabel(ev.a, ev.b));
-        } else {
-          who.insert(AircraftLabel(ev.a));
-        }
-        phases.insert(ev.phase_object.empty() ? ev.phase : ev.phase + ":" + ev.phase_object);
-      }
-    }
-    if (!any) continue;
-    auto dimension = [&](const std::string& by, const std::vector<EventSelector>& sels) {
-      EventBreakdown b;
-      b.name = ec.metric;
-      b.by = by;
-      // Along phase and circumstance, the class's own (followers') events: the leader's are
-      // in its own row of the `who` dimension and its own headline figure.
-      for (const EventSelector& sel : sels) {
-        b.rows.push_back(select(ec, by == "who" ? sel : Effective(ec, sel)));
-      }
-      s.breakdown.push_back(b);
-    };
-    std::vector<EventSelector> sels;
-    auto add = [&](std::string EventSelector::*field, const std::string& value) {
-      EventSelector sel;
-      sel.*field = value;
-      sels.push_back(sel);
-    };
-    if (ec.pair) {
-      for (const char* pc : {"leader-follower", "follower-follower"}) add(&EventSelector::pair, pc);
-      for (const std::string& p : pair_names) add(&EventSelector::pair, p);
-      dimension("pair", sels);
-    } else {
-      for (const std::string& w : who) add(&EventSelector::who, w);
-      dimension("who", sels);
-    }
-    sels.clear();
-    for (const std::string& p : phases) add(&EventSelector::phase, p);
-    dimension("phase", sels);
-    sels.clear();
-    for (const char* w :
-         {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
-          "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated",
-          "leader_turning", "leader_straight", "avoidable", "sensed_too_late"}) {
-      const bool contact_split =
-          std::string(w) == "avoidable" || std::string(w) == "sensed_too_late";
-      if (contact_split && std::string(ec.kind) != "obstacle_contact") continue;
-      EventSelector sel;
-      sel.while_ = {w};
-      sels.push_back(sel);
-    }
-    dimension("while", sels);
-    // Against exposure: the class's own events (the followers' for theirs) over the runs it
-    // counts, and the exposure of what has them.
-    const EventSelector own = Effective(ec, {});
-    ClassExposure x;
-    x.name = ec.metric;
-    const bool followers = !ec.pair && own.who == "followers";
-    x.unit = ec.pair ? "pair_s" : followers ? "follower_s" : "aircraft_s";
-    std::array<long, kExposedCount> with{};
-    std::array<double, kExposedCount> held{};
-    for (const RunRecord& r : rows) {  // run-id order
-      if (ec.of_ordering_runs ? !OrderedAShape(r) : !simulated(r)) continue;
-      for (const EventRow& ev : r.events) {
-        if (!Matches(ec, own, ev)) continue;
-        ++x.events;
-        for (int k = 0; k < kExposedCount; ++k) with[k] += Had(ev, static_cast<Exposed>(k));
-      }
-      for (const ExposureRow& u : r.exposure) {
-        if (ec.pair ? u.b < 0 : (u.b >= 0 || (followers && u.a == 0))) continue;
-        x.exposure_s += u.flown_s;
-        for (int k = 0; k < kExposedCount; ++k) held[k] += u.*kExposedSeconds[k];
-      }
-    }
-    for (int k = 0; k < kExposedCount; ++k) {
-      ExposureStat e;
-      e.circumstance = ExposedName(static_cast<Exposed>(k));
-      e.events = with[k];
-      e.exposure_s = held[k];
-      e.event_share = x.events ? static_cast<double>(with[k]) / x.events : 0.0;
-      e.exposure_share = x.exposure_s > 0 ? held[k] / x.exposure_s : 0.0;
-      e.ratio = ExposureRateRatio(with[k], x.events, held[k], x.exposure_s);
-      x.rows.push_back(e);
-    }
-    s.exposure.push_back(x);
-  }
+  s.events.push_back(FailedShare(rows));
+  for (const EventClass& ec : kEventClasses) AddBreakdownsAndExposure(rows, ec, &s);
   for (const Requirement& q : requirements) {
     if (const EventClass* ec = FindEventClass(q.metric)) {
-      s.selected.push_back(select(*ec, Effective(*ec, q.select)));
+      s.selected.push_back(SelectEvents(rows, *ec, Effective(*ec, q.select)));
     }
   }
   return s;
