@@ -188,21 +188,96 @@ class Search {
   std::chrono::steady_clock::time_point t0_, last_line_{};
 };
 
+/// A restart of `lambda` points a generation, from the next run id.
+Restart BeginRestart(int lambda, const Search& s) {
+  Restart R;
+  R.lambda = lambda;
+  R.first_run = s.used_;
+  R.best_margin = std::numeric_limits<double>::infinity();
+  return R;
+}
+
+/// Notes a batch's values `f` (run ids first, first + 1, ...) in the restart's best; whether
+/// one was better.
+bool NoteBest(const std::vector<double>& f, long first, Restart& R) {
+  bool better = false;
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (f[i] < R.best_margin) {
+      R.best_margin = f[i];
+      R.best_run = first + static_cast<long>(i);
+      better = true;
+    }
+  }
+  return better;
+}
+
+/// The widest spread of a coordinate over the points.
+double Spread(const std::vector<std::vector<double>>& points, int dims) {
+  double spread = 0;
+  for (int j = 0; j < dims; ++j) {
+    double lo = kHi, hi = kLo;
+    for (const auto& x : points) {
+      lo = std::min(lo, x[static_cast<std::size_t>(j)]);
+      hi = std::max(hi, x[static_cast<std::size_t>(j)]);
+    }
+    spread = std::max(spread, hi - lo);
+  }
+  return spread;
+}
+
+/// One CMA-ES restart's generations after its initial population `init` (values `f0`):
+/// each is asked of a copy of the optimiser, flown as one batch, then told to the optimiser.
+/// Returns why the restart stopped.
+const char* EvolveCmaes(const FalsifyOptions& opt, int dims, Search* s,
+                        const std::vector<std::vector<double>>& init, const std::vector<double>& f0,
+                        long before_failures, int stagnation, Restart& R) {
+  auto at = std::make_shared<AskTell>();
+  pagmo::problem prob{MarginProblem{at, dims}};
+  pagmo::population pop(prob, 0u, static_cast<unsigned>(opt.seed));
+  for (std::size_t i = 0; i < init.size(); ++i) pop.push_back(init[i], {f0[i]});
+  const auto algo_seed = static_cast<unsigned>(
+      (opt.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(s->restart_)) >> 32);
+  pagmo::cmaes algo(1u, -1, -1, -1, -1, kSigma0, 1e-6, 1e-6, true, true, algo_seed);
+  RestartClock clock{before_failures, stagnation};
+  if (static_cast<long>(s->failures_.size()) > before_failures) clock.since_failure = 0;
+  for (;;) {
+    at->recording = true;
+    at->asked.clear();
+    {
+      pagmo::cmaes ask = algo;
+      (void)ask.evolve(pop);  // pop by value: the copy evolves, not ours
+    }
+    if (at->asked.empty()) return "converged";
+    const double spread = Spread(at->asked, dims);
+    const long left = opt.budget - s->used_;
+    std::vector<std::vector<double>> batch = at->asked;
+    if (static_cast<long>(batch.size()) > left) batch.resize(static_cast<std::size_t>(left));
+    const long first = s->used_;
+    const std::vector<double> f = s->Evaluate(batch);
+    const bool better = NoteBest(f, first, R);
+    if (batch.size() < at->asked.size()) return "budget";
+    at->recording = false;
+    at->told = f;
+    at->next = 0;
+    pop = algo.evolve(pop);
+    ++R.generations;
+    if (const char* stop = clock.Tick(better, static_cast<long>(s->failures_.size()))) return stop;
+    if (spread < kConvergedSpread) return "converged";
+    if (s->used_ >= opt.budget) return "budget";
+  }
+}
+
 /// CMA-ES (Hansen & Ostermeier 2001; pagmo2's `cmaes`, Hansen's tutorial "The CMA Evolution
 /// Strategy", 2016) with IPOP restarts (Auger & Hansen, "A restart CMA evolution strategy with
 /// increasing population size", CEC 2005): a restart doubles the population unless the one
-/// before found a failure. Each generation is asked of a copy of the optimiser (the same
-/// state, the same random numbers), flown as one batch, then told to the optimiser itself.
+/// before found a failure. Each restart begins with uniform points (EvolveCmaes goes on).
 void RunCmaes(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>* restarts) {
   const int lambda0 = std::max(5, 4 + static_cast<int>(std::floor(3.0 * std::log(dims))));
-  // Stagnation: no better margin in this restart for this many generations (Hansen's
-  // "TolStagnation" spirit, shortened: the budget is a few thousand runs).
   int lambda = lambda0;
   while (s->used_ < opt.budget) {
-    Restart R;
-    R.lambda = lambda;
-    R.first_run = s->used_;
-    R.best_margin = std::numeric_limits<double>::infinity();
+    Restart R = BeginRestart(lambda, *s);
+    // Stagnation: no better margin in this restart for this many generations (Hansen's
+    // "TolStagnation" spirit, shortened: the budget is a few thousand runs).
     const int stagnation = 10 + static_cast<int>(std::ceil(10.0 * dims / lambda));
     // The initial population: uniform points, the campaign's own distribution.
     RandomStream rs(opt.seed, static_cast<std::uint64_t>(s->restart_), kStreamFalsify);
@@ -213,82 +288,13 @@ void RunCmaes(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restar
     const long room = opt.budget - s->used_;
     if (room < lambda) init.resize(static_cast<std::size_t>(room));
     const long before_failures = static_cast<long>(s->failures_.size());
-    auto note = [&](const std::vector<double>& f, long first) {
-      bool better = false;
-      for (std::size_t i = 0; i < f.size(); ++i) {
-        if (f[i] < R.best_margin) {
-          R.best_margin = f[i];
-          R.best_run = first + static_cast<long>(i);
-          better = true;
-        }
-      }
-      return better;
-    };
-    long first = s->used_;
+    const long first = s->used_;
     for (const auto& x : init) s->random_log_density_.push_back(mc::DrawLogDensity(s->c_, x));
     const std::vector<double> f0 = s->Evaluate(init);
-    note(f0, first);
-    if (static_cast<int>(init.size()) < lambda) {
-      R.stop = "budget";
-    } else {
-      auto at = std::make_shared<AskTell>();
-      pagmo::problem prob{MarginProblem{at, dims}};
-      pagmo::population pop(prob, 0u, static_cast<unsigned>(opt.seed));
-      for (std::size_t i = 0; i < init.size(); ++i) pop.push_back(init[i], {f0[i]});
-      const auto algo_seed = static_cast<unsigned>(
-          (opt.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(s->restart_)) >> 32);
-      pagmo::cmaes algo(1u, -1, -1, -1, -1, kSigma0, 1e-6, 1e-6, true, true, algo_seed);
-      RestartClock clock{before_failures, stagnation};
-      if (static_cast<long>(s->failures_.size()) > before_failures) clock.since_failure = 0;
-      for (;;) {
-        at->recording = true;
-        at->asked.clear();
-        {
-          pagmo::cmaes ask = algo;
-          (void)ask.evolve(pop);  // pop by value: the copy evolves, not ours
-        }
-        if (at->asked.empty()) {
-          R.stop = "converged";
-          break;
-        }
-        double spread = 0;
-        for (int j = 0; j < dims; ++j) {
-          double lo = kHi, hi = kLo;
-          for (const auto& x : at->asked) {
-            lo = std::min(lo, x[static_cast<std::size_t>(j)]);
-            hi = std::max(hi, x[static_cast<std::size_t>(j)]);
-          }
-          spread = std::max(spread, hi - lo);
-        }
-        const long left = opt.budget - s->used_;
-        std::vector<std::vector<double>> batch = at->asked;
-        if (static_cast<long>(batch.size()) > left) batch.resize(static_cast<std::size_t>(left));
-        first = s->used_;
-        const std::vector<double> f = s->Evaluate(batch);
-        const bool better = note(f, first);
-        if (batch.size() < at->asked.size()) {
-          R.stop = "budget";
-          break;
-        }
-        at->recording = false;
-        at->told = f;
-        at->next = 0;
-        pop = algo.evolve(pop);
-        ++R.generations;
-        if (const char* stop = clock.Tick(better, static_cast<long>(s->failures_.size()))) {
-          R.stop = stop;
-          break;
-        }
-        if (spread < kConvergedSpread) {
-          R.stop = "converged";
-          break;
-        }
-        if (s->used_ >= opt.budget) {
-          R.stop = "budget";
-          break;
-        }
-      }
-    }
+    NoteBest(f0, first, R);
+    R.stop = static_cast<int>(init.size()) < lambda
+                 ? "budget"
+                 : EvolveCmaes(opt, dims, s, init, f0, before_failures, stagnation, R);
     R.runs = s->used_ - R.first_run;
     const bool found = static_cast<long>(s->failures_.size()) > before_failures;
     restarts->push_back(R);
@@ -307,10 +313,7 @@ constexpr double kCemSmooth = 0.7;
 void RunCem(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>* restarts) {
   const auto d = static_cast<std::size_t>(dims);
   while (s->used_ < opt.budget) {
-    Restart R;
-    R.lambda = kCemBatch;
-    R.first_run = s->used_;
-    R.best_margin = std::numeric_limits<double>::infinity();
+    Restart R = BeginRestart(kCemBatch, *s);
     RandomStream rs(opt.seed, static_cast<std::uint64_t>(s->restart_), kStreamFalsify);
     std::vector<double> mean(d, 0.5), sd(d, 0.0);
     const long before_failures = static_cast<long>(s->failures_.size());
@@ -330,14 +333,7 @@ void RunCem(const FalsifyOptions& opt, int dims, Search* s, std::vector<Restart>
       if (static_cast<long>(pts.size()) > left) pts.resize(static_cast<std::size_t>(left));
       const long first = s->used_;
       const std::vector<double> f = s->Evaluate(pts);
-      bool better = false;
-      for (std::size_t i = 0; i < f.size(); ++i) {
-        if (f[i] < R.best_margin) {
-          R.best_margin = f[i];
-          R.best_run = first + static_cast<long>(i);
-          better = true;
-        }
-      }
+      const bool better = NoteBest(f, first, R);
       if (static_cast<int>(pts.size()) < kCemBatch || s->used_ >= opt.budget) {
         R.stop = "budget";
         break;
@@ -396,6 +392,12 @@ void WriteText(const fs::path& p, const std::string& text) {
   out << text;
   out.close();
   if (!out) throw mc::OutputFault(p.string(), errno);
+}
+
+/// The baseline's failure probability and its Clopper-Pearson interval.
+void EstimateFailureRate(Baseline& b) {
+  mc::ClopperPearson(b.failures, b.runs, &b.p_lower, &b.p_upper);
+  b.p = b.runs > 0 ? static_cast<double>(b.failures) / static_cast<double>(b.runs) : 0.0;
 }
 
 /// Random sampling: the campaign's own runs 0 .. budget - 1 (at most the campaign's runs; its
@@ -463,8 +465,7 @@ Baseline FlyBaseline(const mc::CampaignSpec& c, const mc::RunContext& ctx, const
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
   }
-  mc::ClopperPearson(b.failures, b.runs, &b.p_lower, &b.p_upper);
-  b.p = b.runs > 0 ? static_cast<double>(b.failures) / static_cast<double>(b.runs) : 0.0;
+  EstimateFailureRate(b);
   return b;
 }
 
@@ -499,13 +500,118 @@ Baseline ReadBaseline(const mc::CampaignSpec& c, const ScenarioSpec& base, const
       ++b.failures;
     }
   });
-  mc::ClopperPearson(b.failures, b.runs, &b.p_lower, &b.p_upper);
-  b.p = b.runs > 0 ? static_cast<double>(b.failures) / static_cast<double>(b.runs) : 0.0;
+  EstimateFailureRate(b);
   return b;
 }
 
 nlohmann::json Finite(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(v > 0 ? "inf" : "-inf");
+}
+
+/// The options that need no campaign: the budget, the method and the top list's length.
+void CheckOptions(const FalsifyOptions& opt) {
+  if (opt.budget < 1) {
+    throw FalsifyInputError("--runs: expected a budget of at least 1 run, got " +
+                            std::to_string(opt.budget));
+  }
+  if (opt.method != "cmaes" && opt.method != "cem") {
+    throw FalsifyInputError("--method: expected cmaes or cem, got '" + opt.method + "'");
+  }
+  if (opt.top < 1) {
+    throw FalsifyInputError("--top: expected at least 1, got " + std::to_string(opt.top));
+  }
+}
+
+/// The top failures' scenario files, failure-<rank>.yaml in `dir` (those of an earlier, other
+/// top list removed first), named in `res.top`.
+void WriteFailureScenarios(const fs::path& dir, const mc::CampaignSpec& c, const std::string& store,
+                           const mc::PointFlyer& flyer, FalsifyResult& res) {
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("failure-", 0) == 0 && e.path().extension() == ".yaml") fs::remove(e.path());
+  }
+  for (std::size_t k = 0; k < res.top.size(); ++k) {
+    Failure& f = res.top[k];
+    f.scenario_file = (dir / ("failure-" + std::to_string(k + 1) + ".yaml")).string();
+    WriteText(f.scenario_file,
+              "# wingman falsify: run " + std::to_string(f.run) + " of " + store + " (" + c.file +
+                  ", " + res.requirement + "), margin " + Num(f.margin) + ", log density " +
+                  Num(f.log_density) + ".\n# Fly it: wingman sim " + f.scenario_file +
+                  "; check the store: wingman "
+                  "replay " +
+                  store + " --run " + std::to_string(f.run) + "\n" +
+                  mc::SampledScenarioYaml(c, flyer.context().lhs, f.run, {}, f.point));
+  }
+}
+
+nlohmann::json RestartsJson(const std::vector<Restart>& restarts) {
+  nlohmann::json rs = nlohmann::json::array();
+  for (const Restart& r : restarts) {
+    rs.push_back({{"lambda", r.lambda},
+                  {"first_run", r.first_run},
+                  {"runs", r.runs},
+                  {"generations", r.generations},
+                  {"least_margin", Finite(r.best_margin)},
+                  {"least_margin_run", r.best_run},
+                  {"stop", r.stop}});
+  }
+  return rs;
+}
+
+nlohmann::json TopJson(const std::vector<Failure>& failures) {
+  nlohmann::json top = nlohmann::json::array();
+  for (std::size_t k = 0; k < failures.size(); ++k) {
+    const Failure& f = failures[k];
+    top.push_back({{"rank", k + 1},
+                   {"run", f.run},
+                   {"margin", Finite(f.margin)},
+                   {"log_density", f.log_density},
+                   {"signature", f.signature},
+                   {"scenario", fs::path(f.scenario_file).filename().string()},
+                   {"point", f.point},
+                   {"drawn", nlohmann::json::parse(f.dispersed_json, nullptr, false)}});
+  }
+  return top;
+}
+
+/// result.json: the search, its restarts, the top failures, every run's margin (of run 0,
+/// 1, ...: the report's plot) and the baseline.
+nlohmann::json ResultJson(const mc::CampaignSpec& c, const FalsifyOptions& opt,
+                          const FalsifyResult& res, const std::string& algorithm, int dims,
+                          const std::vector<double>& margins) {
+  nlohmann::json j;
+  j["command"] = "falsify";
+  j["campaign"] = c.file;
+  j["campaign_hash"] = c.hash;
+  j["requirement"] = {{"index", opt.requirement}, {"text", res.requirement}};
+  j["options"] = {{"runs", opt.budget},
+                  {"seed", opt.seed},
+                  {"top", opt.top},
+                  {"algorithm", algorithm},
+                  {"dims", dims}};
+  j["store"] = "runs.db";
+  j["evaluations"] = res.evaluations;
+  j["first_failure"] = res.first_failure;
+  j["failures"] = res.failures;
+  j["typical_log_density"] = res.typical_log_density;
+  j["least_margin"] = {{"margin", Finite(res.best_margin)}, {"run", res.best_run}};
+  j["restarts"] = RestartsJson(res.restarts);
+  j["top"] = TopJson(res.top);
+  j["margins"] = nlohmann::json::array();
+  for (double m : margins) j["margins"].push_back(Finite(m));
+  if (res.has_baseline) {
+    const Baseline& b = res.baseline;
+    j["baseline"] = {
+        {"source",
+         b.source == opt.baseline_store ? b.source : fs::path(b.source).filename().string()},
+        {"runs", b.runs},
+        {"failures", b.failures},
+        {"first_failure", b.first_failure},
+        {"p", b.p},
+        {"p_lower95", b.p_lower},
+        {"p_upper95", b.p_upper}};
+  }
+  return j;
 }
 
 }  // namespace
@@ -564,16 +670,7 @@ mc::Requirement FalsifyRequirement(const mc::CampaignSpec& c, int n) {
 }
 
 FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
-  if (opt.budget < 1) {
-    throw FalsifyInputError("--runs: expected a budget of at least 1 run, got " +
-                            std::to_string(opt.budget));
-  }
-  if (opt.method != "cmaes" && opt.method != "cem") {
-    throw FalsifyInputError("--method: expected cmaes or cem, got '" + opt.method + "'");
-  }
-  if (opt.top < 1) {
-    throw FalsifyInputError("--top: expected at least 1, got " + std::to_string(opt.top));
-  }
+  CheckOptions(opt);
   const mc::Requirement q = FalsifyRequirement(c, opt.requirement);
   const int dims = mc::UnitCubeOf(c).dims;
   if (dims == 0) {
@@ -616,24 +713,7 @@ FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
   std::vector<double> typical = s.random_log_density_;
   std::sort(typical.begin(), typical.end());
   res.typical_log_density = typical.empty() ? 0.0 : typical[typical.size() / 2];
-
-  // The failures' scenario files (those of an earlier, other top list removed first).
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind("failure-", 0) == 0 && e.path().extension() == ".yaml") fs::remove(e.path());
-  }
-  for (std::size_t k = 0; k < res.top.size(); ++k) {
-    Failure& f = res.top[k];
-    f.scenario_file = (dir / ("failure-" + std::to_string(k + 1) + ".yaml")).string();
-    WriteText(f.scenario_file,
-              "# wingman falsify: run " + std::to_string(f.run) + " of " + po.path + " (" + c.file +
-                  ", " + res.requirement + "), margin " + Num(f.margin) + ", log density " +
-                  Num(f.log_density) + ".\n# Fly it: wingman sim " + f.scenario_file +
-                  "; check the store: wingman "
-                  "replay " +
-                  po.path + " --run " + std::to_string(f.run) + "\n" +
-                  mc::SampledScenarioYaml(c, flyer.context().lhs, f.run, {}, f.point));
-  }
+  WriteFailureScenarios(dir, c, po.path, flyer, res);
 
   if (!opt.baseline_store.empty()) {
     res.baseline = ReadBaseline(c, flyer.context().base, q, opt.baseline_store);
@@ -642,63 +722,8 @@ FalsifyResult Falsify(const mc::CampaignSpec& c, const FalsifyOptions& opt) {
     res.baseline = FlyBaseline(c, flyer.context(), q, opt);
     res.has_baseline = true;
   }
-
-  nlohmann::json j;
-  j["command"] = "falsify";
-  j["campaign"] = c.file;
-  j["campaign_hash"] = c.hash;
-  j["requirement"] = {{"index", opt.requirement}, {"text", res.requirement}};
-  j["options"] = {{"runs", opt.budget},
-                  {"seed", opt.seed},
-                  {"top", opt.top},
-                  {"algorithm", algorithm},
-                  {"dims", dims}};
-  j["store"] = "runs.db";
-  j["evaluations"] = res.evaluations;
-  j["first_failure"] = res.first_failure;
-  j["failures"] = res.failures;
-  j["typical_log_density"] = res.typical_log_density;
-  j["least_margin"] = {{"margin", Finite(res.best_margin)}, {"run", res.best_run}};
-  nlohmann::json rs = nlohmann::json::array();
-  for (const Restart& r : res.restarts) {
-    rs.push_back({{"lambda", r.lambda},
-                  {"first_run", r.first_run},
-                  {"runs", r.runs},
-                  {"generations", r.generations},
-                  {"least_margin", Finite(r.best_margin)},
-                  {"least_margin_run", r.best_run},
-                  {"stop", r.stop}});
-  }
-  j["restarts"] = rs;
-  nlohmann::json top = nlohmann::json::array();
-  for (std::size_t k = 0; k < res.top.size(); ++k) {
-    const Failure& f = res.top[k];
-    top.push_back({{"rank", k + 1},
-                   {"run", f.run},
-                   {"margin", Finite(f.margin)},
-                   {"log_density", f.log_density},
-                   {"signature", f.signature},
-                   {"scenario", fs::path(f.scenario_file).filename().string()},
-                   {"point", f.point},
-                   {"drawn", nlohmann::json::parse(f.dispersed_json, nullptr, false)}});
-  }
-  j["top"] = top;
-  nlohmann::json margins = nlohmann::json::array();
-  for (double m : s.margins_) margins.push_back(Finite(m));
-  j["margins"] = margins;  // of run 0, 1, ...: the report's plot
-  if (res.has_baseline) {
-    const Baseline& b = res.baseline;
-    j["baseline"] = {
-        {"source",
-         b.source == opt.baseline_store ? b.source : fs::path(b.source).filename().string()},
-        {"runs", b.runs},
-        {"failures", b.failures},
-        {"first_failure", b.first_failure},
-        {"p", b.p},
-        {"p_lower95", b.p_lower},
-        {"p_upper95", b.p_upper}};
-  }
-  WriteText(dir / "result.json", j.dump(2) + "\n");
+  WriteText(dir / "result.json",
+            ResultJson(c, opt, res, algorithm, dims, s.margins_).dump(2) + "\n");
   return res;
 }
 
