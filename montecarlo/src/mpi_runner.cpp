@@ -73,12 +73,8 @@ RunnerSummary RunCampaignMpi(const CampaignSpec& c, const RunnerOptions& opt) {
 
 namespace {
 
-RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
-  int rank = 0, size = 1;
-  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
-  MPI_Comm_size(MPI_COMM_WORLD, &size);
-  RunnerSummary sum;
-  // Every rank must hold the same campaign.
+/// Every rank must hold the same campaign: rank 0's hash, broadcast, against this one's.
+void CheckSameCampaign(const CampaignSpec& c, int rank) {
   char hash[17] = {0};
   std::copy(c.hash.begin(), c.hash.begin() + std::min<std::size_t>(16, c.hash.size()), hash);
   char root_hash[17] = {0};
@@ -88,47 +84,79 @@ RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     throw StoreError("rank " + std::to_string(rank) + " loaded a different campaign (hash " +
                      c.hash + ") than rank 0 (" + root_hash + ")");
   }
-  if (size < 2) return RunCampaign(c, opt);  // nobody to hand work to: run threaded
+}
 
-  if (rank != 0) {
-    const RunContext ctx = MakeRunContext(c);
-    const long kill_after = KillAfter(rank);
-    long batches = 0;
-    std::string out;  // the first message is an empty request
-    for (;;) {
-      MPI_Send(out.data(), static_cast<int>(out.size()), MPI_BYTE, 0, kTagResult, MPI_COMM_WORLD);
-      long long ids[kRunsPerBatch];
-      MPI_Status st;
-      MPI_Recv(ids, kRunsPerBatch, MPI_LONG_LONG, 0, kTagWork, MPI_COMM_WORLD, &st);
-      int count = 0;
-      MPI_Get_count(&st, MPI_LONG_LONG, &count);
-      if (count <= 0) break;
-      if (batches == kill_after) std::raise(SIGKILL);
-      const std::vector<long> runs(ids, ids + count);
-      out = SerializeBatch(ExecuteRuns(c, ctx, runs));
-      sum.executed += count;
-      ++batches;
-    }
-    return sum;
+/// A worker: asks for a batch of run ids (the first message is an empty request), flies it,
+/// sends back its records with the next request, until an empty batch.
+RunnerSummary Work(const CampaignSpec& c, int rank) {
+  RunnerSummary sum;
+  const RunContext ctx = MakeRunContext(c);
+  const long kill_after = KillAfter(rank);
+  long batches = 0;
+  std::string out;
+  for (;;) {
+    MPI_Send(out.data(), static_cast<int>(out.size()), MPI_BYTE, 0, kTagResult, MPI_COMM_WORLD);
+    long long ids[kRunsPerBatch];
+    MPI_Status st;
+    MPI_Recv(ids, kRunsPerBatch, MPI_LONG_LONG, 0, kTagWork, MPI_COMM_WORLD, &st);
+    int count = 0;
+    MPI_Get_count(&st, MPI_LONG_LONG, &count);
+    if (count <= 0) break;
+    if (batches == kill_after) std::raise(SIGKILL);
+    const std::vector<long> runs(ids, ids + count);
+    out = SerializeBatch(ExecuteRuns(c, ctx, runs));
+    sum.executed += count;
+    ++batches;
   }
+  return sum;
+}
 
-  // Rank 0: the store, the schedule of run ids, the one writer.
+/// The message of records (or the request) that `st` probed, received.
+std::string ReceiveResult(const MPI_Status& st) {
+  int bytes = 0;
+  MPI_Get_count(&st, MPI_BYTE, &bytes);
+  std::string buf(static_cast<std::size_t>(bytes), '\0');
+  MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
+           MPI_STATUS_IGNORE);
+  return buf;
+}
+
+/// A store refused (another writer, another campaign, a full disk): every worker has asked
+/// for work and waits; an empty batch ends it, so that the job ends with rank 0's error.
+void DismissWorkers(int size) {
+  for (int r = 1; r < size; ++r) {
+    MPI_Status st;
+    MPI_Probe(r, kTagResult, MPI_COMM_WORLD, &st);
+    (void)ReceiveResult(st);
+    MPI_Send(nullptr, 0, MPI_LONG_LONG, r, kTagWork, MPI_COMM_WORLD);
+  }
+}
+
+bool Stopped(const RunnerOptions& opt) { return opt.stop && opt.stop->load(); }
+
+/// Waits for the next result without blocking in MPI, so that a stop is seen at once: a
+/// blocked MPI_Probe would never return once a rank has died. False on a stop.
+bool AwaitResult(const RunnerOptions& opt, MPI_Status* st) {
+  int flag = 0;
+  auto pause = std::chrono::microseconds(20);
+  for (;;) {
+    MPI_Iprobe(MPI_ANY_SOURCE, kTagResult, MPI_COMM_WORLD, &flag, st);
+    if (flag || Stopped(opt)) break;
+    std::this_thread::sleep_for(pause);
+    pause = std::min(pause * 2, std::chrono::microseconds(2000));
+  }
+  return flag != 0;
+}
+
+/// Rank 0: the store, the schedule of run ids, the one writer.
+RunnerSummary Coordinate(const CampaignSpec& c, const RunnerOptions& opt, int size) {
+  RunnerSummary sum;
   const auto t0 = std::chrono::steady_clock::now();
   PendingRuns p;
   try {
     p = PrepareStore(c, MakeRunContext(c), opt, &sum);
   } catch (...) {
-    // A store refused (another writer, another campaign, a full disk): every worker has asked
-    // for work and waits; an empty batch ends it, so that the job ends with this error.
-    for (int r = 1; r < size; ++r) {
-      MPI_Status st;
-      MPI_Probe(r, kTagResult, MPI_COMM_WORLD, &st);
-      int bytes = 0;
-      MPI_Get_count(&st, MPI_BYTE, &bytes);
-      std::string buf(static_cast<std::size_t>(bytes), '\0');
-      MPI_Recv(buf.data(), bytes, MPI_BYTE, r, kTagResult, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-      MPI_Send(nullptr, 0, MPI_LONG_LONG, r, kTagWork, MPI_COMM_WORLD);
-    }
+    DismissWorkers(size);
     throw;
   }
   StoreWriter writer(*p.store);
@@ -139,28 +167,13 @@ RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   std::map<int, std::vector<long>> in_flight;  // rank -> the run ids it holds
   bool abandoned = false;
   while (active > 0) {
-    // Wait for the next result without blocking in MPI, so that a stop is seen at once: a
-    // blocked MPI_Probe would never return once a rank has died.
     MPI_Status st;
-    int flag = 0;
-    auto pause = std::chrono::microseconds(20);
-    for (;;) {
-      MPI_Iprobe(MPI_ANY_SOURCE, kTagResult, MPI_COMM_WORLD, &flag, &st);
-      if (flag || (opt.stop && opt.stop->load())) break;
-      std::this_thread::sleep_for(pause);
-      pause = std::min(pause * 2, std::chrono::microseconds(2000));
-    }
-    if (!flag) {
+    if (!AwaitResult(opt, &st)) {
       abandoned = true;
       break;
     }
-    int bytes = 0;
-    MPI_Get_count(&st, MPI_BYTE, &bytes);
-    std::string buf(static_cast<std::size_t>(bytes), '\0');
-    MPI_Recv(buf.data(), bytes, MPI_BYTE, st.MPI_SOURCE, kTagResult, MPI_COMM_WORLD,
-             MPI_STATUS_IGNORE);
     std::vector<RunRecord> records;
-    if (!DeserializeBatch(buf, &records)) {
+    if (!DeserializeBatch(ReceiveResult(st), &records)) {
       throw StoreError("a malformed message of records from rank " + std::to_string(st.MPI_SOURCE));
     }
     for (RunRecord& r : records) {
@@ -172,7 +185,7 @@ RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
     // The next batch: kRunsPerBatch pending ids, fewer towards the end (a share of what is
     // left, so that the ranks finish together), none to stop.
     std::vector<long long> batch;
-    if (!(opt.stop && opt.stop->load()) && !writer.failed()) {
+    if (!Stopped(opt) && !writer.failed()) {
       const long want =
           std::clamp<long>((left + 2 * workers - 1) / (2 * workers), 1, kRunsPerBatch);
       for (; next < p.size() && static_cast<long>(batch.size()) < want; ++next) {
@@ -191,12 +204,22 @@ RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
   writer.Close();  // every result received is committed; the workers have their empty batches
   while (next < p.size() && !p.Pending(next)) ++next;
   sum.interrupted = abandoned || next < p.size();
-  for (const auto& [r, runs] : in_flight)
+  for (const auto& [r, runs] : in_flight) {
     sum.abandoned.insert(sum.abandoned.end(), runs.begin(), runs.end());
+  }
   std::sort(sum.abandoned.begin(), sum.abandoned.end());
   FinishStore(p, sum);
   sum.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return sum;
+}
+
+RunnerSummary RunMpi(const CampaignSpec& c, const RunnerOptions& opt) {
+  int rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  CheckSameCampaign(c, rank);
+  if (size < 2) return RunCampaign(c, opt);  // nobody to hand work to: run threaded
+  return rank == 0 ? Coordinate(c, opt, size) : Work(c, rank);
 }
 
 }  // namespace
