@@ -151,6 +151,119 @@ void PrintStats(std::ostream& o, const std::string& name, const mc::CampaignStat
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
 
+/// --shard K/N into `o`; false (said why) when it is not one.
+bool ParseShard(const std::string& shard, mc::RunnerOptions& o) {
+  const auto slash = shard.find('/');
+  try {
+    o.shard_k = std::stoi(shard.substr(0, slash));
+    o.shard_n = std::stoi(shard.substr(slash + 1));
+  } catch (...) {
+    o.shard_k = 0;
+  }
+  if (slash == std::string::npos || o.shard_k < 1 || o.shard_n < 1 || o.shard_k > o.shard_n) {
+    std::cerr << "wingman mc: --shard: expected K/N with 1 <= K <= N, got " << shard << "\n";
+    return false;
+  }
+  return true;
+}
+
+#ifdef WINGMAN_HAVE_MPI
+/// --mpi: the campaign flown by the ranks of `session` (rank 0 writes the store). False on a
+/// worker rank, which says nothing: rank 0 reports.
+bool FlyMpi(const mc::CampaignSpec& c, mc::RunnerOptions o, mc::MpiSession& session,
+            mc::RunnerSummary* r) {
+  // Workers hold nothing to save: a signal ends them at once. Rank 0 keeps the handler and
+  // stops cleanly, committing what it has. When a rank dies, Open MPI 4.1 ends the job by
+  // sending every other rank SIGCONT, then SIGTERM a second later
+  // (odls_base_sigkill_timeout), then SIGKILL after another wait that the first rank dying
+  // of its SIGTERM cuts to milliseconds: rank 0 therefore takes the SIGCONT as the stop.
+  // (Ranks see no job-control SIGCONT: mpirun does not forward Ctrl-Z unless
+  // orte_forward_job_control is set; then a resumed job stops here, resumably.)
+  if (session.rank() != 0) {
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+  } else {
+    std::signal(SIGCONT, OnSignal);
+  }
+  o.progress = false;
+  *r = mc::RunCampaignMpi(c, o);
+  if (session.rank() != 0) return false;
+  if (r->interrupted) session.Abandon();
+  return true;
+}
+#endif
+
+void PrintRunSummary(const mc::CampaignSpec& c, const McArgs& a, const mc::RunnerSummary& r) {
+  std::cout << "campaign " << c.name << ": " << r.planned << " runs in shard " << a.shard << ", "
+            << r.skipped << " already stored, " << r.executed << " run now (" << r.failures
+            << " not ok";
+  if (r.crashed_found) std::cout << ", " << r.crashed_found << " crashed a previous process";
+  std::cout << ") in " << std::fixed << std::setprecision(1) << r.wall_s << " s";
+  if (r.executed > 0 && r.wall_s > 0) std::cout << " (" << r.executed / r.wall_s << " runs/s)";
+  std::cout << "\nstore           " << a.out << "\n" << std::defaultfloat;
+}
+
+/// A campaign stopped before its end: what is stored and how to resume. Exit status 3.
+int ReportInterrupted(const McArgs& a, const mc::RunnerSummary& r) {
+  if (a.mpi) {
+    // A rank died (Open MPI then ends the job: SIGCONT, SIGTERM, SIGKILL to every rank) or
+    // mpirun was interrupted; what was received is committed, the runs in flight are not.
+    std::cerr << "wingman mc --mpi: the MPI job was stopped before the campaign finished (a "
+                 "rank died, or mpirun was interrupted or killed). "
+              << r.skipped + r.executed << " of " << r.planned
+              << " runs are stored, each whole; the store is consistent.";
+    if (!r.abandoned.empty()) {
+      std::cerr << " In flight and not stored (run again on resume): run";
+      if (r.abandoned.size() > 1) std::cerr << "s";
+      for (std::size_t i = 0; i < r.abandoned.size(); ++i) {
+        std::cerr << (i ? ", " : " ") << r.abandoned[i];
+      }
+      std::cerr << ".";
+    }
+    std::cerr << " Resume with the same command, or without MPI:\n  wingman mc "
+              << Quote(a.campaign) << " --out " << Quote(a.out);
+  } else {
+    std::cerr << "wingman mc: interrupted; finished runs are stored. Resume with:\n"
+              << "  wingman mc " << Quote(a.campaign) << " --out " << Quote(a.out);
+  }
+  if (a.threads) std::cerr << " --threads " << a.threads;
+  if (a.shard != "1/1") std::cerr << " --shard " << a.shard;
+  std::cerr << std::endl;
+  return 3;
+}
+
+/// --gate: the campaign's requirements on the store, and --junit; exit status 1 on a failure.
+int GateStore(const mc::CampaignSpec& c, const McArgs& a) {
+  const mc::Store store = mc::Store::Open(a.out, true);
+  const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), c.requirements);
+  const auto results = mc::EvaluateRequirements(s, c.requirements);
+  bool ok = true;
+  std::cout << "gate (" << results.size() << " requirements)\n";
+  for (const mc::GateResult& g : results) {
+    // A requirement with an estimate option is estimate's (docs/ANALYSIS.md): shown, not gated.
+    if (g.requirement.estimate) {
+      std::cout << "  " << g.text << " [not gated here: checked by `wingman estimate "
+                << Quote(a.campaign) << " --gate`]\n";
+      continue;
+    }
+    std::cout << "  " << g.text << "\n";
+    ok = ok && g.pass;
+  }
+  if (!a.junit.empty()) {
+    std::ofstream junit(a.junit);
+    std::vector<mc::GateResult> gated;
+    for (const mc::GateResult& g : results) {
+      if (!g.requirement.estimate) gated.push_back(g);
+    }
+    junit << mc::JUnitXml(c.name, gated);
+    junit.close();
+    if (!junit) throw mc::OutputFault(a.junit, errno);
+    std::cout << "junit           " << a.junit << "\n";
+  }
+  std::cout << (ok ? "gate: pass\n" : "gate: FAIL\n");
+  return ok ? 0 : 1;
+}
+
 int RunMc() {
   McArgs& a = McArguments();
   const mc::CampaignSpec c = mc::LoadCampaign(a.campaign);
@@ -160,116 +273,23 @@ int RunMc() {
   o.rerun_failed = a.rerun_failed;
   o.progress = !a.quiet;
   o.stop = &g_stop;
-  {
-    const auto slash = a.shard.find('/');
-    try {
-      o.shard_k = std::stoi(a.shard.substr(0, slash));
-      o.shard_n = std::stoi(a.shard.substr(slash + 1));
-    } catch (...) {
-      o.shard_k = 0;
-    }
-    if (slash == std::string::npos || o.shard_k < 1 || o.shard_n < 1 || o.shard_k > o.shard_n) {
-      std::cerr << "wingman mc: --shard: expected K/N with 1 <= K <= N, got " << a.shard << "\n";
-      return kBadInput;
-    }
-  }
+  if (!ParseShard(a.shard, o)) return kBadInput;
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   mc::RunnerSummary r;
 #ifdef WINGMAN_HAVE_MPI
-  std::optional<mc::MpiSession> session;
-#endif
-  if (a.mpi) {
-#ifdef WINGMAN_HAVE_MPI
-    session.emplace();
-    // Workers hold nothing to save: a signal ends them at once. Rank 0 keeps the handler and
-    // stops cleanly, committing what it has. When a rank dies, Open MPI 4.1 ends the job by
-    // sending every other rank SIGCONT, then SIGTERM a second later
-    // (odls_base_sigkill_timeout), then SIGKILL after another wait that the first rank dying
-    // of its SIGTERM cuts to milliseconds: rank 0 therefore takes the SIGCONT as the stop.
-    // (Ranks see no job-control SIGCONT: mpirun does not forward Ctrl-Z unless
-    // orte_forward_job_control is set; then a resumed job stops here, resumably.)
-    if (session->rank() != 0) {
-      std::signal(SIGINT, SIG_DFL);
-      std::signal(SIGTERM, SIG_DFL);
-    } else {
-      std::signal(SIGCONT, OnSignal);
-    }
-    o.progress = false;
-    r = mc::RunCampaignMpi(c, o);
-    if (session->rank() != 0) return 0;  // workers say nothing; rank 0 reports
-    if (r.interrupted) session->Abandon();
+  std::optional<mc::MpiSession> session;  // until the end: its destructor ends MPI
+  if (a.mpi && !FlyMpi(c, o, session.emplace(), &r)) return 0;
 #else
+  if (a.mpi) {
     std::cerr << "wingman mc: --mpi: this wingman was built without MPI\n";
     return kBadInput;
+  }
 #endif
-  } else {
-    r = mc::RunCampaign(c, o);
-  }
-  std::cout << "campaign " << c.name << ": " << r.planned << " runs in shard " << a.shard << ", "
-            << r.skipped << " already stored, " << r.executed << " run now (" << r.failures
-            << " not ok";
-  if (r.crashed_found) std::cout << ", " << r.crashed_found << " crashed a previous process";
-  std::cout << ") in " << std::fixed << std::setprecision(1) << r.wall_s << " s";
-  if (r.executed > 0 && r.wall_s > 0) std::cout << " (" << r.executed / r.wall_s << " runs/s)";
-  std::cout << "\nstore           " << a.out << "\n" << std::defaultfloat;
-  if (r.interrupted) {
-    if (a.mpi) {
-      // A rank died (Open MPI then ends the job: SIGCONT, SIGTERM, SIGKILL to every rank) or
-      // mpirun was interrupted; what was received is committed, the runs in flight are not.
-      std::cerr << "wingman mc --mpi: the MPI job was stopped before the campaign finished (a "
-                   "rank died, or mpirun was interrupted or killed). "
-                << r.skipped + r.executed << " of " << r.planned
-                << " runs are stored, each whole; the store is consistent.";
-      if (!r.abandoned.empty()) {
-        std::cerr << " In flight and not stored (run again on resume): run";
-        if (r.abandoned.size() > 1) std::cerr << "s";
-        for (std::size_t i = 0; i < r.abandoned.size(); ++i)
-          std::cerr << (i ? ", " : " ") << r.abandoned[i];
-        std::cerr << ".";
-      }
-      std::cerr << " Resume with the same command, or without MPI:\n  wingman mc "
-                << Quote(a.campaign) << " --out " << Quote(a.out);
-    } else {
-      std::cerr << "wingman mc: interrupted; finished runs are stored. Resume with:\n"
-                << "  wingman mc " << Quote(a.campaign) << " --out " << Quote(a.out);
-    }
-    if (a.threads) std::cerr << " --threads " << a.threads;
-    if (a.shard != "1/1") std::cerr << " --shard " << a.shard;
-    std::cerr << std::endl;
-    return 3;
-  }
-  if (a.gate) {
-    const mc::Store store = mc::Store::Open(a.out, true);
-    const mc::CampaignStats s = mc::ComputeStats(store.ReadAll(), c.requirements);
-    const auto results = mc::EvaluateRequirements(s, c.requirements);
-    bool ok = true;
-    std::cout << "gate (" << results.size() << " requirements)\n";
-    for (const mc::GateResult& g : results) {
-      // A requirement with an estimate option is estimate's (docs/ANALYSIS.md): shown, not gated.
-      if (g.requirement.estimate) {
-        std::cout << "  " << g.text << " [not gated here: checked by `wingman estimate "
-                  << Quote(a.campaign) << " --gate`]\n";
-        continue;
-      }
-      std::cout << "  " << g.text << "\n";
-      ok = ok && g.pass;
-    }
-    if (!a.junit.empty()) {
-      std::ofstream junit(a.junit);
-      std::vector<mc::GateResult> gated;
-      for (const mc::GateResult& g : results) {
-        if (!g.requirement.estimate) gated.push_back(g);
-      }
-      junit << mc::JUnitXml(c.name, gated);
-      junit.close();
-      if (!junit) throw mc::OutputFault(a.junit, errno);
-      std::cout << "junit           " << a.junit << "\n";
-    }
-    std::cout << (ok ? "gate: pass\n" : "gate: FAIL\n");
-    return ok ? 0 : 1;
-  }
-  return 0;
+  if (!a.mpi) r = mc::RunCampaign(c, o);
+  PrintRunSummary(c, a, r);
+  if (r.interrupted) return ReportInterrupted(a, r);
+  return a.gate ? GateStore(c, a) : 0;
 }
 
 int RunStats() {
