@@ -1,5 +1,6 @@
 #include "wingman/config.h"
 
+#include "config_checks.h"
 #include "wingman/detail/yaml_reader.h"
 
 #include <yaml-cpp/yaml.h>
@@ -361,6 +362,10 @@ double ReadRepulsiveRadius(Map& m, double radius, double def_r0) {
   return r0;
 }
 
+}  // namespace
+
+namespace detail {
+
 /// Checks of the APF settings that hold whether or not the file has an `apf` section.
 void CheckApf(const ApfSpec& a, const ScenarioSpec& s, const YAML::Node& at,
               const std::string& file) {
@@ -419,6 +424,156 @@ void CheckSlotsInGrid(const ApfSpec& a, const FormationShape& shape, const YAML:
   }
 }
 
+std::optional<std::string> StepsError(const ScenarioSpec& s) {
+  const double steps = s.duration_s / s.dt_s;
+  if (steps < 1.0 || steps > 1e8) {
+    return "expected between 1 and 1e8 time steps of dt_s (" + Num(s.dt_s) + " s), got " +
+           Num(steps);
+  }
+  if (std::abs(steps - std::round(steps)) > 1e-6 * steps) {
+    return "expected a whole number of dt_s (" + Num(s.dt_s) + " s) steps, got " + Num(steps);
+  }
+  return std::nullopt;
+}
+
+void CheckSteps(const ScenarioSpec& s, const YAML::Node& at, const std::string& file) {
+  if (auto e = StepsError(s)) throw ConfigError(file, LineOf(at), "duration_s", *e);
+}
+
+std::optional<std::string> LatencyError(const ScenarioSpec& s) {
+  if (s.law != FormationLaw::kApf) return std::nullopt;
+  const double ticks = s.disturbances.latency_s * s.apf.rate_hz;
+  if (std::abs(ticks - std::round(ticks)) <= 1e-6) return std::nullopt;
+  return "expected a whole number of APF periods (" + Num(1.0 / s.apf.rate_hz) + " s), got " +
+         Num(s.disturbances.latency_s);
+}
+
+bool ApfChecked(const ScenarioSpec& s, const YAML::Node& root) {
+  return s.law == FormationLaw::kApf || static_cast<bool>(root["apf"]);
+}
+
+void FollowersFromLeader(ScenarioSpec& s) {
+  // Followers start in their slots of the initial shape, flying as the leader does.
+  s.follower_init.clear();
+  const LeaderData l{s.leader.pos_ned_m, s.leader.heading_rad, 0, 0};
+  for (const Vec3& slot : s.initial_shape.slots) {
+    s.follower_init.push_back({SlotNed(l, slot), s.leader.heading_rad, s.leader.speed_mps});
+  }
+}
+
+void CheckGuidanceKey(const LeaderGuidance& lg, const std::string& k, const YAML::Node& at,
+                      const std::string& file) {
+  const char* mode = lg.mode == LeaderGuidanceMode::kRoute   ? "route"
+                     : lg.mode == LeaderGuidanceMode::kTrack ? "track"
+                                                             : "heading";
+  if (k == "bank_deg") {
+    if (lg.mode == LeaderGuidanceMode::kHeading) {
+      throw ConfigError(file, LineOf(at), "leader_guidance." + k,
+                        "used by modes track and route only");
+    }
+  } else if (lg.mode != LeaderGuidanceMode::kRoute) {
+    throw ConfigError(file, LineOf(at), "leader_guidance." + k,
+                      "used by mode route only (mode is " + std::string(mode) + ")");
+  }
+}
+
+void CheckLegs(const ScenarioSpec& s, const YAML::Node* waypoints, const std::string& file) {
+  Vec2 from = s.leader.pos_ned_m.head<2>();
+  const std::vector<Vec2>& wp = s.leader_guidance.waypoints_ne_m;
+  for (std::size_t i = 0; i < wp.size(); ++i) {
+    if ((wp[i] - from).norm() < 1.0) {
+      throw ConfigError(file, waypoints ? LineOf((*waypoints)[i]) : 0,
+                        "leader_guidance.waypoints[" + std::to_string(i) + "]",
+                        "a leg must be at least 1 m long; this point is " +
+                            Num((wp[i] - from).norm()) + " m from the " +
+                            (i ? "previous waypoint" : "leader's initial position"));
+    }
+    from = wp[i];
+  }
+}
+
+}  // namespace detail
+
+namespace {
+
+/// A switch a campaign override (a number) can set: true/false or 0/1.
+bool ReadFlag(Map& in, const std::string& key, bool def) {
+  const YAML::Node v = in.Raw(key);
+  if (!v) return def;
+  if (v.IsScalar() && (v.Scalar() == "true" || v.Scalar() == "false")) {
+    return v.Scalar() == "true";
+  }
+  const double x = in.ToNumber(v, in.Key(key), {0, 1});
+  if (x != 0.0 && x != 1.0) {
+    in.Fail(v, in.Key(key), "expected true, false, 0 or 1, got " + Describe(v));
+  }
+  return x == 1.0;
+}
+
+void ReadApfRadius(Map& r, RadiusLaw& l) {
+  l.speed_low_mps = r.Number("speed_low_mps", l.speed_low_mps, kPositive);
+  l.speed_high_mps = r.Number("speed_high_mps", l.speed_high_mps, kPositive);
+  if (!(l.speed_low_mps < l.speed_high_mps)) {
+    r.Fail(r.node(), r.Key("speed_low_mps"),
+           "expected speed_low_mps below speed_high_mps (" + Num(l.speed_high_mps) + ")");
+  }
+  l.r_min_leader_m = r.Number("r_min_leader_m", l.r_min_leader_m, kPositive);
+  l.r_min_follower_m = r.Number("r_min_follower_m", l.r_min_follower_m, kPositive);
+  l.r_max_leader_cap_m =
+      r.Number("r_max_leader_cap_m", l.r_max_leader_cap_m, {l.r_min_leader_m, kInf});
+  l.r_max_follower_cap_m =
+      r.Number("r_max_follower_cap_m", l.r_max_follower_cap_m, {l.r_min_follower_m, kInf});
+  r.Finish();
+}
+
+void ReadApfVelocity(Map& v, VelocityCommandGains& g) {
+  if (auto x = v.OptVector("gains", 3, kPositive)) g.gain = {(*x)[0], (*x)[1], (*x)[2]};
+  if (auto x = v.OptVector("caps_mps", 3, kPositive)) g.cap_mps = {(*x)[0], (*x)[1], (*x)[2]};
+  g.avoidance_cap_scale = v.Number("avoidance_cap_scale", g.avoidance_cap_scale, {1, 100});
+  g.avoidance_cap_aircraft = ReadFlag(v, "avoidance_cap_aircraft", g.avoidance_cap_aircraft);
+  v.Finish();
+}
+
+/// The grid, the velocity command, the control gains and the law variants of `apf`.
+void ReadApfParts(Map& m, ApfSpec& a) {
+  a.grid.planar = a.planar;
+  if (!a.planar) {  // 3D grids are coarser (Sect. VIII.A)
+    a.grid.spacing_m = 4.0;
+    a.grid.half_extent_xy_m = 160.0;
+    a.grid.half_extent_z_m = 100.0;
+  }
+  if (auto g = m.Sub("grid")) {
+    a.grid.spacing_m = g->Number("spacing_m", a.grid.spacing_m, kPositive);
+    a.grid.half_extent_xy_m =
+        g->Number("half_extent_m", a.grid.half_extent_xy_m, {a.grid.spacing_m, 1e5});
+    a.grid.half_extent_z_m =
+        g->Number("half_height_m", a.grid.half_extent_z_m, {a.grid.spacing_m, 1e5});
+    g->Finish();
+  }
+  if (auto v = m.Sub("velocity")) ReadApfVelocity(*v, a.velocity);
+  if (auto c = m.Sub("control")) {
+    a.control.lateral = ReadPid(c->Sub("lateral"), a.control.lateral, true, false, "deg");
+    a.control.forward = ReadPid(c->Sub("forward"), a.control.forward, false, false, "mps");
+    a.control.height = ReadPid(c->Sub("height"), a.control.height, false, false, "mps");
+    c->Finish();
+  }
+  // Law variants, off by default (docs/MODEL.md, "Law variants").
+  a.latency_compensation = m.Number("latency_compensation", a.latency_compensation, {0, 1});
+  a.latency_compensation_turn =
+      ReadFlag(m, "latency_compensation_turn", a.latency_compensation_turn);
+  a.slot_assignment = ReadFlag(m, "slot_assignment", a.slot_assignment);
+  a.time_to_contact_s = m.Number("time_to_contact_s", a.time_to_contact_s, {0, 600});
+  if (auto p = m.Sub("predictive_avoidance")) {
+    PredictiveAvoidanceSpec& q = a.predictive;
+    q.horizon_s = p->Number("horizon_s", q.horizon_s, {0, 600});
+    q.buffer_m = p->Number("buffer_m", q.buffer_m, {0, 1000});
+    q.aircraft = ReadFlag(*p, "aircraft", q.aircraft);
+    q.aircraft_buffer_m = p->Number("aircraft_buffer_m", q.aircraft_buffer_m, {0, 1000});
+    q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
+    p->Finish();
+  }
+}
+
 ApfSpec ReadApf(std::optional<Map> m) {
   ApfSpec a;
   if (!m) return a;
@@ -438,91 +593,8 @@ ApfSpec ReadApf(std::optional<Map> m) {
   a.obstacle = ReadRepulsion(m->Sub("obstacle"), a.obstacle);
   a.no_fly = ReadRepulsion(m->Sub("no_fly_zone"), a.no_fly);
   a.firas_min_distance_m = m->Number("firas_min_distance_m", a.firas_min_distance_m, kPositive);
-  if (auto r = m->Sub("radius")) {
-    RadiusLaw& l = a.radius;
-    l.speed_low_mps = r->Number("speed_low_mps", l.speed_low_mps, kPositive);
-    l.speed_high_mps = r->Number("speed_high_mps", l.speed_high_mps, kPositive);
-    if (!(l.speed_low_mps < l.speed_high_mps)) {
-      r->Fail(r->node(), r->Key("speed_low_mps"),
-              "expected speed_low_mps below speed_high_mps (" + Num(l.speed_high_mps) + ")");
-    }
-    l.r_min_leader_m = r->Number("r_min_leader_m", l.r_min_leader_m, kPositive);
-    l.r_min_follower_m = r->Number("r_min_follower_m", l.r_min_follower_m, kPositive);
-    l.r_max_leader_cap_m =
-        r->Number("r_max_leader_cap_m", l.r_max_leader_cap_m, {l.r_min_leader_m, kInf});
-    l.r_max_follower_cap_m =
-        r->Number("r_max_follower_cap_m", l.r_max_follower_cap_m, {l.r_min_follower_m, kInf});
-    r->Finish();
-  }
-  a.grid.planar = a.planar;
-  if (!a.planar) {  // 3D grids are coarser (Sect. VIII.A)
-    a.grid.spacing_m = 4.0;
-    a.grid.half_extent_xy_m = 160.0;
-    a.grid.half_extent_z_m = 100.0;
-  }
-  if (auto g = m->Sub("grid")) {
-    a.grid.spacing_m = g->Number("spacing_m", a.grid.spacing_m, kPositive);
-    a.grid.half_extent_xy_m =
-        g->Number("half_extent_m", a.grid.half_extent_xy_m, {a.grid.spacing_m, 1e5});
-    a.grid.half_extent_z_m =
-        g->Number("half_height_m", a.grid.half_extent_z_m, {a.grid.spacing_m, 1e5});
-    g->Finish();
-  }
-  if (auto v = m->Sub("velocity")) {
-    if (auto x = v->OptVector("gains", 3, kPositive)) a.velocity.gain = {(*x)[0], (*x)[1], (*x)[2]};
-    if (auto x = v->OptVector("caps_mps", 3, kPositive)) {
-      a.velocity.cap_mps = {(*x)[0], (*x)[1], (*x)[2]};
-    }
-    a.velocity.avoidance_cap_scale =
-        v->Number("avoidance_cap_scale", a.velocity.avoidance_cap_scale, {1, 100});
-    if (const YAML::Node x = v->Raw("avoidance_cap_aircraft")) {
-      // A switch a campaign override (a number) can set: true/false or 0/1.
-      if (x.IsScalar() && (x.Scalar() == "true" || x.Scalar() == "false")) {
-        a.velocity.avoidance_cap_aircraft = x.Scalar() == "true";
-      } else {
-        const double b = v->ToNumber(x, v->Key("avoidance_cap_aircraft"), {0, 1});
-        if (b != 0.0 && b != 1.0) {
-          v->Fail(x, v->Key("avoidance_cap_aircraft"),
-                  "expected true, false, 0 or 1, got " + Describe(x));
-        }
-        a.velocity.avoidance_cap_aircraft = b == 1.0;
-      }
-    }
-    v->Finish();
-  }
-  if (auto c = m->Sub("control")) {
-    a.control.lateral = ReadPid(c->Sub("lateral"), a.control.lateral, true, false, "deg");
-    a.control.forward = ReadPid(c->Sub("forward"), a.control.forward, false, false, "mps");
-    a.control.height = ReadPid(c->Sub("height"), a.control.height, false, false, "mps");
-    c->Finish();
-  }
-  // Law variants, off by default (docs/MODEL.md, "Law variants").
-  a.latency_compensation = m->Number("latency_compensation", a.latency_compensation, {0, 1});
-  // Switches a campaign override (a number) can set: true/false or 0/1.
-  auto flag = [](Map& in, const std::string& key, bool def) {
-    const YAML::Node v = in.Raw(key);
-    if (!v) return def;
-    if (v.IsScalar() && (v.Scalar() == "true" || v.Scalar() == "false")) {
-      return v.Scalar() == "true";
-    }
-    const double x = in.ToNumber(v, in.Key(key), {0, 1});
-    if (x != 0.0 && x != 1.0) {
-      in.Fail(v, in.Key(key), "expected true, false, 0 or 1, got " + Describe(v));
-    }
-    return x == 1.0;
-  };
-  a.latency_compensation_turn = flag(*m, "latency_compensation_turn", a.latency_compensation_turn);
-  a.slot_assignment = flag(*m, "slot_assignment", a.slot_assignment);
-  a.time_to_contact_s = m->Number("time_to_contact_s", a.time_to_contact_s, {0, 600});
-  if (auto p = m->Sub("predictive_avoidance")) {
-    PredictiveAvoidanceSpec& q = a.predictive;
-    q.horizon_s = p->Number("horizon_s", q.horizon_s, {0, 600});
-    q.buffer_m = p->Number("buffer_m", q.buffer_m, {0, 1000});
-    q.aircraft = flag(*p, "aircraft", q.aircraft);
-    q.aircraft_buffer_m = p->Number("aircraft_buffer_m", q.aircraft_buffer_m, {0, 1000});
-    q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
-    p->Finish();
-  }
+  if (auto r = m->Sub("radius")) ReadApfRadius(*r, a.radius);
+  ReadApfParts(*m, a);
   m->Finish();
   return a;
 }
@@ -591,6 +663,10 @@ World ReadWorld(std::optional<Map> m) {
   return w;
 }
 
+}  // namespace
+
+namespace detail {
+
 /// A heading manoeuvre (a schedule entry's or a run-time command's, `key` its place) for a
 /// leader flown on a route is refused: the pilot orders the heading, and the command would
 /// fight it.
@@ -607,7 +683,7 @@ void CheckNoHeadingOnRoute(const ScenarioSpec& s, const ScheduleEntry& e, const 
   }
 }
 
-}  // namespace
+}  // namespace detail
 
 ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file) {
   const YAML::Node root = LoadYaml(yaml_text, file);
@@ -615,29 +691,21 @@ ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file
   return ParseScenarioNode(root, file);
 }
 
-ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) {
-  if (!root || root.IsNull()) throw ConfigError(file, 0, "", "empty file; expected a mapping");
-  Map m(file, root, "");
-  ScenarioSpec s;
+namespace {
+
+/// name, description, duration_s, dt_s, followers, spacing_m.
+void ReadTiming(Map& m, const YAML::Node& root, ScenarioSpec& s) {
   s.name = m.OptName("name").value_or(s.name);
   (void)m.OptString("description");
   s.duration_s = m.Required("duration_s", {0, 1e6, true, false});
   s.dt_s = m.Number("dt_s", s.dt_s, {1e-4, 0.1});
-  const double steps = s.duration_s / s.dt_s;
-  const YAML::Node at_duration = root["duration_s"];
-  if (steps < 1.0 || steps > 1e8) {
-    m.Fail(
-        at_duration, "duration_s",
-        "expected between 1 and 1e8 time steps of dt_s (" + Num(s.dt_s) + " s), got " + Num(steps));
-  }
-  if (std::abs(steps - std::round(steps)) > 1e-6 * steps) {
-    m.Fail(at_duration, "duration_s",
-           "expected a whole number of dt_s (" + Num(s.dt_s) + " s) steps, got " + Num(steps));
-  }
+  CheckSteps(s, root["duration_s"], m.file());
   s.followers = m.Int("followers", s.followers, 1, 64);
   s.spacing_m = m.Number("spacing_m", s.spacing_m, {0, 1e5, true});
-  s.airframe = ReadAirframe(m.Sub("airframe"));
-  s.weights = ReadWeights(m.Sub("inner_loops"));
+}
+
+/// envelope, autopilot, formation_pid.
+void ReadControl(Map& m, ScenarioSpec& s) {
   if (auto e = m.Sub("envelope")) {
     s.envelope.speed_deviation_mps =
         e->Number("speed_deviation_mps", s.envelope.speed_deviation_mps, kPositive);
@@ -667,37 +735,26 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
         f->Angle("bank_limit_deg", s.formation_pid.bank_limit_rad, {0, 80, true});
     f->Finish();
   }
-  s.law = m.Choice("formation_law", "pid", {"pid", "apf"}) == "pid" ? FormationLaw::kPid
-                                                                    : FormationLaw::kApf;
-  s.apf = ReadApf(m.Sub("apf"));
-  // An `apf` block is checked whatever the law: one that an APF scenario would reject is a
-  // mistake in a PID scenario too (and a campaign may switch the law).
-  if (s.law == FormationLaw::kApf || root["apf"]) {
-    CheckApf(s.apf, s, root["apf"] ? root["apf"] : root, file);
+}
+
+void ReadDisturbances(Map& d, ScenarioSpec& s) {
+  Disturbances& x = s.disturbances;
+  x.position_noise_m = d.Number("position_noise_m", x.position_noise_m, kNonNegative);
+  x.latency_s = d.Number("latency_s", x.latency_s, {0, 60});
+  x.dropout_probability = d.Number("dropout_probability", x.dropout_probability, {0, 1});
+  if (auto w = d.OptVector("wind_mean_ned_mps", 3, {-100, 100})) {
+    x.wind_mean_ned_mps = {(*w)[0], (*w)[1], (*w)[2]};
   }
-  s.world = ReadWorld(m.Sub("world"));
-  if (auto d = m.Sub("disturbances")) {
-    Disturbances& x = s.disturbances;
-    x.position_noise_m = d->Number("position_noise_m", x.position_noise_m, kNonNegative);
-    x.latency_s = d->Number("latency_s", x.latency_s, {0, 60});
-    x.dropout_probability = d->Number("dropout_probability", x.dropout_probability, {0, 1});
-    if (auto w = d->OptVector("wind_mean_ned_mps", 3, {-100, 100})) {
-      x.wind_mean_ned_mps = {(*w)[0], (*w)[1], (*w)[2]};
-    }
-    x.turbulence_sd_mps = d->Number("turbulence_sd_mps", x.turbulence_sd_mps, {0, 30});
-    x.turbulence_time_s = d->Number("turbulence_time_s", x.turbulence_time_s, kPositive);
-    x.turbulence_rate_hz =
-        d->Number("turbulence_rate_hz", x.turbulence_rate_hz, {0, 1.0 / s.dt_s, true});
-    if (s.law == FormationLaw::kApf) {
-      const double ticks = x.latency_s * s.apf.rate_hz;
-      if (std::abs(ticks - std::round(ticks)) > 1e-6) {
-        d->Fail(d->node()["latency_s"], d->Key("latency_s"),
-                "expected a whole number of APF periods (" + Num(1.0 / s.apf.rate_hz) +
-                    " s), got " + Num(x.latency_s));
-      }
-    }
-    d->Finish();
-  }
+  x.turbulence_sd_mps = d.Number("turbulence_sd_mps", x.turbulence_sd_mps, {0, 30});
+  x.turbulence_time_s = d.Number("turbulence_time_s", x.turbulence_time_s, kPositive);
+  x.turbulence_rate_hz =
+      d.Number("turbulence_rate_hz", x.turbulence_rate_hz, {0, 1.0 / s.dt_s, true});
+  if (auto e = LatencyError(s)) d.Fail(d.node()["latency_s"], d.Key("latency_s"), *e);
+  d.Finish();
+}
+
+/// stall, metrics and random.
+void ReadMonitoring(Map& m, ScenarioSpec& s) {
   if (auto st = m.Sub("stall")) {
     StallDetection& x = s.stall;
     const YAML::Node en = st->Raw("enabled");
@@ -742,6 +799,11 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
     s.random_run = whole("run", s.random_run);
     rnd->Finish();
   }
+}
+
+/// follower_mode, initial_shape, leader and follower_initial.
+void ReadAircraft(Map& m, const YAML::Node& root, ScenarioSpec& s) {
+  const std::string& file = m.file();
   const std::string fm = m.Choice("follower_mode", "formation", {"formation", "autonomous"});
   s.follower_mode = fm == "formation" ? FollowerMode::kFormation : FollowerMode::kAutonomous;
   if (const YAML::Node sh = m.Raw("initial_shape")) {
@@ -749,8 +811,7 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
   } else {
     MakeShape("wall", s.followers, s.spacing_m, &s.initial_shape);
   }
-  const bool apf = s.law == FormationLaw::kApf;
-  if (apf) {
+  if (s.law == FormationLaw::kApf) {
     CheckSlotsInGrid(s.apf, s.initial_shape, root["initial_shape"] ? root["initial_shape"] : root,
                      file, "initial_shape");
   }
@@ -770,73 +831,91 @@ ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) 
           ReadInit(Map(file, fi[i], "follower_initial[" + std::to_string(i) + "]"), s));
     }
   } else {
-    // Followers start in their slots of the initial shape, flying as the leader does.
-    const LeaderData l{s.leader.pos_ned_m, s.leader.heading_rad, 0, 0};
-    for (const Vec3& slot : s.initial_shape.slots) {
-      s.follower_init.push_back({SlotNed(l, slot), s.leader.heading_rad, s.leader.speed_mps});
+    FollowersFromLeader(s);
+  }
+}
+
+void ReadLeaderGuidance(Map& g, ScenarioSpec& s) {
+  LeaderGuidance& lg = s.leader_guidance;
+  const std::string mode = g.Choice("mode", "heading", {"heading", "track", "route"});
+  lg.mode = mode == "route"   ? LeaderGuidanceMode::kRoute
+            : mode == "track" ? LeaderGuidanceMode::kTrack
+                              : LeaderGuidanceMode::kHeading;
+  for (const char* k :
+       {"waypoints", "turn_lead_s", "capture_distance_m", "max_intercept_deg", "bank_deg"}) {
+    if (g.Has(k)) CheckGuidanceKey(lg, k, g.node()[k], g.file());
+  }
+  lg.bank_rad = g.Angle("bank_deg", 0.0, {0, 60, true, false});
+  lg.turn_lead_s = g.Number("turn_lead_s", lg.turn_lead_s, {-60, 60});
+  lg.capture_distance_m = g.Number("capture_distance_m", lg.capture_distance_m, kPositive);
+  lg.max_intercept_rad = g.Angle("max_intercept_deg", lg.max_intercept_rad, {0, 90, true});
+  const YAML::Node wp = g.Raw("waypoints");
+  if (lg.mode == LeaderGuidanceMode::kRoute) {
+    if (!wp || !wp.IsSequence() || wp.size() == 0 || wp.size() > 1000) {
+      g.Fail(wp ? wp : g.node(), g.Key("waypoints"),
+             std::string(wp ? "" : "missing; ") +
+                 "expected a list of 1 to 1000 [north_m, east_m] points" +
+                 (wp ? ", got " + Describe(wp) : ""));
+    }
+    for (std::size_t i = 0; i < wp.size(); ++i) {
+      const std::string key = g.Key("waypoints") + "[" + std::to_string(i) + "]";
+      const std::vector<double> v = g.Vector(wp[i], key, 2, {-1e7, 1e7});
+      lg.waypoints_ne_m.emplace_back(v[0], v[1]);
+    }
+    CheckLegs(s, &wp, g.file());
+  }
+  g.Finish();
+}
+
+/// The schedule, in the file's order.
+void ReadSchedule(Map& m, const YAML::Node& sc, ScenarioSpec& s) {
+  const std::string& file = m.file();
+  if (!sc.IsSequence()) m.Fail(sc, "schedule", "expected a list of entries, got " + Describe(sc));
+  for (std::size_t i = 0; i < sc.size(); ++i) {
+    const std::string key = "schedule[" + std::to_string(i) + "]";
+    s.schedule.push_back(ReadEntry(Map(file, sc[i], key), s));
+    CheckNoHeadingOnRoute(s, s.schedule.back(), file, LineOf(sc[i]), key + ".");
+    if (s.law == FormationLaw::kApf && s.schedule.back().shape) {
+      CheckSlotsInGrid(s.apf, *s.schedule.back().shape, sc[i], file, key + ".shape");
     }
   }
-  if (auto g = m.Sub("leader_guidance")) {
-    LeaderGuidance& lg = s.leader_guidance;
-    const std::string mode = g->Choice("mode", "heading", {"heading", "track", "route"});
-    lg.mode = mode == "route"   ? LeaderGuidanceMode::kRoute
-              : mode == "track" ? LeaderGuidanceMode::kTrack
-                                : LeaderGuidanceMode::kHeading;
-    const bool route = lg.mode == LeaderGuidanceMode::kRoute;
-    auto only_route = [&](const std::string& k) {
-      if (!route && g->Has(k)) {
-        g->Fail(g->node()[k], g->Key(k), "used by mode route only (mode is " + mode + ")");
-      }
-    };
-    for (const char* k : {"waypoints", "turn_lead_s", "capture_distance_m", "max_intercept_deg"}) {
-      only_route(k);
-    }
-    if (lg.mode == LeaderGuidanceMode::kHeading && g->Has("bank_deg")) {
-      g->Fail(g->node()["bank_deg"], g->Key("bank_deg"), "used by modes track and route only");
-    }
-    lg.bank_rad = g->Angle("bank_deg", 0.0, {0, 60, true, false});
-    lg.turn_lead_s = g->Number("turn_lead_s", lg.turn_lead_s, {-60, 60});
-    lg.capture_distance_m = g->Number("capture_distance_m", lg.capture_distance_m, kPositive);
-    lg.max_intercept_rad = g->Angle("max_intercept_deg", lg.max_intercept_rad, {0, 90, true});
-    const YAML::Node wp = g->Raw("waypoints");
-    if (route) {
-      if (!wp || !wp.IsSequence() || wp.size() == 0 || wp.size() > 1000) {
-        g->Fail(wp ? wp : g->node(), g->Key("waypoints"),
-                std::string(wp ? "" : "missing; ") +
-                    "expected a list of 1 to 1000 [north_m, east_m] points" +
-                    (wp ? ", got " + Describe(wp) : ""));
-      }
-      Vec2 from = s.leader.pos_ned_m.head<2>();
-      for (std::size_t i = 0; i < wp.size(); ++i) {
-        const std::string key = g->Key("waypoints") + "[" + std::to_string(i) + "]";
-        const std::vector<double> v = g->Vector(wp[i], key, 2, {-1e7, 1e7});
-        const Vec2 p(v[0], v[1]);
-        if ((p - from).norm() < 1.0) {
-          g->Fail(wp[i], key,
-                  "a leg must be at least 1 m long; this point is " + Num((p - from).norm()) +
-                      " m from the " + (i ? "previous waypoint" : "leader's initial position"));
-        }
-        lg.waypoints_ne_m.push_back(p);
-        from = p;
-      }
-    }
-    g->Finish();
-  }
-  if (const YAML::Node sc = m.Raw("schedule")) {
-    if (!sc.IsSequence()) m.Fail(sc, "schedule", "expected a list of entries, got " + Describe(sc));
-    for (std::size_t i = 0; i < sc.size(); ++i) {
-      const std::string key = "schedule[" + std::to_string(i) + "]";
-      s.schedule.push_back(ReadEntry(Map(file, sc[i], key), s));
-      CheckNoHeadingOnRoute(s, s.schedule.back(), file, LineOf(sc[i]), key + ".");
-      if (apf && s.schedule.back().shape) {
-        CheckSlotsInGrid(s.apf, *s.schedule.back().shape, sc[i], file, key + ".shape");
-      }
-    }
-    std::stable_sort(
-        s.schedule.begin(), s.schedule.end(),
-        [](const ScheduleEntry& a, const ScheduleEntry& b) { return a.time_s < b.time_s; });
-  }
+}
+
+}  // namespace
+
+ScenarioSpec ReadScenarioNode(const YAML::Node& root, const std::string& file) {
+  if (!root || root.IsNull()) throw ConfigError(file, 0, "", "empty file; expected a mapping");
+  Map m(file, root, "");
+  ScenarioSpec s;
+  ReadTiming(m, root, s);
+  s.airframe = ReadAirframe(m.Sub("airframe"));
+  s.weights = ReadWeights(m.Sub("inner_loops"));
+  ReadControl(m, s);
+  s.law = m.Choice("formation_law", "pid", {"pid", "apf"}) == "pid" ? FormationLaw::kPid
+                                                                    : FormationLaw::kApf;
+  s.apf = ReadApf(m.Sub("apf"));
+  // An `apf` block is checked whatever the law: one that an APF scenario would reject is a
+  // mistake in a PID scenario too (and a campaign may switch the law).
+  if (ApfChecked(s, root)) CheckApf(s.apf, s, root["apf"] ? root["apf"] : root, file);
+  s.world = ReadWorld(m.Sub("world"));
+  if (auto d = m.Sub("disturbances")) ReadDisturbances(*d, s);
+  ReadMonitoring(m, s);
+  ReadAircraft(m, root, s);
+  if (auto g = m.Sub("leader_guidance")) ReadLeaderGuidance(*g, s);
+  if (const YAML::Node sc = m.Raw("schedule")) ReadSchedule(m, sc, s);
   m.Finish();
+  return s;
+}
+
+void SortSchedule(ScenarioSpec& s) {
+  std::stable_sort(
+      s.schedule.begin(), s.schedule.end(),
+      [](const ScheduleEntry& a, const ScheduleEntry& b) { return a.time_s < b.time_s; });
+}
+
+ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file) {
+  ScenarioSpec s = ReadScenarioNode(root, file);
+  SortSchedule(s);
   return s;
 }
 

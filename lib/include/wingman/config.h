@@ -33,8 +33,15 @@ class ConfigError : public std::runtime_error {
 /// Parses a scenario from YAML text; `file` names it in messages. Throws ConfigError.
 [[nodiscard]] ScenarioSpec ParseScenario(const std::string& yaml_text, const std::string& file);
 
-/// Parses a scenario from an already loaded YAML tree (the Monte-Carlo runner edits trees).
+/// Parses a scenario from an already loaded YAML tree.
 [[nodiscard]] ScenarioSpec ParseScenarioNode(const YAML::Node& root, const std::string& file);
+
+/// ParseScenarioNode but for the last step, SortSchedule: the schedule in the file's order,
+/// as sampling sets keys on it (wingman/scenario_keys.h) before it sorts.
+[[nodiscard]] ScenarioSpec ReadScenarioNode(const YAML::Node& root, const std::string& file);
+
+/// Sorts the schedule by time, stably (the file's order among equal times).
+void SortSchedule(ScenarioSpec& s);
 
 /// Reads and parses a scenario file. Throws ConfigError (also when the file cannot be read).
 [[nodiscard]] ScenarioSpec LoadScenarioFile(const std::string& path);
