@@ -17,6 +17,7 @@ add_library(wingman_core STATIC
   src/apf.cpp
   src/avoidance.cpp
   src/config.cpp
+  src/scenario_keys.cpp
   src/control.cpp
   src/formation.cpp
   src/handling.cpp

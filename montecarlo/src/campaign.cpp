@@ -20,6 +20,7 @@
 #include "wingman/config.h"
 #include "wingman/detail/yaml_reader.h"
 #include "wingman/random.h"
+#include "wingman/scenario_keys.h"
 #include "wingman/simd.h"
 
 namespace wingman::mc {
@@ -291,16 +292,6 @@ void SetAt(YAML::Node root, const std::string& path, const YAML::Node& value,
     }
     cur.reset(next);
   }
-}
-
-/// v's text as yaml-cpp writes it (%.17g, which reads back as v), by std::to_chars: yaml-cpp's
-/// own conversion goes through a string stream, a third of sampling a run.
-std::string NumberText(double v) {
-  if (!std::isfinite(v)) return YAML::Node(v).Scalar();  // yaml-cpp's .inf, .nan
-  char text[40];
-  const std::to_chars_result r =
-      std::to_chars(text, text + sizeof text, v, std::chars_format::general, 17);
-  return {text, r.ptr};
 }
 
 /// The least and greatest value a number at `path` takes over the campaign's runs: an
@@ -970,15 +961,15 @@ LatinHypercube MakeLatinHypercube(const CampaignSpec& c) {
 
 namespace {
 
-/// The campaign's YAML texts parsed once per thread (parsing is 3/4 of sampling a run; the
-/// parsed trees are cloned per run, never shared between threads or runs). Cloned nodes
-/// carry no line marks: an error in a sampled run names its file, run and key.
+/// The campaign's YAML texts parsed once per thread (never shared between threads or runs):
+/// the trees a BaseScenario, or a run on the tree route, clones. Cloned nodes carry no line
+/// marks: an error in a sampled run names its file, run and key.
 struct ParsedTexts {
   std::string scenario_text, disturbances_yaml;
   std::vector<std::vector<std::string>> choice_texts;
   YAML::Node scenario, disturbances;
   std::vector<std::vector<YAML::Node>> choices;
-  std::uint64_t generation{0};  ///< which parse of the thread's these are (KeptTree)
+  std::uint64_t generation{0};  ///< which parse of the thread's these are (BaseCache)
 };
 
 /// A deep copy in which every alias is a node of its own (YAML::Clone keeps aliases shared).
@@ -1054,123 +1045,7 @@ std::string WritesOf(const CampaignSpec& c, const std::vector<Override>& overrid
   return key;
 }
 
-/// A thread's sampled scenario tree kept from one run to the next (SampleRun): each run writes
-/// the text of its draws and overrides into the scalars they set, in place, where it would
-/// otherwise clone the parsed tree, set them (SetAt) and add the campaign's disturbances. A run
-/// writes the same paths in the same order as the run the tree was made by, each a scalar or
-/// a dispersion's list of scalars (so that no write replaces a node another write stands in):
-/// the tree is then what the clone would have been, key for key. Its nodes are written in
-/// place and never added (yaml-cpp keeps every node added to a tree until the tree goes), so
-/// memory stays flat in runs. Kept only without generators (they append to lists) and without
-/// writes into the campaign's disturbances (which replace the scenario's after the writes).
-struct KeptTree {
-  std::uint64_t generation{0};  ///< of the ParsedTexts it was made from
-  std::string writes;           ///< WritesOf the runs it serves
-  bool tried{false};            ///< whether a run has made the tree (KeepTree)
-  bool kept{false};             ///< whether it is kept
-  YAML::Node tree;
-  std::vector<std::vector<YAML::Node>> targets;  ///< per write, in WritesOf's order: its scalars
-};
-
-/// The scalars that the write of `path` (`components` of them, a list when more than one) set
-/// in `tree`; empty when it did not set such scalars.
-std::vector<YAML::Node> ScalarsAt(const YAML::Node& tree, const std::string& path, int components,
-                                  const Source& origin) {
-  YAML::Node cur = tree;
-  for (const Step& s : ParsePath(path, origin)) {
-    const YAML::Node& at = cur;  // const: a lookup adds nothing
-    if (s.index >= 0 ? !at.IsSequence() || s.index >= static_cast<long>(at.size())
-                     : !at.IsMap() || !at[s.key]) {
-      return {};
-    }
-    cur.reset(s.index >= 0 ? at[static_cast<std::size_t>(s.index)] : at[s.key]);
-  }
-  std::vector<YAML::Node> out;
-  if (components == 1) {
-    if (cur.IsScalar()) out.push_back(cur);
-  } else if (cur.IsSequence() && static_cast<int>(cur.size()) == components) {
-    for (std::size_t i = 0; i < cur.size(); ++i) {
-      if (cur[i].IsScalar()) out.push_back(cur[i]);
-    }
-    if (static_cast<int>(out.size()) != components) out.clear();
-  }
-  return out;
-}
-
-/// The thread's KeptTree for these writes.
-KeptTree& ThreadKeptTree(const ParsedTexts& parsed, std::string writes) {
-  thread_local KeptTree kept;
-  if (kept.generation != parsed.generation || kept.writes != writes) {
-    // Fields one by one: assigning a node would write into the tree it stands for (reset
-    // rebinds the handle).
-    kept.generation = parsed.generation;
-    kept.writes = std::move(writes);
-    kept.tried = kept.kept = false;
-    kept.tree.reset();
-    kept.targets.clear();
-  }
-  return kept;
-}
-
-/// Keeps `tree`, which run SampleRun just made with the clone, in `kept` if later runs can
-/// write into it in place (KeptTree); otherwise keeps nothing, for good (`writes` stays).
-void KeepTree(const CampaignSpec& c, const ParsedTexts& parsed,
-              const std::vector<Override>& overrides, const YAML::Node& tree, KeptTree* kept) {
-  kept->tried = true;
-  if (Generates(c)) return;
-  std::vector<std::vector<YAML::Node>> targets;
-  auto add = [&](const std::string& path, int components, const Source& origin) {
-    const std::vector<Step> steps = ParsePath(path, origin);
-    if (!c.disturbances_yaml.empty() && steps.front().key == "disturbances") return false;
-    targets.push_back(ScalarsAt(tree, path, components, origin));
-    return !targets.back().empty();
-  };
-  for (std::size_t di = 0; di < c.dispersions.size(); ++di) {
-    const Dispersion& d = c.dispersions[di];
-    const Source origin{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
-    if (d.dist == Distribution::kChoice) {
-      // Written as its text: a plain scalar of no tag, like the clone of it would be.
-      for (const YAML::Node& n : parsed.choices[di]) {
-        if (!n.IsScalar() || !n.Tag().empty()) return;
-      }
-    }
-    if (!add(d.path, d.dist == Distribution::kChoice ? 1 : d.components, origin)) return;
-  }
-  for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
-    for (const Override& o : *list) {
-      if (!add(o.path, 1, OverrideSource(o))) return;
-    }
-  }
-  kept->kept = true;
-  kept->tree.reset(tree);
-  kept->targets = std::move(targets);
-}
-
 }  // namespace
-
-/// The list a generator appends to at `key` of `parent` (`path` names it): the scenario's own,
-/// or a new one when it has none (or null). Anything else there (an override that wrote a number,
-/// say) is a config error, which SampleRun attributes to whoever wrote the key.
-YAML::Node ListToAppend(YAML::Node parent, const char* key, const std::string& path,
-                        const std::string& where, const char* generator) {
-  if (parent && !parent.IsMap() && !parent.IsNull()) {
-    throw ConfigError(where, 0, path.substr(0, path.rfind('.')),
-                      std::string("expected a mapping (the ") + generator +
-                          " writes into it), got " + Describe(parent));
-  }
-  if (!parent || !parent[key]) return YAML::Node(YAML::NodeType::Sequence);
-  YAML::Node list = parent[key];
-  if (!list.IsSequence() && !list.IsNull()) {
-    throw ConfigError(where, 0, path,
-                      std::string("expected a list (the ") + generator + " appends to it), got " +
-                          Describe(list));
-  }
-  return list;
-}
-
-bool SamplesInPlace(const CampaignSpec& c, const std::vector<Override>& overrides) {
-  return ThreadKeptTree(Parsed(c), WritesOf(c, overrides)).kept;
-}
 
 UnitCube UnitCubeOf(const CampaignSpec& c) {
   UnitCube cube;
@@ -1200,6 +1075,148 @@ std::vector<double> UnitOf(const std::string& dispersed_json) {
 
 namespace {
 
+/// A thread's base scenario for a campaign's writes and one pick of its choices (and of a
+/// call's text overrides): the scenario tree with those whole subtrees written into it, read
+/// once (ReadScenarioNode), and each numeric write's key resolved against that tree into a
+/// setter of the typed scenario (ResolveScenarioKey). Runs that pick the same then copy the
+/// read scenario and set their numbers on it, without YAML. `typed` is false when some write
+/// cannot be set so (a key the table lacks, one inside a written subtree or under the
+/// campaign's disturbances, or a tree that does not read): such runs take the tree route.
+struct BaseScenario {
+  bool typed{false};
+  ScenarioSpec spec;
+  std::vector<ScenarioKey> keys;  ///< per numeric write, in the writes' order
+  double leader_heading_deg{0};   ///< the tree's, where the manoeuvre generator turns from
+};
+
+/// One write of a run into its scenario, in order: a dispersion's numbers or choice, then the
+/// campaign's overrides, then the call's.
+struct Write {
+  const std::string* path;
+  std::size_t dispersion;  ///< its index, or kOverride
+  const Override* override_of{nullptr};
+  std::array<double, 3> v{};
+  int components{1};
+  const YAML::Node* choice{nullptr};  ///< a choice's pick: a whole subtree
+  const std::string* text{nullptr};   ///< an override's text (a call's): a whole subtree
+  [[nodiscard]] bool subtree() const { return choice || text; }
+};
+constexpr std::size_t kOverride = static_cast<std::size_t>(-1);
+
+/// The thread's base scenarios of one campaign and set of writes, by pick.
+struct BaseCache {
+  std::uint64_t generation{0};  ///< of the ParsedTexts they were read from
+  std::string writes;           ///< WritesOf the runs they serve
+  std::map<std::vector<std::string>, BaseScenario> by_pick;
+};
+
+/// The list a generator appends to at `key` of `parent` (`path` names it): the scenario's own,
+/// or a new one when it has none (or null). Anything else there (an override that wrote a
+/// number, say) is a config error, which SampleRun attributes to whoever wrote the key.
+YAML::Node ListToAppend(YAML::Node parent, const char* key, const std::string& path,
+                        const std::string& where, const char* generator) {
+  if (parent && !parent.IsMap() && !parent.IsNull()) {
+    throw ConfigError(where, 0, path.substr(0, path.rfind('.')),
+                      std::string("expected a mapping (the ") + generator +
+                          " writes into it), got " + Describe(parent));
+  }
+  if (!parent || !parent[key]) return YAML::Node(YAML::NodeType::Sequence);
+  YAML::Node list = parent[key];
+  if (!list.IsSequence() && !list.IsNull()) {
+    throw ConfigError(where, 0, path,
+                      std::string("expected a list (the ") + generator + " appends to it), got " +
+                          Describe(list));
+  }
+  return list;
+}
+
+/// The leader's heading in `tree` (0 without one), where the manoeuvre generator turns from.
+double LeaderHeadingDeg(const YAML::Node& tree, const std::string& where) {
+  double heading = 0.0;
+  if (tree["leader"] && tree["leader"].IsMap() && tree["leader"]["heading_deg"]) {
+    const YAML::Node h = tree["leader"]["heading_deg"];
+    if (!h.IsScalar() || !YAML::convert<double>::decode(h, heading)) {
+      throw ConfigError(
+          where, 0, "leader.heading_deg",
+          "expected a number (the manoeuvre generator turns from it), got " + Describe(h));
+    }
+  }
+  return heading;
+}
+
+/// The generators' entries written into a scenario tree, as the parser then reads them.
+class TreeSink {
+ public:
+  TreeSink(YAML::Node& tree, const std::string& where) : tree_(tree), where_(where) {}
+  std::size_t BeginObstacles() {
+    obstacles_.reset(
+        ListToAppend(tree_["world"], "obstacles", "world.obstacles", where_, "obstacle generator"));
+    return obstacles_.size();
+  }
+  void Obstacle(double north, double east, double alt, double radius, double tol,
+                const std::optional<Vec3>& velocity) {
+    YAML::Node ob;
+    ob["north_m"] = north;
+    ob["east_m"] = east;
+    ob["altitude_m"] = alt;
+    ob["radius_m"] = radius;
+    ob["tolerance_m"] = tol;
+    if (velocity) {
+      YAML::Node v;
+      for (int i = 0; i < 3; ++i) v.push_back((*velocity)[i]);
+      ob["velocity_ned_mps"] = v;
+    }
+    obstacles_.push_back(ob);
+  }
+  void EndObstacles() { tree_["world"]["obstacles"] = obstacles_; }
+  std::size_t BeginSchedule() {
+    schedule_.reset(ListToAppend(tree_, "schedule", "schedule", where_, "schedule generator"));
+    return schedule_.size();
+  }
+  void Shape(double t, const std::string& name) {
+    YAML::Node e;
+    e["time_s"] = t;
+    e["shape"] = name;
+    schedule_.push_back(e);
+  }
+  void Heading(double t, double heading, double vs) {
+    YAML::Node e;
+    e["time_s"] = t;
+    e["mode"] = "heading_variable_altitude";
+    e["heading_deg"] = heading;
+    e["vertical_speed_mps"] = vs;
+    schedule_.push_back(e);
+  }
+  void EndSchedule() { tree_["schedule"] = schedule_; }
+
+ private:
+  YAML::Node& tree_;
+  const std::string& where_;
+  YAML::Node obstacles_, schedule_;
+};
+
+/// The generators' entries appended to the typed scenario, checked as the parser would.
+class TypedSink {
+ public:
+  TypedSink(ScenarioSpec& s, const std::string& where) : s_(s), where_(where) {}
+  std::size_t BeginObstacles() { return s_.world.obstacles.size(); }
+  void Obstacle(double north, double east, double alt, double radius, double tol,
+                const std::optional<Vec3>& velocity) {
+    AppendObstacle(s_, north, east, alt, radius, tol, velocity, where_);
+  }
+  void EndObstacles() {}
+  std::size_t BeginSchedule() { return s_.schedule.size(); }
+  void Shape(double t, const std::string& name) { AppendShapeEntry(s_, t, name, where_); }
+  void Heading(double t, double heading, double vs) {
+    AppendHeadingEntry(s_, t, heading, vs, where_);
+  }
+  void EndSchedule() {}
+
+ private:
+  ScenarioSpec& s_;
+  const std::string& where_;
+};
+
 /// Where a generator's entries went (list key, first index, count, the generator's line and
 /// key), for errors at their origin.
 struct Generated {
@@ -1209,8 +1226,10 @@ struct Generated {
   const char* key;
 };
 
-/// One run's sampling (SampleRun): the draws written into the scenario tree (in place into the
-/// thread's kept tree, or into a clone), the overrides, the generators, then the parse.
+/// One run's sampling (SampleRun): the draws, in the file's order, then the overrides; then
+/// either the typed route (the thread's base scenario for the run's picks, the numbers set on
+/// a copy of it, the generators appended, one check of the result) or the tree route (every
+/// write into a clone of the scenario tree, the generators, the parse).
 class RunSampler {
  public:
   RunSampler(const CampaignSpec& campaign, const LatinHypercube& strata, long run_id,
@@ -1222,10 +1241,7 @@ class RunSampler {
         unit(point),
         at_point(!unit.empty()),
         where(c.scenario_file + " (run " + std::to_string(run) + ")"),
-        parsed(Parsed(c)),
-        kept(ThreadKeptTree(parsed, WritesOf(c, overrides))),
-        in_place(kept.kept),
-        tree(in_place ? kept.tree : YAML::Clone(parsed.scenario)) {
+        parsed(Parsed(c)) {
     if (at_point) {
       const int dims = UnitCubeOf(c).dims;
       if (static_cast<int>(unit.size()) != dims) {
@@ -1245,49 +1261,37 @@ class RunSampler {
       RandomStream stream(c.seed, static_cast<std::uint64_t>(run), kStreamDispersionBase + di);
       auto uniform = [&] { return at_point ? unit[at++] : stream.Uniform(); };
       auto uniform_open = [&] { return at_point ? unit[at++] : stream.UniformOpen(); };
-      nlohmann::json record;
-      texts.clear();
-      auto origin = [&] {
-        return Source{c.file, d.line, "dispersions[" + std::to_string(di) + "].path"};
-      };
+      Write w{&d.path, di};
       if (d.dist == Distribution::kChoice) {
         const std::size_t k =
             std::min(d.choices.size() - 1, static_cast<std::size_t>(uniform() * d.choices.size()));
-        record = d.choices[k];
-        const YAML::Node& choice = parsed.choices[di][k];
-        if (in_place) {
-          texts.push_back(choice.Scalar());  // KeepTree: a plain scalar
-          Put(d.path, texts, false, origin);
-        } else {
-          SetAt(tree, d.path, YAML::Clone(choice), origin());
-        }
-      } else {
-        std::vector<double> xs;
-        for (int i = 0; i < d.components; ++i) {
-          double x;
-          if (d.dist == Distribution::kUniformInt) {
-            const double span = d.p2[i] - d.p1[i] + 1;
-            x = d.p1[i] + std::min(span - 1, std::floor(uniform() * span));
-          } else {
-            double u = uniform_open();
-            if (c.latin_hypercube && !at_point) {
-              u = (lhs.strata[dim][static_cast<std::size_t>(run)] + u) /
-                  static_cast<double>(c.runs);
-              ++dim;
-            }
-            x = Transform(d, i, u);
-          }
-          xs.push_back(x);
-          texts.push_back(NumberText(x));
-        }
-        Put(d.path, texts, d.components > 1, origin);
-        if (d.components == 1) {
-          record = xs[0];
-        } else {
-          record = xs;
-        }
+        drawn[d.path] = d.choices[k];
+        w.choice = &parsed.choices[di][k];
+        writes.push_back(w);
+        continue;
       }
-      drawn[d.path] = record;
+      w.components = d.components;
+      for (int i = 0; i < d.components; ++i) {
+        double x;
+        if (d.dist == Distribution::kUniformInt) {
+          const double span = d.p2[i] - d.p1[i] + 1;
+          x = d.p1[i] + std::min(span - 1, std::floor(uniform() * span));
+        } else {
+          double u = uniform_open();
+          if (c.latin_hypercube && !at_point) {
+            u = (lhs.strata[dim][static_cast<std::size_t>(run)] + u) / static_cast<double>(c.runs);
+            ++dim;
+          }
+          x = Transform(d, i, u);
+        }
+        w.v[static_cast<std::size_t>(i)] = x;
+      }
+      if (d.components == 1) {
+        drawn[d.path] = w.v[0];
+      } else {
+        drawn[d.path] = std::vector<double>(w.v.begin(), w.v.begin() + d.components);
+      }
+      writes.push_back(w);
     }
   }
 
@@ -1297,24 +1301,23 @@ class RunSampler {
   void Overrides() {
     for (const std::vector<Override>* list : {&c.overrides, &overrides}) {
       for (const Override& o : *list) {
-        texts.assign(1, o.text.empty() ? NumberText(o.value) : o.text);
-        Put(o.path, texts, false, [&] { return OverrideSource(o); });
+        Write w{&o.path, kOverride, &o};
+        w.v[0] = o.value;
+        if (!o.text.empty()) w.text = &o.text;
+        writes.push_back(w);
       }
     }
   }
 
-  /// The generators, the campaign's disturbances and the parse; an error of a key the campaign
-  /// (or a tuning job) wrote is reported at the line that wrote it.
-  /// `tree_out`, when given, receives a copy of the sampled tree.
+  /// The scenario of the writes and generators; an error of a key the campaign (or a tuning
+  /// job) wrote is reported at the line that wrote it. `tree_out`, when given, takes the tree
+  /// route and receives a copy of the sampled tree.
   SampledRun Finish(YAML::Node* tree_out) {
     SampledRun out;
     try {
-      Generators();
-      if (!in_place && !c.disturbances_yaml.empty()) {
-        tree["disturbances"] = YAML::Clone(parsed.disturbances);
-      }
-      if (!kept.tried) KeepTree(c, parsed, overrides, tree, &kept);
-      out.scenario = ParseScenarioNode(tree, where);
+      const BaseScenario* base = tree_out ? nullptr : &Base();
+      out.typed = base && base->typed;
+      out.scenario = out.typed ? Typed(*base) : Tree(tree_out);
     } catch (const ConfigError& e) {
       Attribute(e);
     }
@@ -1325,30 +1328,123 @@ class RunSampler {
     out.scenario.random_run = static_cast<std::uint64_t>(run);
     if (at_point) drawn["unit"] = std::vector<double>(unit.begin(), unit.end());
     out.dispersed_json = drawn.dump();
-    if (tree_out) *tree_out = YAML::Clone(tree);
     return out;
   }
 
  private:
-  /// Writes the texts at `path`: one scalar, or a list of them when `list`.
-  template <typename Origin>
-  void Put(const std::string& path, const std::vector<std::string>& values, bool list,
-           const Origin& origin) {
-    if (in_place) {
-      std::vector<YAML::Node>& to = kept.targets[write++];
-      for (std::size_t i = 0; i < values.size(); ++i) to[i] = values[i];  // set in place
-      return;
-    }
-    YAML::Node value;
-    if (!list) {
-      value = YAML::Node(values[0]);
-    } else {
-      for (const std::string& t : values) value.push_back(YAML::Node(t));
-    }
-    SetAt(tree, path, value, origin());
+  Source SourceOf(const Write& w) const {
+    if (w.dispersion == kOverride) return OverrideSource(*w.override_of);
+    return {c.file, c.dispersions[w.dispersion].line,
+            "dispersions[" + std::to_string(w.dispersion) + "].path"};
   }
 
-  void Generators() {
+  /// Writes `w` into `tree`: a number, a list of them, a chosen subtree or a text.
+  void Put(YAML::Node& tree, const Write& w) const {
+    YAML::Node value;
+    if (w.choice) {
+      value = YAML::Clone(*w.choice);
+    } else if (w.text) {
+      value = YAML::Node(*w.text);
+    } else if (w.components == 1) {
+      value = YAML::Node(NumberText(w.v[0]));
+    } else {
+      for (int i = 0; i < w.components; ++i) {
+        value.push_back(YAML::Node(NumberText(w.v[static_cast<std::size_t>(i)])));
+      }
+    }
+    SetAt(tree, *w.path, value, SourceOf(w));
+  }
+
+  /// The tree route: every write into a clone of the scenario tree, the generators, the
+  /// campaign's disturbances, the parse.
+  ScenarioSpec Tree(YAML::Node* tree_out) {
+    YAML::Node tree = YAML::Clone(parsed.scenario);
+    for (const Write& w : writes) Put(tree, w);
+    if (c.manoeuvres) heading_deg = LeaderHeadingDeg(tree, where);
+    TreeSink sink(tree, where);
+    Generators(sink);
+    if (!c.disturbances_yaml.empty()) tree["disturbances"] = YAML::Clone(parsed.disturbances);
+    if (tree_out) *tree_out = YAML::Clone(tree);
+    return ParseScenarioNode(tree, where);
+  }
+
+  /// The typed route: the numbers set on a copy of the base scenario, the generators
+  /// appended, one check of the result.
+  ScenarioSpec Typed(const BaseScenario& base) {
+    ScenarioSpec s = base.spec;
+    std::vector<KeyWrite> set;
+    heading_deg = base.leader_heading_deg;
+    std::size_t k = 0;
+    for (const Write& w : writes) {
+      if (w.subtree()) continue;
+      const ScenarioKey& key = base.keys[k++];
+      set.push_back({&key, w.v});
+      if (key.key == "leader.heading_deg") heading_deg = w.v[0];
+    }
+    SetScenarioKeys(s, set);
+    TypedSink sink(s, where);
+    Generators(sink);
+    FinishScenarioKeys(s, set, where);
+    SortSchedule(s);
+    return s;
+  }
+
+  /// The thread's base scenario for this run's picks (BaseScenario).
+  const BaseScenario& Base() {
+    thread_local BaseCache cache;
+    const std::string signature = WritesOf(c, overrides);
+    if (cache.generation != parsed.generation || cache.writes != signature) {
+      cache.generation = parsed.generation;
+      cache.writes = signature;
+      cache.by_pick.clear();
+    }
+    std::vector<std::string> pick;
+    for (const Write& w : writes) {
+      if (w.choice) pick.push_back(std::to_string(w.choice - parsed.choices[w.dispersion].data()));
+      if (w.text) pick.push_back(*w.text);
+    }
+    const auto found = cache.by_pick.find(pick);
+    if (found != cache.by_pick.end()) return found->second;
+    if (cache.by_pick.size() >= 64) cache.by_pick.clear();  // texts of many calls: stay small
+    return cache.by_pick[pick] = ReadBase();
+  }
+
+  /// Reads the base scenario of this run's picks (BaseScenario); any failure leaves it to the
+  /// tree route, which reports it.
+  BaseScenario ReadBase() const {
+    BaseScenario b;
+    const bool own_disturbances = !c.disturbances_yaml.empty();
+    try {
+      YAML::Node tree = YAML::Clone(parsed.scenario);
+      std::vector<std::string> subtrees;
+      for (const Write& w : writes) {
+        if (!w.subtree()) continue;
+        Put(tree, w);
+        subtrees.push_back(Canonical(ParsePath(*w.path, SourceOf(w))));
+      }
+      if (own_disturbances) tree["disturbances"] = YAML::Clone(parsed.disturbances);
+      for (const Write& w : writes) {
+        if (w.subtree()) continue;
+        const std::string path = Canonical(ParsePath(*w.path, SourceOf(w)));
+        for (const std::string& o : subtrees) {
+          if (Within(path, o) || Within(o, path)) return b;
+        }
+        if (own_disturbances && Within(path, "disturbances")) return b;
+        std::optional<ScenarioKey> key = ResolveScenarioKey(tree, path, w.components);
+        if (!key) return b;
+        b.keys.push_back(std::move(*key));
+      }
+      b.leader_heading_deg = LeaderHeadingDeg(tree, where);  // the base serves any generator
+      b.spec = ReadScenarioNode(tree, where);
+    } catch (const ConfigError&) {
+      return BaseScenario{};
+    }
+    b.typed = true;
+    return b;
+  }
+
+  template <typename Sink>
+  void Generators(Sink& sink) {
     RandomStream g(c.seed, static_cast<std::uint64_t>(run), kStreamGenerators);
     // From the stream, one draw after the other; at a point, from each generator's block of
     // coordinates: its count, then a fixed number per entry (an entry's unused ones skipped).
@@ -1368,89 +1464,63 @@ class RunSampler {
     if (c.obstacles) {
       const ObstacleGenerator& o = *c.obstacles;
       const int n = count(o.count_min, o.count_max);
-      YAML::Node list =
-          ListToAppend(tree["world"], "obstacles", "world.obstacles", where, "obstacle generator");
+      const std::size_t first = sink.BeginObstacles();
       nlohmann::json made = nlohmann::json::array();
-      generated.push_back({"world.obstacles", list.size(), static_cast<std::size_t>(n), o.line,
-                           "generators.obstacles"});
+      generated.push_back(
+          {"world.obstacles", first, static_cast<std::size_t>(n), o.line, "generators.obstacles"});
       for (int k = 0; k < n; ++k) {
         entry(k, kObstacleCoordinates);
-        YAML::Node ob;
         const double north = in(o.north_m), east = in(o.east_m), alt = in(o.altitude_m);
         const double radius = in(o.radius_m), tol = in(o.tolerance_m);
         const bool moving = next() < o.moving_probability;
         const double speed = moving ? in(o.speed_mps) : 0.0, course = Deg(in(o.course_deg));
-        ob["north_m"] = north;
-        ob["east_m"] = east;
-        ob["altitude_m"] = alt;
-        ob["radius_m"] = radius;
-        ob["tolerance_m"] = tol;
-        if (moving) {
-          YAML::Node v;
-          v.push_back(speed * math::Cos(course));
-          v.push_back(speed * math::Sin(course));
-          v.push_back(0.0);
-          ob["velocity_ned_mps"] = v;
-        }
-        list.push_back(ob);
+        std::optional<Vec3> velocity;
+        if (moving) velocity = Vec3(speed * math::Cos(course), speed * math::Sin(course), 0.0);
+        sink.Obstacle(north, east, alt, radius, tol, velocity);
         made.push_back({north, east, alt, radius, tol, speed, ToDeg(course)});
       }
       end_block(o.count_max, kObstacleCoordinates);
-      tree["world"]["obstacles"] = list;
+      sink.EndObstacles();
       drawn["generated_obstacles"] = made;
     }
     if (c.shapes || c.manoeuvres) {
-      YAML::Node sched = ListToAppend(tree, "schedule", "schedule", where, "schedule generator");
+      const std::size_t first = sink.BeginSchedule();
+      std::size_t appended = 0;
       nlohmann::json made = nlohmann::json::array();
       if (c.shapes) {
         const int n = count(c.shapes->count_min, c.shapes->count_max);
-        generated.push_back({"schedule", sched.size(), static_cast<std::size_t>(n), c.shapes->line,
-                             "generators.shapes"});
+        generated.push_back(
+            {"schedule", first, static_cast<std::size_t>(n), c.shapes->line, "generators.shapes"});
+        appended += static_cast<std::size_t>(n);
         for (int k = 0; k < n; ++k) {
           entry(k, kShapeCoordinates);
-          YAML::Node e;
           const double t = in(c.shapes->time_s);
           const std::string& name =
               c.shapes
                   ->shapes[std::min(c.shapes->shapes.size() - 1,
                                     static_cast<std::size_t>(next() * c.shapes->shapes.size()))];
-          e["time_s"] = t;
-          e["shape"] = name;
-          sched.push_back(e);
+          sink.Shape(t, name);
           made.push_back({{"time_s", t}, {"shape", name}});
         }
         end_block(c.shapes->count_max, kShapeCoordinates);
       }
       if (c.manoeuvres) {
         const int n = count(c.manoeuvres->count_min, c.manoeuvres->count_max);
-        generated.push_back({"schedule", sched.size(), static_cast<std::size_t>(n),
+        generated.push_back({"schedule", first + appended, static_cast<std::size_t>(n),
                              c.manoeuvres->line, "generators.manoeuvres"});
-        double heading = 0.0;
-        if (tree["leader"] && tree["leader"]["heading_deg"]) {
-          const YAML::Node h = tree["leader"]["heading_deg"];
-          if (!h.IsScalar() || !YAML::convert<double>::decode(h, heading)) {
-            throw ConfigError(
-                where, 0, "leader.heading_deg",
-                "expected a number (the manoeuvre generator turns from it), got " + Describe(h));
-          }
-        }
+        double heading = heading_deg;
         for (int k = 0; k < n; ++k) {
           entry(k, kManoeuvreCoordinates);
-          YAML::Node e;
           const double t = in(c.manoeuvres->time_s);
           heading += in(c.manoeuvres->heading_change_deg);
           heading = std::remainder(heading, 360.0);
           const double vs = in(c.manoeuvres->vertical_speed_mps);
-          e["time_s"] = t;
-          e["mode"] = "heading_variable_altitude";
-          e["heading_deg"] = heading;
-          e["vertical_speed_mps"] = vs;
-          sched.push_back(e);
+          sink.Heading(t, heading, vs);
           made.push_back({{"time_s", t}, {"heading_deg", heading}, {"vertical_speed_mps", vs}});
         }
         end_block(c.manoeuvres->count_max, kManoeuvreCoordinates);
       }
-      tree["schedule"] = sched;
+      sink.EndSchedule();
       drawn["generated_schedule"] = made;
     }
   }
@@ -1507,13 +1577,10 @@ class RunSampler {
   std::size_t at{0};
   const std::string where;
   const ParsedTexts& parsed;
-  KeptTree& kept;
-  const bool in_place;
-  YAML::Node tree;
-  std::size_t write{0};  ///< kept.targets' next
+  std::vector<Write> writes;
   nlohmann::json drawn = nlohmann::json::object();
-  std::size_t dim{0};  ///< the Latin hypercube's next dimension
-  std::vector<std::string> texts;
+  std::size_t dim{0};     ///< the Latin hypercube's next dimension
+  double heading_deg{0};  ///< where the manoeuvre generator turns from
   std::vector<Generated> generated;
 };
 

@@ -255,6 +255,16 @@ inline std::string Num(double v) {
   return o.str();
 }
 
+/// v's text as yaml-cpp writes it (%.17g, which reads back as v), by std::to_chars: yaml-cpp's
+/// own conversion goes through a string stream.
+inline std::string NumberText(double v) {
+  if (!std::isfinite(v)) return YAML::Node(v).Scalar();  // yaml-cpp's .inf, .nan
+  char text[40];
+  const std::to_chars_result r =
+      std::to_chars(text, text + sizeof text, v, std::chars_format::general, 17);
+  return {text, r.ptr};
+}
+
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// A numeric range; open ends exclude the bound.

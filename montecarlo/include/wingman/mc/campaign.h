@@ -186,6 +186,10 @@ struct LatinHypercube {
 struct SampledRun {
   ScenarioSpec scenario;
   std::string dispersed_json;
+  /// Whether its numbers were set on the thread's read scenario for its choices (the typed
+  /// route) rather than written into the scenario tree and parsed (docs/MONTECARLO.md,
+  /// "Sampling"): the same scenario either way.
+  bool typed{false};
 };
 /// The campaign as a function of a point of the unit cube (docs/MONTECARLO.md, "The unit
 /// cube"): what falsify, estimate and sensitivity search and sample. Each draw of a run is one
@@ -216,9 +220,10 @@ inline constexpr int kManoeuvreCoordinates = 3;  ///< time, heading change, vert
                                    const std::vector<Override>& overrides = {},
                                    std::span<const double> unit = {});
 
-/// The scenario file of SampleRun's run (the same arguments): the sampled tree with the
-/// campaign's separation threshold and the run's disturbance key (`random: {seed, run}`), so
-/// that `wingman sim` of the file flies that run bit for bit.
+/// The scenario file of SampleRun's run (the same arguments): the run's writes into the
+/// scenario tree (the tree route), with the campaign's separation threshold and the run's
+/// disturbance key (`random: {seed, run}`), so that `wingman sim` of the file flies that run bit
+/// for bit.
 [[nodiscard]] std::string SampledScenarioYaml(const CampaignSpec& c, const LatinHypercube& lhs,
                                               long run, const std::vector<Override>& overrides,
                                               std::span<const double> unit);
@@ -231,12 +236,6 @@ inline constexpr int kManoeuvreCoordinates = 3;  ///< time, heading change, vert
 /// moving flag, the shape) as their densities or probabilities. Throws std::invalid_argument
 /// on a point of the wrong size.
 [[nodiscard]] double DrawLogDensity(const CampaignSpec& c, std::span<const double> unit);
-
-/// Whether this thread's next SampleRun of `c` with `overrides` writes its draws into the
-/// scenario tree it kept from the run before, in place, rather than into a clone of the parsed
-/// scenario (the same scenario either way; docs/MONTECARLO.md, "Sampling").
-[[nodiscard]] bool SamplesInPlace(const CampaignSpec& c,
-                                  const std::vector<Override>& overrides = {});
 
 /// FNV-1a 64-bit of a text, as 16 hex digits.
 [[nodiscard]] std::string Fnv1a64(const std::string& text);
