@@ -465,10 +465,11 @@ BENCHMARK(BM_CampaignThroughput)
     ->UseRealTime()
     ->Iterations(1);
 
-// Per-run setup: sampling a run of the CI smoke campaign (YAML tree, draws, strict parse).
-void BM_SampleRun(benchmark::State& state) {
+// Per-run setup: sampling a run of a shipped campaign (draws, setters, validation), the runs
+// in turn on one thread, as a runner's thread samples them.
+void BM_SampleRun(benchmark::State& state, const char* campaign) {
   const mc::CampaignSpec c =
-      mc::LoadCampaign(std::string(WINGMAN_SOURCE_DIR) + "/configs/campaigns/ci-smoke.yaml");
+      mc::LoadCampaign(std::string(WINGMAN_SOURCE_DIR) + "/configs/campaigns/" + campaign);
   const mc::LatinHypercube lhs = mc::MakeLatinHypercube(c);
   long run = 0;
   for (auto _ : state) {
@@ -476,7 +477,10 @@ void BM_SampleRun(benchmark::State& state) {
     run = (run + 1) % c.runs;
   }
 }
-BENCHMARK(BM_SampleRun)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SampleRun, ci_smoke, "ci-smoke.yaml")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SampleRun, apf2d_10k, "apf-2d-nofly-10k.yaml")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SampleRun, apf3d_10k, "apf-3d-moving-obstacle-10k.yaml")
+    ->Unit(benchmark::kMicrosecond);
 
 // The store on its own: rows per second through the writer thread (batched transactions).
 void BM_StoreRowsPerSecond(benchmark::State& state) {
