@@ -29,6 +29,7 @@ add_library(wingman_core STATIC
   src/guidance/leader.cpp
   # The config reader.
   src/config/config.cpp
+  src/config/scenario_keys.cpp
   # The lanes engine: the stages in SIMD lanes, one kernel per path.
   src/lanes/aircraft_step.cpp
   src/lanes/lanes_avx2.cpp
