@@ -308,20 +308,29 @@ BENCHMARK(BM_ApfFollowerUpdatePredictive)
 // AvoidPredicted alone, one follower of the paper's wall against the leader, three followers
 // and an intruder of radius 30 m 100 m behind it: closing at 10 m/s on its track (`conflict`:
 // ORCA's half-spaces and the velocity-space solver run) or passing 200 m abeam (the conflict
-// test only).
-void BM_PredictiveAvoidance(benchmark::State& state, bool conflict) {
+// test only); `turn`: the formation turning right at 4 deg/s and the turn predicted
+// (TurnedTrack for every threat, and the solver's second pass when it acts), the intruder in
+// conflict placed where the follower's arc meets it 5 s on (44 m behind, 74 m to its right).
+void BM_PredictiveAvoidance(benchmark::State& state, bool conflict, bool turn) {
   PredictiveAvoidanceSpec p;
   p.horizon_s = 8;
   p.aircraft = true;
+  p.turn = turn;
   const VelocityCommandGains v;
   const Vec3 vel(82.3, 0, 0);
-  const FollowerState self{{0, 50, -3048}, vel, 0.0};
+  const FollowerState self{{0, 50, -3048}, vel, 0.0, 4 * kDegToRad};
   std::vector<Threat> threats = {
-      {{-100, conflict ? 50.0 : 250.0, -3048}, {92.3, 0, 0}, 30, 20, 1.0},
-      {{0, 0, -3048}, vel, 5, 10, 1.0},
-      {{0, 100, -3048}, vel, 5, 10, 0.5},
-      {{0, -50, -3048}, vel, 5, 10, 0.5},
-      {{0, -100, -3048}, vel, 5, 10, 0.5}};
+      {conflict ? (turn ? Vec3(-43.7, 123.8, -3048) : Vec3(-100, 50, -3048))
+                : Vec3(-100, 250, -3048),
+       {92.3, 0, 0},
+       30,
+       20,
+       1.0,
+       false},
+      {{0, 0, -3048}, vel, 5, 10, 1.0, true},
+      {{0, 100, -3048}, vel, 5, 10, 0.5, true},
+      {{0, -50, -3048}, vel, 5, 10, 0.5, true},
+      {{0, -100, -3048}, vel, 5, 10, 0.5, true}};
   ApfCommand apf;
   apf.forward_mps = 1.0;
   apf.lateral_mps = -0.5;
@@ -335,8 +344,10 @@ void BM_PredictiveAvoidance(benchmark::State& state, bool conflict) {
   }
   state.counters["acted"] = acted ? 1 : 0;
 }
-BENCHMARK_CAPTURE(BM_PredictiveAvoidance, conflict, true);
-BENCHMARK_CAPTURE(BM_PredictiveAvoidance, clear, false);
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, conflict, true, false);
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, clear, false, false);
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, conflict_turn, true, true);
+BENCHMARK_CAPTURE(BM_PredictiveAvoidance, clear_turn, false, true);
 
 // The full-grid evaluation of one follower's field against spacing (a +-100 m cube), with
 // the parts (what `wingman field` writes) or the totals only (what the full-grid solver uses).

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "wingman/math.h"
 
@@ -178,7 +179,93 @@ void LeastViolation(const std::vector<HalfSpace>& h, std::size_t begin, std::siz
   }
 }
 
+/// The relative track's polyline (TurnedTrack): its vertices at tau_j = j horizon / kTurnSteps.
+constexpr int kTurnSteps = 16;
+
+/// x turned by a about the down axis, given sin a and cos a: forward towards right for a > 0.
+Vec3 TurnedBy(const Vec3& x, double sin_a, double cos_a) {
+  return {cos_a * x.x() - sin_a * x.y(), sin_a * x.x() + cos_a * x.y(), x.z()};
+}
+
+/// sin and cos of a_j = omega tau_j / 2 at the polyline's vertices, for every threat of a tick.
+struct TurnTable {
+  double omega{0}, step_s{0}, horizon_s{0};
+  double bend{0};  ///< |1 - k e^(ia)| <= a + a^2 / 6 at the horizon: how far a chord turns off w
+  double sin_a[kTurnSteps + 1], cos_a[kTurnSteps + 1];
+  double chord[kTurnSteps + 1];  ///< tau_j k(tau_j) = 2 sin a_j / omega
+  // Over the horizon, or half a turn when that is shorter (k stays above 2 / pi).
+  TurnTable(double omega_rps, double horizon)
+      : omega(omega_rps),
+        step_s(std::min(horizon, kPi / std::abs(omega_rps)) / kTurnSteps),
+        horizon_s(step_s * kTurnSteps) {
+    const double a = 0.5 * std::abs(omega) * horizon_s;
+    bend = a + a * a / 6.0;
+    for (int j = 0; j <= kTurnSteps; ++j) {
+      math::SinCos(0.5 * omega * (j * step_s), &sin_a[j], &cos_a[j]);
+      chord[j] = 2.0 * sin_a[j] / omega;
+    }
+  }
+  /// The displacement over tau_j of a velocity x that turns at omega: the chord
+  /// (2 sin a / omega) R(a) x of its horizontal part, tau x_z of its vertical one.
+  [[nodiscard]] Vec3 Moved(int j, const Vec3& x) const {
+    const Vec3 h = chord[j] * TurnedBy(x, sin_a[j], cos_a[j]);
+    return {h.x(), h.y(), (j * step_s) * x.z()};
+  }
+};
+
+TurnedEncounter Encounter(const TurnTable& tt, const Vec3& r, const Vec3& threat_vel,
+                          bool threat_turns, const Vec3& own_vel, double radius, bool problem) {
+  TurnedEncounter e;
+  e.miss_m = Norm(r);
+  if (!problem) {
+    // No conflict can be when the track cannot come within the radius: |d(tau) - r| is at
+    // most tau |v_T - w|, plus tau |w| |1 - k e^(ia)| for a threat that flies straight.
+    const double reach = tt.horizon_s * (Norm(threat_vel - own_vel) +
+                                         (threat_turns ? 0.0 : tt.bend * Norm(own_vel)));
+    if (e.miss_m - reach >= radius) return e;
+  }
+  const double r2 = radius * radius;
+  double least2 = e.miss_m * e.miss_m;
+  Vec3 a = r;  // the segment's start, d(tau_{j-1})
+  for (int j = 1; j <= kTurnSteps; ++j) {
+    // d(tau) = r + (what the threat moved) - (what the follower moved).
+    const Vec3 b = threat_turns ? Vec3(r + tt.Moved(j, threat_vel - own_vel))
+                                : Vec3(r + (j * tt.step_s) * threat_vel - tt.Moved(j, own_vel));
+    const Vec3 seg = b - a;
+    const double l2 = Dot(seg, seg);
+    const double along = l2 > 0 ? -Dot(a, seg) / l2 : 0.0;  // the segment's closest point
+    const double f = std::clamp(along, 0.0, 1.0);
+    const Vec3 nearest = a + f * seg;
+    const double dist2 = Dot(nearest, nearest);
+    if (along > 0 && dist2 < r2) e.conflict = true;  // closing, and within the radius
+    if (dist2 < least2) {
+      least2 = dist2;
+      e.t_s = ((j - 1) + f) * tt.step_s;
+    }
+    a = b;
+  }
+  e.miss_m = std::sqrt(least2);
+  if (!problem) return e;
+  // The straight problem at tau_c: the threat seen rotated by -a_c, the horizontal velocities
+  // scaled by k(tau_c) (the follower's; a threat that turns too, its own).
+  double sin_c = 0, cos_c = 1;
+  if (e.t_s > 0) math::SinCos(0.5 * tt.omega * e.t_s, &sin_c, &cos_c);
+  e.scale = e.t_s > 0 ? 2.0 * sin_c / (tt.omega * e.t_s) : 1.0;
+  e.r_m = TurnedBy(r, -sin_c, cos_c);
+  e.threat_vel_mps = threat_turns
+                         ? Vec3(e.scale * threat_vel.x(), e.scale * threat_vel.y(), threat_vel.z())
+                         : TurnedBy(threat_vel, -sin_c, cos_c);
+  return e;
+}
+
 }  // namespace
+
+TurnedEncounter TurnedTrack(const Vec3& r_m, const Vec3& threat_vel_mps, bool threat_turns,
+                            const Vec3& own_vel_mps, double omega_rps, double radius_m,
+                            double horizon_s) {
+  return Encounter(TurnTable(omega_rps, horizon_s), r_m, threat_vel_mps, threat_turns, own_vel_mps,
+                   radius_m, true);
+}
 
 ClosestApproach Cpa(const Vec3& r, const Vec3& v) {
   ClosestApproach c;
@@ -303,14 +390,39 @@ AvoidanceOutcome AvoidPredicted(const PredictiveAvoidanceSpec& p, const Velocity
   const Vec3 velocity_now = own_vel - leader_vel;  // relative to the leader, as the command
   const Vec3 preferred(command->forward_mps, command->lateral_mps, planar ? 0.0 : -command->up_mps);
   const Vec3 wanted_vel = leader_vel + preferred;  // the velocity the command asks for
+  const Vec3 box = v.cap_mps * p.cap_scale;
   std::vector<HalfSpace>& planes = scratch->input;
   planes.clear();
+  const bool turning = p.turn && self.turn_rate_rps != 0.0;
+  std::optional<TurnTable> turn;
+  if (turning) turn.emplace(self.turn_rate_rps, p.horizon_s);
+  // With `turn`: ORCA's half-space of the straight problem at tau_c, the closest approach of
+  // the track of `track_vel`, whose follower velocity x = D w (D = diag(k, k, 1)) maps back to
+  // the command as (D (c - c_now) - u) . n >= 0.
+  auto turned_plane = [&](const Vec3& r, const Vec3& vel, const Threat& t, double radius,
+                          const Vec3& track_vel) {
+    const TurnedEncounter e = Encounter(*turn, r, vel, t.turns, track_vel, radius, true);
+    const Vec3 scaled(e.scale * own_vel.x(), e.scale * own_vel.y(), own_vel.z());
+    const HalfSpace h = OrcaHalfSpace(e.r_m, scaled - e.threat_vel_mps, radius, p.horizon_s, step_s,
+                                      Vec3::Zero(), t.responsibility);
+    const Vec3 normal(e.scale * h.normal.x(), e.scale * h.normal.y(), h.normal.z());
+    const Vec3 shift(h.point.x() / e.scale, h.point.y() / e.scale, h.point.z());
+    return HalfSpace{velocity_now + shift, normal / Norm(normal)};
+  };
   for (const Threat& t : threats) {
     const Vec3 r = to_frame(t.pos_ned_m - self.pos_ned_m);
     const double radius = t.radius_m + t.buffer_m;
     if (Norm(r) - t.radius_m > sensing_range_m) continue;
     ++out.sensed;
     const Vec3 vel = to_frame(t.vel_ned_mps);
+    if (turning) {
+      // The half-spaces only once a conflict is found (below).
+      if (Encounter(*turn, r, vel, t.turns, own_vel, radius, false).conflict ||
+          Encounter(*turn, r, vel, t.turns, wanted_vel, radius, false).conflict) {
+        ++out.conflicts;
+      }
+      continue;
+    }
     if (InConflict(r, vel - own_vel, radius, p.horizon_s) ||
         InConflict(r, vel - wanted_vel, radius, p.horizon_s)) {
       ++out.conflicts;
@@ -319,8 +431,25 @@ AvoidanceOutcome AvoidPredicted(const PredictiveAvoidanceSpec& p, const Velocity
                                    t.responsibility));
   }
   if (out.conflicts == 0) return out;
-  const VelocityChoice choice =
-      NearestVelocity(planes, preferred, v.cap_mps * p.cap_scale, planar, scratch);
+  // With `turn`, every sensed threat's half-space at the closest approach of `track_vel`'s
+  // track.
+  auto turned_planes = [&](const Vec3& track_vel) {
+    planes.clear();
+    for (const Threat& t : threats) {
+      const Vec3 r = to_frame(t.pos_ned_m - self.pos_ned_m);
+      if (Norm(r) - t.radius_m > sensing_range_m) continue;
+      planes.push_back(
+          turned_plane(r, to_frame(t.vel_ned_mps), t, t.radius_m + t.buffer_m, track_vel));
+    }
+  };
+  if (turning) turned_planes(own_vel);
+  VelocityChoice choice = NearestVelocity(planes, preferred, box, planar, scratch);
+  if (turning) {
+    // The turned velocity obstacle is not a cone: its balls turn with tau. A second pass takes
+    // each threat's straight problem where the chosen velocity's own track passes closest.
+    turned_planes(leader_vel + choice.velocity);
+    choice = NearestVelocity(planes, preferred, box, planar, scratch);
+  }
   out.acted = true;
   out.feasible = choice.feasible;
   out.violation_mps = choice.violation_mps;

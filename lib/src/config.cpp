@@ -521,6 +521,7 @@ ApfSpec ReadApf(std::optional<Map> m) {
     q.aircraft = flag(*p, "aircraft", q.aircraft);
     q.aircraft_buffer_m = p->Number("aircraft_buffer_m", q.aircraft_buffer_m, {0, 1000});
     q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
+    q.turn = flag(*p, "turn", q.turn);
     p->Finish();
   }
   m->Finish();

@@ -1121,7 +1121,7 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   const PredictiveAvoidanceSpec& pa = s.apf.predictive;
   threats.clear();
   for (const Obstacle& o : s.world.obstacles) {
-    threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, pa.buffer_m, 1.0});
+    threats.push_back({CentreAt(o, t), o.velocity_ned_mps, o.radius_m, pa.buffer_m, 1.0, false});
   }
   if (pa.aircraft) {
     for (int j = 0; j < n; ++j) {
@@ -1129,13 +1129,16 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
       // Half the avoidance against a follower that flies the law too, all of it otherwise.
       const bool avoids = j > 0 && crafts[j].mode == FollowerMode::kFormation;
       threats.push_back({seen[j].pos_ned_m, seen[j].vel_ned_mps, s.metrics.collision_distance_m,
-                         pa.aircraft_buffer_m, avoids ? 0.5 : 1.0});
+                         pa.aircraft_buffer_m, avoids ? 0.5 : 1.0, j == 0 || avoids});
     }
   }
   const double range = std::isfinite(s.world.sensing_range_m) ? s.world.sensing_range_m
                                                               : s.apf.grid.half_extent_xy_m;
+  // With `turn`, the formation's turn rate: the leader's coordinated turn, g tan(phi) / V.
+  const Kinematics& l = seen[0];
+  const double omega = pa.turn && l.speed_mps > 0 ? kG0 * math::Tan(l.phi_rad) / l.speed_mps : 0.0;
   (void)AvoidPredicted(pa, s.apf.velocity, s.apf.planar, apf_every * dt, range,
-                       {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad},
+                       {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad, omega},
                        seen[0].vel_ned_mps, threats, &crafts[i].apf, &avoid_scratch);
 }
 

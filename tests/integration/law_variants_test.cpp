@@ -386,7 +386,7 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
                        "  slot_assignment: false\n"
                        "  time_to_contact_s: 0\n"
                        "  predictive_avoidance: {horizon_s: 0, buffer_m: 10, aircraft: 0, "
-                       "aircraft_buffer_m: 10, cap_scale: 1}\n");
+                       "aircraft_buffer_m: 10, cap_scale: 1, turn: 0}\n");
   const std::string caps = "caps_mps: [5, 6, 3]}";  // the eq 23 line the scenario writes out
   ASSERT_NE(off_text.find(caps), std::string::npos);
   off_text.replace(off_text.find(caps), caps.size(),
@@ -421,6 +421,13 @@ TEST(LawVariants, AreOffByDefaultAndTheirOffValuesFlyThePapersBits) {
   on = shipped;
   on.apf.predictive.horizon_s = 8;
   EXPECT_TRUE(differs(on)) << "predictive_avoidance";
+  on.apf.predictive.aircraft = true;  // the neighbours in the turn (from t = 20 s) ...
+  on.apf.predictive.buffer_m = 30;
+  ScenarioSpec turned = on;  // ... on the formation's turned track
+  turned.apf.predictive.turn = true;
+  EXPECT_NE(Simulate(turned, Prepare(turned)).metrics.rms_formation_error_m,
+            Simulate(on, Prepare(on)).metrics.rms_formation_error_m)
+      << "predictive_avoidance.turn";
   on = shipped;
   on.apf.slot_assignment = true;
   ASSERT_TRUE(on.schedule[1].shape);  // the arrow, listed the other way round
@@ -457,7 +464,7 @@ TEST(LawVariants, BadValuesAreRefusedWithTheirKey) {
   EXPECT_NE(error("{latency_compensation_turn: 2}").find("apf.latency_compensation_turn"),
             std::string::npos);
   EXPECT_EQ(error("{predictive_avoidance: {horizon_s: 8, buffer_m: 20, aircraft: true, "
-                  "aircraft_buffer_m: 5, cap_scale: 2}}"),
+                  "aircraft_buffer_m: 5, cap_scale: 2, turn: true}}"),
             "accepted");
   const std::string horizon = error("{predictive_avoidance: {horizon_s: -1}}");
   EXPECT_NE(horizon.find("bad.yaml:3:"), std::string::npos) << horizon;
@@ -469,6 +476,9 @@ TEST(LawVariants, BadValuesAreRefusedWithTheirKey) {
   EXPECT_NE(
       error("{predictive_avoidance: {cap_scale: 0.5}}").find("apf.predictive_avoidance.cap_scale"),
       std::string::npos);
+  EXPECT_NE(error("{predictive_avoidance: {turn: 0.5}}")
+                .find("apf.predictive_avoidance.turn: expected true, false, 0 or 1"),
+            std::string::npos);
   EXPECT_NE(
       error("{predictive_avoidance: {buffer_m: -3}}").find("apf.predictive_avoidance.buffer_m"),
       std::string::npos);

@@ -371,5 +371,102 @@ TEST(AvoidPredicted, ActsOnlyOnAConflictAndThenClearsIt) {
   EXPECT_EQ(cmd.up_mps, apf.up_mps);
 }
 
+// ---- the follower's track turning with the formation (`turn`) ------------------------------
+
+// Where a body at the origin with velocity w (forward, right, down) is after tau when its
+// velocity turns at omega about down (a coordinated turn), and where it is then relative to a
+// threat flying straight, by brute force: the arc integrated in steps of 1 ms.
+double LeastDistanceOnTheArc(const Vec3& r, const Vec3& threat_vel, const Vec3& w, double omega,
+                             double horizon, double* when) {
+  double least = r.norm();
+  *when = 0;
+  Vec3 pos = Vec3::Zero();
+  const double dt = 1e-3;
+  for (int k = 1; k * dt <= horizon + 1e-12; ++k) {
+    const double tau = (k - 0.5) * dt;  // the midpoint's velocity over the step
+    const double a = omega * tau;
+    pos += dt * Vec3(std::cos(a) * w.x() - std::sin(a) * w.y(),
+                     std::sin(a) * w.x() + std::cos(a) * w.y(), w.z());
+    const double d = (r + (k * dt) * threat_vel - pos).norm();
+    if (d < least) {
+      least = d;
+      *when = k * dt;
+    }
+  }
+  return least;
+}
+
+TEST(TurnedTrack, IsTheClosestApproachOnTheArc) {
+  // A formation at 85 m/s climbing at 2 m/s, turning right at 4 deg/s; threats from behind
+  // and from the side, flying straight.
+  const Vec3 w(85, 1.5, -2);
+  const double omega = 4 * kDegToRad;
+  const Vec3 threat_vel(92, -3, 0);
+  for (const Vec3& r : {Vec3(-43, 74, 0), Vec3(-120, 30, 5), Vec3(50, 150, -10)}) {
+    double when = 0;
+    const double least = LeastDistanceOnTheArc(r, threat_vel, w, omega, 8, &when);
+    const TurnedEncounter e = TurnedTrack(r, threat_vel, false, w, omega, 40, 8);
+    // The polyline's sag: omega |w| (8 / 16)^2 / 8 = 0.19 m.
+    EXPECT_NEAR(e.miss_m, least, 0.2) << r.transpose();
+    EXPECT_NEAR(e.t_s, when, 0.1) << r.transpose();
+    EXPECT_EQ(e.conflict, least < 40) << r.transpose();
+    // The straight problem at tau_c gives the arc's distance there (the polyline's, within
+    // its sag).
+    const Vec3 x(e.scale * w.x(), e.scale * w.y(), w.z());
+    EXPECT_NEAR((e.r_m + e.t_s * (e.threat_vel_mps - x)).norm(), e.miss_m, 0.2);
+  }
+  // A threat that turns with the formation and keeps its place: never closer.
+  const TurnedEncounter together = TurnedTrack(Vec3(0, 50, 0), w, true, w, omega, 40, 8);
+  EXPECT_FALSE(together.conflict);
+  EXPECT_NEAR(together.miss_m, 50, 1e-9);
+  // Flying straight (a vanishing rate): the straight closest point of approach.
+  const Vec3 r(-60, 20, 0), v(10, 0, 0);
+  const TurnedEncounter straight =
+      TurnedTrack(r, Vec3(95, 0, 0), false, Vec3(85, 0, 0), 1e-12, 40, 8);
+  EXPECT_NEAR(straight.t_s, Cpa(r, v).t_s, 1e-6);
+  EXPECT_NEAR(straight.miss_m, Cpa(r, v).miss_m, 1e-6);
+  EXPECT_EQ(straight.conflict, InConflict(r, v, 40, 8));
+}
+
+TEST(AvoidPredicted, TurnPredictsTheFormationsTurnThatTheStraightLineMisses) {
+  // The follower in formation, 85 m/s north, the formation turning right at 4 deg/s; an
+  // intruder (radius 30 m, 10 m buffer) flying straight north at 92 m/s, 74 m to the right: on a
+  // straight prediction it passes 74 m abeam; on the arc the follower turns into it 5 s on.
+  PredictiveAvoidanceSpec p;
+  p.horizon_s = 8;
+  p.cap_scale = 3;
+  const VelocityCommandGains v;
+  const double omega = 4 * kDegToRad;
+  const Vec3 leader_vel(85, 0, 0);
+  FollowerState self{{0, 0, -3000}, leader_vel, 0.0, omega};
+  double when = 0;
+  const Vec3 r(-43.7, 73.8, 0);
+  ASSERT_LT(LeastDistanceOnTheArc(r, Vec3(92, 0, 0), leader_vel, omega, 8, &when), 2.0);
+  const std::vector<Threat> threats = {{Vec3(-43.7, 73.8, -3000), {92, 0, 0}, 30, 10, 1.0, false}};
+  const ApfCommand apf;  // in its slot: no formation command
+  VelocityScratch scratch;
+  // Straight: no conflict, the command (and the follower) flies into it.
+  ApfCommand straight = apf;
+  const AvoidanceOutcome off =
+      AvoidPredicted(p, v, false, 1.0, 160, self, leader_vel, threats, &straight, &scratch);
+  EXPECT_FALSE(off.acted);
+  // Turned: a conflict, and the command it chooses keeps the arc out of the sphere.
+  p.turn = true;
+  ApfCommand turned = apf;
+  const AvoidanceOutcome on =
+      AvoidPredicted(p, v, false, 1.0, 160, self, leader_vel, threats, &turned, &scratch);
+  ASSERT_TRUE(on.acted);
+  EXPECT_TRUE(on.feasible);
+  const Vec3 c(turned.forward_mps, turned.lateral_mps, -turned.up_mps);
+  EXPECT_TRUE(InBox(c, v.cap_mps * p.cap_scale, false, 1e-12));
+  const double clear = LeastDistanceOnTheArc(r, Vec3(92, 0, 0), leader_vel + c, omega, 8, &when);
+  EXPECT_GT(clear, 40) << c.transpose();
+  // The option needs a turn: at a zero rate it is the straight prediction, to the bit.
+  self.turn_rate_rps = 0;
+  ApfCommand level = apf;
+  EXPECT_FALSE(
+      AvoidPredicted(p, v, false, 1.0, 160, self, leader_vel, threats, &level, &scratch).acted);
+}
+
 }  // namespace
 }  // namespace wingman

@@ -21,6 +21,7 @@ struct PredictiveAvoidanceSpec {
   bool aircraft{false};          ///< the leader and the other followers are threats too
   double aircraft_buffer_m{10};  ///< ... added to the collision distance for them
   double cap_scale{1};           ///< the velocity box is eq 23's caps times this
+  bool turn{false};  ///< predict the follower's track turning with the formation (TurnedTrack)
   [[nodiscard]] bool On() const { return horizon_s > 0; }
 };
 
@@ -39,6 +40,30 @@ struct ClosestApproach {
 /// before 0 is a track already inside and closing). `r_m`, `v_mps` as Cpa's.
 [[nodiscard]] bool InConflict(const Vec3& r_m, const Vec3& v_mps, double radius_m,
                               double horizon_s);
+
+/// One encounter predicted with the follower's velocity turning about the down axis at
+/// `omega_rps` (positive: to the right), as the formation's does in the leader's coordinated
+/// turn, and the threat flying straight or, when it flies the formation, turning with it.
+/// Over tau the follower moves tau k R(a) w (the chord of its arc: a = omega tau / 2, R(a) the
+/// rotation by a about down, k = sin(a) / a on the horizontal components, 1 on the vertical),
+/// so the distance at tau is that of a straight problem in which the threat is seen rotated by
+/// -a and the velocities' horizontal parts are scaled by k (docs/MODEL.md, "Predictive
+/// avoidance").
+struct TurnedEncounter {
+  double t_s{0};           ///< tau_c: when the relative track passes closest within (0, horizon]
+  double miss_m{0};        ///< the least distance there
+  bool conflict{false};    ///< closing and within the radius at some tau in (0, horizon]
+  Vec3 r_m{Vec3::Zero()};  ///< the straight problem at tau_c: the threat's position
+  Vec3 threat_vel_mps{Vec3::Zero()};  ///< ... and its velocity
+  double scale{1};                    ///< k(tau_c), on the follower's horizontal velocity
+};
+/// The relative track is taken as the polyline through its exact positions at 16 equal steps of
+/// the horizon (off the arc by at most omega |w| (horizon / 16)^2 / 8). `r_m`: the threat's
+/// position relative to the follower; `threat_vel_mps`, `own_vel_mps`: their velocities; one
+/// frame whose z is down.
+[[nodiscard]] TurnedEncounter TurnedTrack(const Vec3& r_m, const Vec3& threat_vel_mps,
+                                          bool threat_turns, const Vec3& own_vel_mps,
+                                          double omega_rps, double radius_m, double horizon_s);
 
 /// Whether a follower at `follower_ned_m` heading `psi_rad` could keep out of an obstacle's
 /// sphere (`radius_m`, centre `obstacle_ned_m`, constant velocity `obstacle_vel_ned_mps`) over
@@ -101,6 +126,7 @@ struct Threat {
   double radius_m{0};          ///< an obstacle's radius, an aircraft's collision distance
   double buffer_m{0};          ///< the margin kept beyond it
   double responsibility{1.0};  ///< 1: it does not avoid (an obstacle, the leader); 1/2: a follower
+  bool turns{false};           ///< it flies the formation (the leader, a follower in formation)
 };
 
 /// What the variant did to one follower's command at one APF tick.
@@ -117,6 +143,7 @@ struct FollowerState {
   Vec3 pos_ned_m{Vec3::Zero()};
   Vec3 vel_ned_mps{Vec3::Zero()};
   double psi_rad{0};
+  double turn_rate_rps{0};  ///< the formation's turn rate (the leader's g tan(phi) / V), for `turn`
 };
 
 /// The variant on one follower's APF command (its forward, lateral and up velocities relative
@@ -125,7 +152,9 @@ struct FollowerState {
 /// follower's velocity now or on the velocity the command asks for, the command becomes
 /// NearestVelocity of it under every sensed threat's OrcaHalfSpace, in the box of `v`'s caps
 /// times `p.cap_scale`, in the follower's heading frame (horizontal only when `planar`).
-/// Otherwise the command is left as it is, to the bit. `step_s`: the APF period. Pure.
+/// Otherwise the command is left as it is, to the bit. With `p.turn` and a non-zero
+/// `self.turn_rate_rps`, the test and the half-spaces are TurnedTrack's instead. `step_s`: the
+/// APF period. Pure.
 AvoidanceOutcome AvoidPredicted(const PredictiveAvoidanceSpec& p, const VelocityCommandGains& v,
                                 bool planar, double step_s, double sensing_range_m,
                                 const FollowerState& self, const Vec3& leader_vel_ned_mps,
