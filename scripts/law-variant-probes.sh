@@ -28,6 +28,7 @@ variants=(
   "predictive+aircraft|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1"
   "predictive+aircraft_b20_x2|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.buffer_m: 20, apf.predictive_avoidance.cap_scale: 2"
   "predictive+aircraft_b30_x3|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.buffer_m: 30, apf.predictive_avoidance.cap_scale: 3"
+  "predictive+aircraft_b30_x3_turn|apf.predictive_avoidance.horizon_s: 8, apf.predictive_avoidance.aircraft: 1, apf.predictive_avoidance.buffer_m: 30, apf.predictive_avoidance.cap_scale: 3, apf.predictive_avoidance.turn: 1"
 )
 for c in ${CAMPAIGNS:-apf-2d-nofly-10k apf-3d-moving-obstacle-10k}; do
   for v in "${variants[@]}"; do

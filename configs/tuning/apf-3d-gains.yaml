@@ -4,12 +4,16 @@
 # separation at least 5 m, time to formation p95 within 60 s, failed runs at most 1 %. The
 # objective on 64 runs, each requirement a constraint raced on up to 4096; validated on 1024
 # runs the optimiser never saw and certified on 10,000 fresh scenarios (another seed).
-# Besides the paper's gains, radii and eq 23 caps it tunes two law variants, both started
-# off: the time-to-contact repulsive radius of moving obstacles and the scale of the caps
-# while an obstacle repels (the campaign restricts the scale to obstacles' repulsions).
+# Besides the paper's gains, radii and eq 23 caps it tunes two law variants started off, the
+# time-to-contact repulsive radius of moving obstacles and the scale of the caps while an
+# obstacle repels (the campaign restricts the scale to obstacles' repulsions), and predictive
+# avoidance's horizon, buffer and cap scale, started at the best hand setting (8 s, 30 m, 3):
+# the paper's avoidance cannot meet the contact bound (docs/TUNING.md, "Certified configs").
+# Its campaign is the 3D one with the variant's switches set (the aircraft as threats, the turn
+# predicted).
 # Format: docs/TUNING.md.
 name: apf-3d-gains
-campaign: ../campaigns/apf-3d-moving-obstacle-10k.yaml
+campaign: ../campaigns/apf-3d-predictive-10k.yaml
 training_runs: 64       # the objective's batch: run ids 0-63
 constraints:
   requirements: campaign
@@ -35,6 +39,9 @@ parameters:
   # Law variants (docs/MODEL.md, "Law variants"), started off (the paper's law):
   - {path: apf.time_to_contact_s, min: 0, max: 20, initial: 0}              # 0 = off
   - {path: apf.velocity.avoidance_cap_scale, min: 1, max: 5, initial: 1}    # 1 = off
+  - {path: apf.predictive_avoidance.horizon_s, min: 4, max: 12, initial: 8}
+  - {path: apf.predictive_avoidance.buffer_m, min: 5, max: 60, initial: 30}
+  - {path: apf.predictive_avoidance.cap_scale, min: 1, max: 5, initial: 3}
 objective:
   separation: {below_m: 15, weight: 2}
   obstacle: {below_m: 20, weight: 2}      # per metre of clearance below 20 m
