@@ -570,6 +570,7 @@ void ReadApfParts(Map& m, ApfSpec& a) {
     q.aircraft = ReadFlag(*p, "aircraft", q.aircraft);
     q.aircraft_buffer_m = p->Number("aircraft_buffer_m", q.aircraft_buffer_m, {0, 1000});
     q.cap_scale = p->Number("cap_scale", q.cap_scale, {1, 100});
+    q.turn = ReadFlag(*p, "turn", q.turn);
     p->Finish();
   }
 }

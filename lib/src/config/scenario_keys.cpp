@@ -231,6 +231,7 @@ void AddApfRows(std::vector<Row>& t) {
   t.push_back(Plain(p + "aircraft_buffer_m", {0, 1000},
                     [](S& s) { return &s.apf.predictive.aircraft_buffer_m; }));
   t.push_back(Plain(p + "cap_scale", {1, 100}, [](S& s) { return &s.apf.predictive.cap_scale; }));
+  t.push_back(Switch(p + "turn", [](S& s) { return &s.apf.predictive.turn; }));
   AddPidRows(
       t, "apf.control.lateral", [](S& s) -> PidGains& { return s.apf.control.lateral; }, true);
   AddPidRows(

@@ -375,7 +375,8 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   const PredictiveAvoidanceSpec& pa = scenario.apf.predictive;
   link.threats.clear();
   for (const Obstacle& o : scenario.world.obstacles) {
-    link.threats.push_back({CentreAt(o, now.t), o.velocity_ned_mps, o.radius_m, pa.buffer_m, 1.0});
+    link.threats.push_back(
+        {CentreAt(o, now.t), o.velocity_ned_mps, o.radius_m, pa.buffer_m, 1.0, false});
   }
   if (pa.aircraft) {
     for (int j = 0; j < model.aircraft; ++j) {
@@ -384,14 +385,17 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
       const bool avoids = j > 0 && crafts[j].mode == FollowerMode::kFormation;
       link.threats.push_back({seen[j].pos_ned_m, seen[j].vel_ned_mps,
                               scenario.metrics.collision_distance_m, pa.aircraft_buffer_m,
-                              avoids ? 0.5 : 1.0});
+                              avoids ? 0.5 : 1.0, j == 0 || avoids});
     }
   }
   const double range = std::isfinite(scenario.world.sensing_range_m)
                            ? scenario.world.sensing_range_m
                            : scenario.apf.grid.half_extent_xy_m;
+  // With `turn`, the formation's turn rate: the leader's coordinated turn, g tan(phi) / V.
+  const Kinematics& l = seen[0];
+  const double omega = pa.turn && l.speed_mps > 0 ? kG0 * math::Tan(l.phi_rad) / l.speed_mps : 0.0;
   (void)AvoidPredicted(pa, scenario.apf.velocity, scenario.apf.planar, model.apf_every * model.dt,
-                       range, {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad},
+                       range, {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad, omega},
                        seen[0].vel_ned_mps, link.threats, &crafts[i].apf, &link.avoid_scratch);
 }
 
