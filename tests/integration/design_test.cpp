@@ -151,7 +151,9 @@ TEST(Margin, AgreesInSignWithTheViolation) {
   // The separation margin is the least pair separation minus the threshold (30 m).
   const Requirement q = EventRequirement("separation_below_threshold");
   const double m = Margin(q, f.context().base, runs[0]);
-  if (m > 0) EXPECT_NEAR(m, runs[0].metrics[MetricIndex("min_separation_m")] - 30.0, 1e-9);
+  if (m > 0) {
+    EXPECT_NEAR(m, runs[0].metrics[MetricIndex("min_separation_m")] - 30.0, 1e-9);
+  }
   EXPECT_THROW((void)EventRequirement("colision"), std::invalid_argument);
 }
 

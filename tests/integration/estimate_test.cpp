@@ -60,7 +60,9 @@ TEST(Estimate, SubsetFindsAKnownProbabilityWithinItsInterval) {
     const EstimateLevel& l = r.levels[k];
     runs += l.runs;
     // p0 = 0.1, more with ties (the margin moves in 0.02 s steps of the run's end)
-    if (k + 1 < r.levels.size()) EXPECT_TRUE(l.conditional >= 0.1 && l.conditional < 0.5) << k;
+    if (k + 1 < r.levels.size()) {
+      EXPECT_TRUE(l.conditional >= 0.1 && l.conditional < 0.5) << k;
+    }
     if (k > 0) {
       EXPECT_GT(l.acceptance, 0.05) << k;  // the chains move
       EXPECT_LT(l.threshold, r.levels[k - 1].threshold) << k;

@@ -73,7 +73,9 @@ TEST(Falsify, FindsDistinctLikelyFailuresTheSameAtOneAndTwoThreads) {
   ASSERT_FALSE(a.top.empty());
   for (std::size_t i = 0; i < a.top.size(); ++i) {
     EXPECT_LE(a.top[i].margin, 0.0);
-    if (i > 0) EXPECT_GE(a.top[i - 1].log_density, a.top[i].log_density);
+    if (i > 0) {
+      EXPECT_GE(a.top[i - 1].log_density, a.top[i].log_density);
+    }
     for (std::size_t j = 0; j < i; ++j) EXPECT_TRUE(Distinct(a.top[i], a.top[j]));
   }
   mc::ExpectSameRows(mc::Rows(one + "/runs.db"), mc::Rows(two + "/runs.db"));

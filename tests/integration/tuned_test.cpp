@@ -62,7 +62,9 @@ TEST(Tuned, ShippedCertifiedConfigsFlyTheirCertificationsBits) {
       std::map<std::string, int> kinds;
       for (const EventRow& e : r.events) ++kinds["events." + e.kind];
       for (const auto& [key, value] : want) {
-        if (key.rfind("events.", 0) == 0) EXPECT_EQ(kinds[key], std::stoi(value)) << key;
+        if (key.rfind("events.", 0) == 0) {
+          EXPECT_EQ(kinds[key], std::stoi(value)) << key;
+        }
       }
       for (const auto& [key, n] : kinds) EXPECT_TRUE(want.count(key)) << key << " " << n;
     }

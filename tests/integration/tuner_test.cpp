@@ -325,7 +325,9 @@ TEST(Tune, TheSelectionChoosesAmongTheLeadingFeasibleCandidatesOnFreshRuns) {
     const HistoryEntry& h = a.history[static_cast<std::size_t>(a.selection[k].evaluation - 1)];
     EXPECT_TRUE(h.feasible);
     EXPECT_EQ(h.objective, a.selection[k].objective);
-    if (k > 0) EXPECT_LE(a.selection[k - 1].objective, a.selection[k].objective);
+    if (k > 0) {
+      EXPECT_LE(a.selection[k - 1].objective, a.selection[k].objective);
+    }
     EXPECT_TRUE(std::filesystem::exists(a.selection[k].store));
     EXPECT_EQ(a.selection[k].stats.runs, 12);
   }

@@ -83,7 +83,9 @@ TEST(OrcaHalfSpace, IsTangentToTheVelocityObstacleAtItsNearestPoint) {
     // point is the nearest point of the obstacle's boundary.
     const HalfSpace h = OrcaHalfSpace(p, w, radius, tau, 1.0, w, 1.0);
     ASSERT_NEAR(h.normal.norm(), 1.0, 1e-12);
-    if (planar) ASSERT_EQ(h.normal.z(), 0.0);
+    if (planar) {
+      ASSERT_EQ(h.normal.z(), 0.0);
+    }
     (InVo(p, w, radius, tau) ? inside : outside)++;
     // Just outside the boundary along the normal: clear; just inside: in conflict.
     const double eps = 1e-6 * (1 + w.norm());
