@@ -556,6 +556,9 @@ class SelectorCheck {
           (std::string(ec.kind) != "obstacle_contact" || s.law != FormationLaw::kApf)) {
         fail("while", "'" + w + "' splits the APF followers' obstacle contacts only");
       }
+      if (about == "formation" && std::string(ec.kind) != "formation_unreached") {
+        fail("while", "'" + w + "' is about a follower's missed shape: formation_unreached only");
+      }
       if (about == "zone" && zones.empty()) {
         fail("while", "'" + w + "' is about no-fly zones and the scenario has none");
       }

@@ -377,15 +377,17 @@ void AddBreakdownsAndExposure(const std::vector<RunRecord>& rows, const EventCla
   }
   for (const std::string& p : phases) add(&EventSelector::phase, p);
   dimension("phase");
-  for (const char* w :
-       {"leader_inside", "leader_outside", "slot_inside", "slot_outside", "link_stale",
-        "link_fresh", "link_dropped", "link_received", "saturated", "unsaturated", "leader_turning",
-        "leader_straight", "avoidable", "sensed_too_late"}) {
-    const bool contact_split = std::string(w) == "avoidable" || std::string(w) == "sensed_too_late";
-    if (contact_split && std::string(ec.kind) != "obstacle_contact") continue;
-    EventSelector sel;
-    sel.while_ = {w};
-    sels.push_back(sel);
+  for (const Circumstance& c : kCircumstances) {
+    // The contact split is the obstacle contacts', the time avoiding the missed shapes'.
+    const std::string about = c.about;
+    if (about == "obstacle" && std::string(ec.kind) != "obstacle_contact") continue;
+    if (about == "formation" && std::string(ec.kind) != "formation_unreached") continue;
+    for (const char* w : {c.name, c.negation}) {
+      if (!w) continue;
+      EventSelector sel;
+      sel.while_ = {w};
+      sels.push_back(sel);
+    }
   }
   dimension("while");
   s->exposure.push_back(ExposureOf(rows, ec));

@@ -244,6 +244,8 @@ TEST(Campaign, MalformedCampaignsAreLocatedErrors) {
   expect(req("metric: collision, phase: avoidance"), "requirements[0].phase", "nothing to avoid");
   expect(req("metric: collision, phase: landing"), "requirements[0].phase", "join_up");
   expect(req("metric: collision, while: leader_inside"), "requirements[0].while", "no-fly zones");
+  expect(req("metric: collision, while: avoiding"), "requirements[0].while",
+         "formation_unreached only");
   expect(req("metric: collision, object: x"), "requirements[0].object", "only nfz_incursion");
   expect(req("metric: min_separation_m, who: leader"), "requirements[0].metric",
          "not an event class");

@@ -273,7 +273,8 @@ TEST(Cli, CampaignStoreExportAndStats) {
     EXPECT_EQ(t.out.substr(0, t.out.find('\n')), header) << table;
   }
   EXPECT_EQ(schema["event_classes"][0]["metric"], "collision");
-  EXPECT_EQ(schema["circumstances"].size(), 8u);
+  EXPECT_EQ(schema["circumstances"].size(), std::size(wingman::mc::kCircumstances));
+  EXPECT_EQ(schema["circumstances"].back()["name"], "avoiding");
   EXPECT_EQ(Wingman("export").status, 2);  // neither a store nor --schema
   // A different campaign on the same store is refused and the store is untouched.
   const std::string other = ::testing::TempDir() + "/wm_cli_other.yaml";

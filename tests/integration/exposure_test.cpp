@@ -327,11 +327,11 @@ TEST(Exposure, TheExposureTableRoundTripsThroughStoreExportAndReplay) {
     FAIL() << "a schema 3 store was opened";
   } catch (const StoreError& e) {
     const std::string m = e.what();
-    EXPECT_NE(m.find("with store schema 3; this wingman reads schema 4"), std::string::npos) << m;
+    EXPECT_NE(m.find("with store schema 3; this wingman reads schema 5"), std::string::npos) << m;
     EXPECT_NE(m.find("wingman mc CAMPAIGN --out NEW.db"), std::string::npos) << m;
   }
   ASSERT_EQ(sqlite3_open(p.c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db, "UPDATE meta SET value = '4' WHERE key = 'schema_version'", nullptr,
+  ASSERT_EQ(sqlite3_exec(db, "UPDATE meta SET value = '5' WHERE key = 'schema_version'", nullptr,
                          nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);

@@ -344,6 +344,32 @@ TEST(PredictiveAvoidance, EveryPathAndThreadCountFliesTheSameBits) {
   SetSimdPath(active);
 }
 
+// A missed shape says how long its follower spent avoiding in the shape's window: the 3D
+// campaign's intruder overtakes through the arrow, and the followers it holds off miss it.
+TEST(PredictiveAvoidance, AMissedShapeSaysHowLongItsFollowerAvoided) {
+  const mc::CampaignSpec c = mc::LoadCampaign(PredictiveCampaign(60));
+  const mc::RunContext ctx = mc::MakeRunContext(c);
+  int unreached = 0, avoiding = 0;
+  for (long id = 0; id < c.runs; ++id) {
+    const mc::RunRecord r = mc::ExecuteRun(c, ctx, id);
+    for (const mc::EventRow& e : r.events) {
+      if (e.kind != "formation_unreached") {
+        EXPECT_TRUE(std::isnan(e.avoiding_s)) << e.kind;
+        EXPECT_FALSE(e.avoiding) << e.kind;
+        continue;
+      }
+      ++unreached;
+      EXPECT_GE(e.avoiding_s, 0.0);
+      EXPECT_LE(e.avoiding_s, e.duration_s + 1e-9);
+      EXPECT_EQ(e.avoiding, e.avoiding_s > 0.0);
+      avoiding += e.avoiding;
+    }
+  }
+  // 18 missed shapes in these 60 runs (2026-12-22), 8 of them with their follower avoiding.
+  EXPECT_GT(unreached, 0);
+  EXPECT_GT(avoiding, 0);
+}
+
 // ---- off by default ------------------------------------------------------------------------
 
 void ExpectSameBits(const RunResult& a, const RunResult& b) {

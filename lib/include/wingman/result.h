@@ -84,6 +84,14 @@ struct EventCircumstances {
   double sensed_s{std::numeric_limits<double>::quiet_NaN()};
   bool avoidable{false};
   bool sensed_too_late{false};
+  /// A formation_unreached event: the time within its shape's window during which its
+  /// follower was avoiding (within an obstacle's or zone's repulsive radius, or its command
+  /// changed by predictive avoidance), sampled at its APF ticks (those whose message it received);
+  /// NaN for the other kinds.
+  /// `avoiding`: that time is not 0 (the window's circumstance, where the others are its
+  /// last step's).
+  double avoiding_s{std::numeric_limits<double>::quiet_NaN()};
+  bool avoiding{false};
 };
 
 /// What an exposure counts (docs/MONTECARLO.md, "Exposure"): the circumstances of
@@ -122,7 +130,8 @@ struct Exposure {
 };
 
 /// An event's place, phase and circumstances are those of its start; a formation_unreached
-/// event's (which starts at its shape's order) are those of the window's last recorded step.
+/// event's (which starts at its shape's order) are those of the window's last recorded step,
+/// but for its time avoiding, which is the window's (EventCircumstances::avoiding_s).
 struct Event {
   EventKind kind{EventKind::kCollision};
   int a{0};   ///< the aircraft (0 leader, k follower Fk); a pair's first

@@ -207,6 +207,7 @@ void Flight::Apply(const ScheduleEntry& e, bool scheduled) {
     for (int i = 1; i < model.aircraft; ++i) {
       crafts[i].in_slot_since_s = std::numeric_limits<double>::quiet_NaN();
       crafts[i].window_worst_m = -std::numeric_limits<double>::infinity();
+      crafts[i].window_avoiding_s = 0.0;
     }
     shape = *e.shape;
     metrics.formations.push_back({shape.name, now.t, std::nullopt, {}});
@@ -334,7 +335,13 @@ bool Flight::LinkTick() {
       FieldInto(scenario, seen, i, now.t, shape, *frame, &link.tick_field);
       c.apf = SolveApf(link.tick_field, scenario.apf.grid, scenario.apf.solver,
                        scenario.apf.velocity, seen[i].pos_ned_m, seen[i].psi_rad);
-      if (scenario.apf.predictive.On()) Avoid(seen, i);
+      const bool avoided = scenario.apf.predictive.On() && Avoid(seen, i);
+      if (peaks.reach_open) {  // the ordered shape's window: the time its follower avoids
+        int object = -1;
+        if (avoided || WithinRepulsion(i, kinematics[i].pos_ned_m, &object) < 0.0) {
+          c.window_avoiding_s += model.apf_every * model.dt;
+        }
+      }
       // Local-minimum watch: far from the slot with the attraction cancelled.
       const double e = (SlotAt(leader_kinematics(), leader_rotation, shape.slots[i - 1]) -
                         kinematics[i].pos_ned_m)
@@ -368,7 +375,7 @@ bool Flight::LinkTick() {
   return true;
 }
 
-void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
+bool Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   // What follower i knows: every obstacle at t (the world's, as its field's), and with
   // `aircraft` the leader and the other followers as the shared data has them; within the
   // sensing range, or the grid's half extent when the scenario sets none.
@@ -394,9 +401,10 @@ void Flight::Avoid(const std::vector<Kinematics>& seen, int i) {
   // With `turn`, the formation's turn rate: the leader's coordinated turn, g tan(phi) / V.
   const Kinematics& l = seen[0];
   const double omega = pa.turn && l.speed_mps > 0 ? kG0 * math::Tan(l.phi_rad) / l.speed_mps : 0.0;
-  (void)AvoidPredicted(pa, scenario.apf.velocity, scenario.apf.planar, model.apf_every * model.dt,
-                       range, {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad, omega},
-                       seen[0].vel_ned_mps, link.threats, &crafts[i].apf, &link.avoid_scratch);
+  return AvoidPredicted(pa, scenario.apf.velocity, scenario.apf.planar, model.apf_every * model.dt,
+                        range, {seen[i].pos_ned_m, seen[i].vel_ned_mps, seen[i].psi_rad, omega},
+                        seen[0].vel_ned_mps, link.threats, &crafts[i].apf, &link.avoid_scratch)
+      .acted;
 }
 
 // Follower i's first detection of each obstacle, at a link tick, from the state at t: the

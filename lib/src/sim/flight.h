@@ -58,6 +58,7 @@ struct Craft {
   double in_slot_since_s{std::numeric_limits<double>::quiet_NaN()};
   double window_worst_m{-std::numeric_limits<double>::infinity()};
   double window_worst_s{0};
+  double window_avoiding_s{0};  ///< of the window so far (EventCircumstances::avoiding_s)
 };
 
 /// Events while they last, one slot each: whether it is on, apart (what every step tests),
@@ -259,7 +260,8 @@ class Flight {
   bool LinkTick();  ///< false when a stall ends the run
   /// Predictive avoidance (apf.predictive_avoidance) on follower i's APF command, from the
   /// link tick's shared data `seen` and the world at t.
-  void Avoid(const std::vector<Kinematics>& seen, int i);
+  /// True when it changed the command.
+  bool Avoid(const std::vector<Kinematics>& seen, int i);
   void Detect(int i);
   void Gusts();
   bool OverBudget();  ///< true when the step or wall-clock budget ends the run

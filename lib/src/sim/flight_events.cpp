@@ -256,6 +256,8 @@ void Flight::CloseFormationWindow() {
                                               : std::numeric_limits<double>::quiet_NaN();
     e.worst_time_s = c.window_worst_s;
     e.final = c.slot_error_m;
+    e.at_start.avoiding_s = c.window_avoiding_s;
+    e.at_start.avoiding = c.window_avoiding_s > 0.0;
     Place(&e, kinematics[i].pos_ned_m);
     Record(e);
   }

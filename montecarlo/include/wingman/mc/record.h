@@ -60,15 +60,17 @@ struct EventRow {
       saturated{false};
   double link_age_s{0};
   bool leader_turning{false};
-  double sensed_s{std::numeric_limits<double>::quiet_NaN()};  ///< EventCircumstances'
-  bool avoidable{false}, sensed_too_late{false};              ///< ... (obstacle contacts)
+  double sensed_s{std::numeric_limits<double>::quiet_NaN()};    ///< EventCircumstances'
+  bool avoidable{false}, sensed_too_late{false};                ///< ... (obstacle contacts)
+  double avoiding_s{std::numeric_limits<double>::quiet_NaN()};  ///< ... (formation_unreached)
+  bool avoiding{false};
 };
 
 /// The circumstances an event records at its start (EventRow's flags), the words of a
 /// requirement's `while:` (the flag, or its negation where it has one) and of the why-section.
 /// `about` says what a scenario needs for it to mean something: zone (a no-fly zone), link (a
 /// link with noise, latency or dropouts), dropout, obstacle (an APF follower's obstacle
-/// contacts), or nothing.
+/// contacts), formation (a follower's missed shape: `avoiding` is its window's), or nothing.
 struct Circumstance {
   const char* name;
   const char* negation;  ///< nullptr: none
@@ -84,6 +86,7 @@ inline constexpr Circumstance kCircumstances[] = {
     {"leader_turning", "leader_straight", &EventRow::leader_turning, ""},
     {"avoidable", nullptr, &EventRow::avoidable, "obstacle"},
     {"sensed_too_late", nullptr, &EventRow::sensed_too_late, "obstacle"},
+    {"avoiding", nullptr, &EventRow::avoiding, "formation"},
 };
 /// The circumstance a `while:` word names, with whether it is the negation; nullptr for none.
 [[nodiscard]] inline const Circumstance* FindCircumstance(std::string_view word, bool* negated) {
@@ -180,6 +183,8 @@ inline const Column<EventRow> kEventColumns[] = {
     {"sensed_s", &EventRow::sensed_s},
     {"avoidable", &EventRow::avoidable},
     {"sensed_too_late", &EventRow::sensed_too_late},
+    {"avoiding_s", &EventRow::avoiding_s},
+    {"avoiding", &EventRow::avoiding},
 };
 inline const Column<PairRow> kPairColumns[] = {
     {"a", &PairRow::a},         {"b", &PairRow::b},           {"who", &PairRow::who},
@@ -292,6 +297,8 @@ void ForEachTable(F&& f) {
   row.sensed_s = e.at_start.sensed_s;
   row.avoidable = e.at_start.avoidable;
   row.sensed_too_late = e.at_start.sensed_too_late;
+  row.avoiding_s = e.at_start.avoiding_s;
+  row.avoiding = e.at_start.avoiding;
   return row;
 }
 

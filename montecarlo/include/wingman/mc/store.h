@@ -27,8 +27,9 @@ namespace wingman::mc {
 /// The store layout this code writes and reads (meta `schema_version`): 2 adds the events,
 /// pairs and clearances tables; 3 the formations table, the formation_unreached events and
 /// the events' `final`, `sensed_s`, `avoidable` and `sensed_too_late` columns; 4 the exposure
-/// table (the record schema, record.h). Other versions are refused with what to do.
-inline constexpr const char* kStoreSchemaVersion = "4";
+/// table; 5 the events' `avoiding_s` and `avoiding` (the record schema, record.h). Other
+/// versions are refused with what to do.
+inline constexpr const char* kStoreSchemaVersion = "5";
 
 class StoreError : public std::runtime_error {
  public:
