@@ -273,106 +273,121 @@ bool Flight::Probe() {
 bool Flight::LinkTick() {
   // Link tick; for the APF (Sect. VII.A) the leader builds every follower's field
   // from the shared data and the follower solves it.
-  if (model.link_every > 0 && now.step % model.link_every == 0) {
-    // The shared data: this tick's positions with link noise, delivered `latency`
-    // ticks late.
-    std::vector<Kinematics> shared;
-    if (static_cast<long>(link.in_flight.size()) >
-        model.latency_ticks) {  // the oldest leaves: its storage
-      shared = std::move(link.in_flight.front());
-      link.in_flight.pop_front();
-    }
-    shared = kinematics;
-    if (dist.position_noise_m > 0) {
-      const bool planar = scenario.law == FormationLaw::kApf && scenario.apf.planar;
-      DrawNormals(
-          &link.noise, !planar, box_muller, &link.draws,
-          [&](int i, const Vec3& draw) { shared[i].pos_ned_m += dist.position_noise_m * draw; },
-          model.aircraft);
-    }
-    link.in_flight.push_back(std::move(shared));
-    const double seen_time_s =
-        now.t - static_cast<double>(link.in_flight.size() - 1) * model.link_every * model.dt;
-    // Law variant (off at 0): the APF's shared data dead-reckoned by (a fraction
-    // of) its age, every state of the instant alike, so that the field stays one
-    // consistent instant.
-    link.reckoned.clear();  // capacity kept from tick to tick
-    if (!model.pid_link && scenario.apf.latency_compensation > 0 && seen_time_s < now.t) {
-      const double age_s = scenario.apf.latency_compensation * (now.t - seen_time_s);
-      for (const Kinematics& k : link.in_flight.front()) {
-        link.reckoned.push_back(DeadReckoned(k, age_s, scenario.apf.latency_compensation_turn));
-      }
-    }
-    const std::vector<Kinematics>& seen =
-        link.reckoned.empty() ? link.in_flight.front() : link.reckoned;
-    for (int i = 1; model.pid_link && i < model.aircraft; ++i) {
-      Craft& c = crafts[i];
-      if (now.step == 0) c.leader_packet = seen[0];  // what it starts with, in any case
-      if (c.mode != FollowerMode::kFormation) continue;
-      if (dist.dropout_probability > 0 && link.dropout.Uniform() < dist.dropout_probability) {
-        c.dropped = true;
-        continue;  // lost: the follower keeps extrapolating the last packet
-      }
-      c.dropped = false;
-      c.data_time_s = seen_time_s;
-      c.leader_packet = seen[0];
-    }
+  if (model.link_every == 0 || now.step % model.link_every != 0) return true;
+  double seen_time_s = 0;
+  const std::vector<Kinematics>& seen = ShareData(&seen_time_s);
+  if (model.pid_link) {
+    for (int i = 1; i < model.aircraft; ++i) PidPacket(seen, seen_time_s, i);
+  } else {
     std::optional<InstantFrame> frame;  // worked out for the first follower that needs it
-    for (int i = 1; !model.pid_link && i < model.aircraft; ++i) {
-      Craft& c = crafts[i];
-      if (c.mode != FollowerMode::kFormation) continue;
-      if (!scenario.world.obstacles.empty()) Detect(i);  // on board: whatever the link does
-      if (dist.dropout_probability > 0 && link.dropout.Uniform() < dist.dropout_probability) {
-        c.dropped = true;
-        continue;  // this tick's message is lost: the last command stays
-      }
-      c.dropped = false;
-      c.data_time_s = seen_time_s;
-      // The whole field is built and solved from one instant's shared data (the
-      // follower's own report included), so that with latency the answer is old
-      // but consistent.
-      if (!frame) frame = FrameOf(scenario, seen[0], shape);
-      FieldInto(scenario, seen, i, now.t, shape, *frame, &link.tick_field);
-      c.apf = SolveApf(link.tick_field, scenario.apf.grid, scenario.apf.solver,
-                       scenario.apf.velocity, seen[i].pos_ned_m, seen[i].psi_rad);
-      const bool avoided = scenario.apf.predictive.On() && Avoid(seen, i);
-      if (peaks.reach_open) {  // the ordered shape's window: the time its follower avoids
-        int object = -1;
-        if (avoided || WithinRepulsion(i, kinematics[i].pos_ned_m, &object) < 0.0) {
-          c.window_avoiding_s += model.apf_every * model.dt;
-        }
-      }
-      // Local-minimum watch: far from the slot with the attraction cancelled.
-      const double e = (SlotAt(leader_kinematics(), leader_rotation, shape.slots[i - 1]) -
-                        kinematics[i].pos_ned_m)
-                           .norm();
-      // The exact force at the follower's position: the grid's nearest-point
-      // answer hops between cells around an equilibrium.
-      const bool far = e > scenario.stall.distance_factor * scenario.metrics.formation_tolerance_m;
-      const bool stuck =
-          far &&
-          AnalyticGradient(link.tick_field, link.tick_field.rotation.transpose() *
-                                                (seen[i].pos_ned_m - link.tick_field.origin_ned_m))
-                  .norm() < scenario.stall.force_ratio * scenario.apf.k_a * e;
-      c.stalled_s = stuck ? c.stalled_s + model.apf_every * model.dt : 0.0;
-      if (scenario.stall.enabled && c.stalled_s >= scenario.stall.time_s - 1e-9 &&
-          result.status == RunStatus::kOk) {
-        result.status = RunStatus::kStalled;
-        Event ev = StartEvent(EventKind::kStall, i, -1, -1, now.t - c.stalled_s, kinematics);
-        ev.duration_s = c.stalled_s;
-        ev.worst = e;
-        ev.worst_time_s = now.t;
-        Place(&ev, kinematics[i].pos_ned_m);
-        Record(ev);
-        std::ostringstream why;
-        why << std::setprecision(4) << AircraftLabel(i) << " stalled in a local minimum " << e
-            << " m from its slot for " << c.stalled_s << " s at t=" << now.t << " s";
-        result.message = why.str();
-      }
+    for (int i = 1; i < model.aircraft; ++i) {
+      if (crafts[i].mode == FollowerMode::kFormation) ApfTick(seen, seen_time_s, i, &frame);
     }
-    if (result.status != RunStatus::kOk) return false;
   }
-  return true;
+  return result.status == RunStatus::kOk;
+}
+
+const std::vector<Kinematics>& Flight::ShareData(double* seen_time_s) {
+  // The shared data: this tick's positions with link noise, delivered `latency`
+  // ticks late.
+  std::vector<Kinematics> shared;
+  if (static_cast<long>(link.in_flight.size()) > model.latency_ticks) {  // the oldest leaves
+    shared = std::move(link.in_flight.front());                          // its storage
+    link.in_flight.pop_front();
+  }
+  shared = kinematics;
+  if (dist.position_noise_m > 0) {
+    const bool planar = scenario.law == FormationLaw::kApf && scenario.apf.planar;
+    DrawNormals(
+        &link.noise, !planar, box_muller, &link.draws,
+        [&](int i, const Vec3& draw) { shared[i].pos_ned_m += dist.position_noise_m * draw; },
+        model.aircraft);
+  }
+  link.in_flight.push_back(std::move(shared));
+  *seen_time_s =
+      now.t - static_cast<double>(link.in_flight.size() - 1) * model.link_every * model.dt;
+  // Law variant (off at 0): the APF's shared data dead-reckoned by (a fraction
+  // of) its age, every state of the instant alike, so that the field stays one
+  // consistent instant.
+  link.reckoned.clear();  // capacity kept from tick to tick
+  if (!model.pid_link && scenario.apf.latency_compensation > 0 && *seen_time_s < now.t) {
+    const double age_s = scenario.apf.latency_compensation * (now.t - *seen_time_s);
+    for (const Kinematics& k : link.in_flight.front()) {
+      link.reckoned.push_back(DeadReckoned(k, age_s, scenario.apf.latency_compensation_turn));
+    }
+  }
+  return link.reckoned.empty() ? link.in_flight.front() : link.reckoned;
+}
+
+void Flight::PidPacket(const std::vector<Kinematics>& seen, double seen_time_s, int i) {
+  Craft& c = crafts[i];
+  if (now.step == 0) c.leader_packet = seen[0];  // what it starts with, in any case
+  if (c.mode != FollowerMode::kFormation) return;
+  if (dist.dropout_probability > 0 && link.dropout.Uniform() < dist.dropout_probability) {
+    c.dropped = true;
+    return;  // lost: the follower keeps extrapolating the last packet
+  }
+  c.dropped = false;
+  c.data_time_s = seen_time_s;
+  c.leader_packet = seen[0];
+}
+
+void Flight::ApfTick(const std::vector<Kinematics>& seen, double seen_time_s, int i,
+                     std::optional<InstantFrame>* frame) {
+  Craft& c = crafts[i];
+  if (!scenario.world.obstacles.empty()) Detect(i);  // on board: whatever the link does
+  if (dist.dropout_probability > 0 && link.dropout.Uniform() < dist.dropout_probability) {
+    c.dropped = true;
+    return;  // this tick's message is lost: the last command stays
+  }
+  c.dropped = false;
+  c.data_time_s = seen_time_s;
+  // The whole field is built and solved from one instant's shared data (the
+  // follower's own report included), so that with latency the answer is old
+  // but consistent.
+  if (!*frame) *frame = FrameOf(scenario, seen[0], shape);
+  FieldInto(scenario, seen, i, now.t, shape, **frame, &link.tick_field);
+  c.apf = SolveApf(link.tick_field, scenario.apf.grid, scenario.apf.solver, scenario.apf.velocity,
+                   seen[i].pos_ned_m, seen[i].psi_rad);
+  const bool avoided = scenario.apf.predictive.On() && Avoid(seen, i);
+  if (peaks.reach_open) {  // the ordered shape's window: the time its follower avoids
+    int object = -1;
+    if (avoided || WithinRepulsion(i, kinematics[i].pos_ned_m, &object) < 0.0) {
+      c.window_avoiding_s += model.apf_every * model.dt;
+    }
+  }
+  StallWatch(seen, i);
+}
+
+void Flight::StallWatch(const std::vector<Kinematics>& seen, int i) {
+  Craft& c = crafts[i];
+  // Local-minimum watch: far from the slot with the attraction cancelled.
+  const double e =
+      (SlotAt(leader_kinematics(), leader_rotation, shape.slots[i - 1]) - kinematics[i].pos_ned_m)
+          .norm();
+  // The exact force at the follower's position: the grid's nearest-point
+  // answer hops between cells around an equilibrium.
+  const bool far = e > scenario.stall.distance_factor * scenario.metrics.formation_tolerance_m;
+  const bool stuck = far && AnalyticGradient(link.tick_field,
+                                             link.tick_field.rotation.transpose() *
+                                                 (seen[i].pos_ned_m - link.tick_field.origin_ned_m))
+                                    .norm() < scenario.stall.force_ratio * scenario.apf.k_a * e;
+  c.stalled_s = stuck ? c.stalled_s + model.apf_every * model.dt : 0.0;
+  if (!scenario.stall.enabled || c.stalled_s < scenario.stall.time_s - 1e-9 ||
+      result.status != RunStatus::kOk) {
+    return;
+  }
+  result.status = RunStatus::kStalled;
+  Event ev = StartEvent(EventKind::kStall, i, -1, -1, now.t - c.stalled_s, kinematics);
+  ev.duration_s = c.stalled_s;
+  ev.worst = e;
+  ev.worst_time_s = now.t;
+  Place(&ev, kinematics[i].pos_ned_m);
+  Record(ev);
+  std::ostringstream why;
+  why << std::setprecision(4) << AircraftLabel(i) << " stalled in a local minimum " << e
+      << " m from its slot for " << c.stalled_s << " s at t=" << now.t << " s";
+  result.message = why.str();
 }
 
 bool Flight::Avoid(const std::vector<Kinematics>& seen, int i) {

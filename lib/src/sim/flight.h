@@ -258,6 +258,13 @@ class Flight {
   void Sense(std::vector<PilotLane>* pilots);
   bool Probe();     ///< the field probe: true when it ends the run
   bool LinkTick();  ///< false when a stall ends the run
+  // Its parts: the shared data of this tick (the instant the followers see, and when it was),
+  // the PID law's leader packet, and an APF follower's field, solve, avoidance and stall watch.
+  const std::vector<Kinematics>& ShareData(double* seen_time_s);
+  void PidPacket(const std::vector<Kinematics>& seen, double seen_time_s, int i);
+  void ApfTick(const std::vector<Kinematics>& seen, double seen_time_s, int i,
+               std::optional<InstantFrame>* frame);
+  void StallWatch(const std::vector<Kinematics>& seen, int i);
   /// Predictive avoidance (apf.predictive_avoidance) on follower i's APF command, from the
   /// link tick's shared data `seen` and the world at t.
   /// True when it changed the command.
